@@ -1,0 +1,158 @@
+#pragma once
+/// @file
+/// Controller: Fig. 2 of Shen & Li (2014), and the baselines it is compared with, as one
+/// statically composed discrete-time block. The daemon, the emulator and the simulator all
+/// instantiate this class; only the I/O around it differs.
+///
+/// ```
+///                       +--------------------------- y_3 ------------------------+
+///                       |                                                        |
+///   r --(+)--(+)--> [ C ] -- u_1 --(+)----------(+)--> [sat] --> u --> P(s) --+--> y
+///        ^ -   ^ +                  ^            ^ u_m                 (+ d)   |
+///        |     |                    | u_2        |                             |
+///        |     +-- y_3              |          [ M ] <---------------+         |
+///        |                  [ Pm^{-1} F_LP ]                         | e       |
+///        |                          ^ q                              |         |
+///        |                       [ Q ] <-- y_3 -- [e^{-τs}] <--------+         |
+///        |                                                           |         |
+///        +--------- y_m ------ [ Pm ] <-- u - u_m                   (+)<- y_1 -+ (-y)
+///                                 |                                  ^
+///                                 +---------- [ e^{-Ls} ] -- y_1 ----+
+/// ```
+///   y_m = Pm (u - u_m)          undelayed internal model (fed what was applied, minus M's part)
+///   y_1 = e^{-Ls} y_m           delayed internal model (ZOH + modified z-transform, exact)
+///   e   = y_1 - y               observer error
+///   y_3 = e^{-τs} e             additional delay
+///   u_1 = C (r - y_m + y_3)     forward controller (eq. 9)
+///   q   = Q y_3                 comb (eq. 29); for proposed-lag Q reads e^{-(τ - T_F)s} e instead
+///   u_2 = Pm^{-1} F_LP q        periodic compensation
+///   u_m = M e                   stabilizer (eq. 16)
+///   u   = sat(u_1 + u_m, then u_2 in the headroom left)
+///
+/// The baselines: `astrom` sets y_3 = u_2 = 0 (Fig. 1); `smith` is u_1 = C(r - y_m + e), u_m = 0;
+/// `pi` is u_1 = C_pi (r - y). With P = Pm e^{-Ls}:
+///   Y/R = Pm C e^{-Ls}/(Pm C + 1)                                                        (6)
+///   Y/D = [1 - Q F_LP e^{-(τ+L)s} + C Pm (1 - e^{-(τ+L)s})]/(Pm C + 1) · Pm e^{-Ls}/(Pm M e^{-Ls} + 1)  (7, corrected)
+
+#include <complex>
+#include <string>
+#include <type_traits>
+#include <vector>
+
+#include "control/comb_filter.hpp"
+#include "control/delay_line.hpp"
+#include "control/design.hpp"
+#include "control/integral_filter.hpp"
+#include "control/linear_filter.hpp"
+#include "control/plant_model.hpp"
+#include "control/saturation.hpp"
+#include "control/stability.hpp"
+#include "control/stabilizer.hpp"
+
+namespace pdr::control {
+
+class Controller {
+ public:
+  /// The part of the tuning that may change while running (τ, Q). Trivially copyable so a
+  /// retuner can publish it through a mailbox; validated by validate_tuning() off the RT thread.
+  struct Tuning {
+    bool compensation = true;  ///< y_3 and u_2 active (proposed kinds only)
+    double tau_s = 0.0;        ///< τ
+    double sigma_s = 0.0;      ///< σ
+    double q_a = 0.25;         ///< a
+    double q_b = 0.5;          ///< b
+  };
+  static_assert(std::is_trivially_copyable_v<Tuning>);
+
+  /// Every named arrow of the diagram for one sample (telemetry, CSV).
+  struct Signals {
+    double r = 0.0, y = 0.0;
+    double y_m = 0.0, y_1 = 0.0, e = 0.0, y_3 = 0.0;
+    double u_1 = 0.0, u_m = 0.0, q = 0.0, u_2 = 0.0;
+    double u_requested = 0.0;  ///< u_1 + u_m + u_2 before limits
+    double u = 0.0;            ///< applied command
+    bool saturated = false;
+  };
+  static_assert(std::is_trivially_copyable_v<Signals>);
+
+  /// The design as built, for reports.
+  struct Summary {
+    std::string kind;
+    std::string model;
+    std::string c;          ///< C(s) as designed
+    std::string c_rule;     ///< how the pi baseline's gains were obtained
+    std::string m;          ///< M(s)'s rational part R(s)
+    std::string inverse;    ///< Pm^{-1} F_LP
+    double c_kp = 0.0;      ///< C's proportional part (rest at DC), for the report
+    double c_ki = 0.0;      ///< C's integral gain
+    double tau_s = 0.0, sigma_s = 0.0;
+    std::vector<std::string> checks;  ///< stability checks passed
+  };
+
+  /// Builds every block, checks nominal internal stability of every loop and sizes every buffer.
+  /// Non-RT.
+  /// @throws std::invalid_argument naming the parameter and why (including "not internally stable").
+  explicit Controller(const Design& design);
+
+  /// One sample: reads r(k), y(k), returns u(k) and every internal signal. RT-safe: wait-free,
+  /// no allocation, deterministic.
+  const Signals& step(double r, double y) noexcept;
+
+  /// Zero state (plant at rest). RT-safe: wait-free.
+  void reset() noexcept;
+
+  /// Checks a tuning against this controller's buffers. Non-RT.
+  /// @throws std::invalid_argument naming the parameter.
+  void validate_tuning(const Tuning& t) const;
+  /// Applies a validated tuning at a cycle boundary (abruptly; the bumpless switch is the
+  /// retuner's job). RT-safe: wait-free.
+  void set_tuning(const Tuning& t) noexcept;
+  const Tuning& tuning() const noexcept { return tuning_; }
+  const Design& design() const noexcept { return design_; }
+  const Summary& summary() const noexcept { return summary_; }
+  const Signals& signals() const noexcept { return sig_; }
+
+  /// Frequency responses of the blocks as realized (discrete, at e^{jωTs}). Non-RT.
+  std::complex<double> c_response(double w) const { return c_.frequency_response(w); }
+  std::complex<double> m_response(double w) const;
+  std::complex<double> q_response(double w) const { return q_.frequency_response(w); }
+  std::complex<double> inverse_response(double w) const { return inverse_.frequency_response(w); }
+  std::complex<double> model_response(double w) const { return y_m_.frequency_response(w); }
+  std::complex<double> delayed_model_response(double w) const { return y_1_.frequency_response(w); }
+  /// e^{-τs} as read (with interpolation), and the U2 path's tap.
+  std::complex<double> tau_response(double w) const;
+  std::complex<double> u2_tap_response(double w) const;
+
+  /// H(e^{jωTs}) from v to z of Fig. 4 (eq. 33 with the realized blocks; for the baselines the
+  /// same small-gain loop of their own structure). Non-RT.
+  std::complex<double> uncertainty_loop(double w) const;
+  /// The certificate: max |H| over a grid to Nyquist. Non-RT.
+  RobustnessCertificate certificate() const;
+
+ private:
+  bool uses_model_inverse() const noexcept;
+  bool compensating() const noexcept;
+  void check_internal_stability();
+
+  Design design_;
+  Tuning tuning_{};
+  Summary summary_{};
+  Signals sig_{};
+  ControllerKind kind_;
+  double tau_samples_ = 0.0;
+  double tau_u2_samples_ = 0.0;
+  double gamma_s_ = 0.0;
+  bool with_m_ = false;
+  TransferFunction c_tf_;
+
+  PlantModel y_m_;       ///< Pm
+  PlantModel y_1_;       ///< Pm e^{-Ls}
+  DelayLine e_history_;  ///< e, read at τ (and at τ - T_F)
+  IntegralFilter c_;     ///< C
+  Stabilizer m_;         ///< M
+  CombFilter q_;         ///< Q
+  LinearFilter inverse_; ///< Pm^{-1} F_LP
+  Saturation sat_;
+};
+
+}  // namespace pdr::control

@@ -1,0 +1,115 @@
+#include "control/stability.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <numbers>
+#include <stdexcept>
+
+namespace pdr::control {
+
+namespace {
+
+std::complex<double> quasi(const Polynomial& p, const Polynomial& q, double l, double w) {
+  const std::complex<double> s(0.0, w);
+  return evaluate(p, s) + evaluate(q, s) * std::exp(-s * l);
+}
+
+// Adds the change of arg f between w0 and w1, subdividing until each step turns < 0.3 rad.
+double arg_change(const Polynomial& p, const Polynomial& q, double l, double w0, double w1,
+                  std::complex<double> f0, std::complex<double> f1, int depth, double floor_abs) {
+  const double d = std::arg(f1 / f0);
+  if ((std::abs(d) < 0.3 && depth > 2) || depth > 40) {
+    if (depth > 40) throw std::invalid_argument("count_rhp_zeros: no convergence (zero near the imaginary axis)");
+    return d;
+  }
+  const double wm = 0.5 * (w0 + w1);
+  const std::complex<double> fm = quasi(p, q, l, wm);
+  if (std::abs(fm) < floor_abs)
+    throw std::invalid_argument("count_rhp_zeros: f(jω) vanishes near ω = " + std::to_string(wm) + " rad/s");
+  return arg_change(p, q, l, w0, wm, f0, fm, depth + 1, floor_abs) +
+         arg_change(p, q, l, wm, w1, fm, f1, depth + 1, floor_abs);
+}
+
+}  // namespace
+
+int count_rhp_zeros(const Polynomial& p_in, const Polynomial& q_in, double l) {
+  const Polynomial p = trim(p_in), q = trim(q_in);
+  const int n = degree(p);
+  const bool q_zero = q.size() == 1 && q[0] == 0.0;
+  if (!(l >= 0.0)) throw std::invalid_argument("count_rhp_zeros: L must be >= 0");
+  if (!q_zero && n <= degree(q))
+    throw std::invalid_argument("count_rhp_zeros: deg p must exceed deg q (retarded type)");
+  const double scale = std::max(std::abs(evaluate(p, 0.0) + evaluate(q, 0.0)), 1e-300);
+  const double floor_abs = 1e-10 * scale;
+  if (std::abs(evaluate(p, 0.0) + evaluate(q, 0.0)) < 1e-12)
+    throw std::invalid_argument("count_rhp_zeros: f(0) = 0 (a zero at s = 0)");
+  // ω_max: beyond it |q/p| < 0.2 for good (checked over four octaves).
+  double w_max = 1.0;
+  auto ratio = [&](double w) {
+    const std::complex<double> s(0.0, w);
+    return std::abs(evaluate(q, s) / evaluate(p, s));
+  };
+  for (int i = 0; i < 200; ++i) {
+    bool ok = true;
+    for (double m : {1.0, 2.0, 4.0, 8.0, 16.0}) ok = ok && ratio(w_max * m) < 0.2;
+    if (ok) break;
+    w_max *= 2.0;
+  }
+  // Grid on [0, ω_max]: steps of at most π/(8L) (the delay's rotation) and log-spaced from 1e-6.
+  std::vector<double> grid{0.0};
+  for (double w = 1e-6; w < w_max; w *= 1.05) grid.push_back(w);
+  if (l > 0.0)
+    for (double w = 0.0; w < w_max; w += std::numbers::pi / (8.0 * l)) grid.push_back(w);
+  grid.push_back(w_max);
+  std::sort(grid.begin(), grid.end());
+  grid.erase(std::unique(grid.begin(), grid.end()), grid.end());
+  double total = 0.0;
+  std::complex<double> prev = quasi(p, q, l, grid[0]);
+  for (std::size_t i = 1; i < grid.size(); ++i) {
+    const std::complex<double> cur = quasi(p, q, l, grid[i]);
+    if (std::abs(cur) < floor_abs)
+      throw std::invalid_argument("count_rhp_zeros: f(jω) vanishes near ω = " + std::to_string(grid[i]) + " rad/s");
+    total += arg_change(p, q, l, grid[i - 1], grid[i], prev, cur, 0, floor_abs);
+    prev = cur;
+  }
+  // Tail ω_max -> ∞: f = p (1 + q e^{-Ls}/p) with |q/p| < 0.2, so the second factor's arg ends at 0.
+  double tail_p = 0.0;
+  std::complex<double> pp = evaluate(p, std::complex<double>(0.0, w_max));
+  for (double w = w_max * 1.01; w < w_max * 1e9; w *= 1.01) {
+    const std::complex<double> pc = evaluate(p, std::complex<double>(0.0, w));
+    tail_p += std::arg(pc / pp);
+    pp = pc;
+  }
+  const std::complex<double> s(0.0, w_max);
+  const std::complex<double> x = q_zero ? 0.0 : evaluate(q, s) * std::exp(-s * l) / evaluate(p, s);
+  total += tail_p - std::arg(1.0 + x);
+  // Remaining arg change of p beyond 1e9 ω_max is negligible for the degrees used here.
+  const double count = 0.5 * n - total / std::numbers::pi;
+  const double rounded = std::round(count);
+  if (std::abs(count - rounded) > 0.1)
+    throw std::invalid_argument("count_rhp_zeros: inconclusive count " + std::to_string(count));
+  return static_cast<int>(rounded);
+}
+
+RobustnessCertificate certify(const std::function<std::complex<double>(double)>& h, double ripple_rad_s,
+                              double omega_max_rad_s) {
+  RobustnessCertificate c;
+  auto visit = [&](double w) {
+    const double a = std::abs(h(w));
+    ++c.grid_points;
+    if (a > c.max_abs_h) {
+      c.max_abs_h = a;
+      c.omega_at_max_rad_s = w;
+    }
+  };
+  for (double w = 1e-4; w < std::min(1.0, omega_max_rad_s); w *= 1.02) visit(w);
+  // Linear part: 32 points per ripple period, capped at 100k points; then log to Nyquist.
+  const double step = ripple_rad_s > 0.0 ? ripple_rad_s / 32.0 : 0.01;
+  const double linear_end = std::min(omega_max_rad_s, std::max(1.0, step * 1e5));
+  for (double w = 1.0; w < linear_end; w += step) visit(w);
+  for (double w = linear_end; w <= omega_max_rad_s; w *= 1.002) visit(w);
+  c.admissible_delta = c.max_abs_h > 0.0 ? 1.0 / c.max_abs_h : std::numeric_limits<double>::infinity();
+  return c;
+}
+
+}  // namespace pdr::control

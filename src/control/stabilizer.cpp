@@ -1,0 +1,44 @@
+#include "control/stabilizer.hpp"
+
+#include <cmath>
+#include <stdexcept>
+#include <string>
+
+namespace pdr::control {
+
+Stabilizer::Stabilizer(const Params& params)
+    : p_(params), w_(DelayLine::Params{params.dead_time_s + 2.0 * params.ts_s, params.ts_s}), r_(params.r) {
+  if (!(p_.ts_s > 0.0)) throw std::invalid_argument("M: ts_s must be > 0");
+  if (!(p_.beta_s > 0.5 * p_.ts_s) || !std::isfinite(p_.beta_s))
+    throw std::invalid_argument("M: beta must be > Ts/2 = " + std::to_string(0.5 * p_.ts_s) + " s, got " +
+                                std::to_string(p_.beta_s));
+  if (!(p_.dead_time_s >= 2.0 * p_.ts_s) || !std::isfinite(p_.dead_time_s))
+    throw std::invalid_argument("M: the model dead time must be >= 2 samples (" + std::to_string(2.0 * p_.ts_s) +
+                                " s), got " + std::to_string(p_.dead_time_s));
+  double samples = p_.dead_time_s / p_.ts_s;
+  if (std::abs(samples - std::round(samples)) < 1e-9) samples = std::round(samples);
+  n_ = static_cast<std::size_t>(std::floor(samples));
+  const double f = samples - static_cast<double>(n_);
+  c_n_ = 0.5 + f - 0.5 * f * f;
+  c_n1_ = 0.5 * f * f;
+}
+
+void Stabilizer::reset() noexcept {
+  s_ = State{};
+  w_now_ = 0.0;
+  w_.reset();
+  r_.reset();
+}
+
+std::complex<double> Stabilizer::frequency_response(double omega_rad_s) const {
+  const std::complex<double> z1 = std::polar(1.0, -omega_rad_s * p_.ts_s);  // z^{-1}
+  // Z_d / Ts = 1/2 + Σ_{i=1}^{n-1} z^{-i} + c_n z^{-n} + c_{n+1} z^{-n-1}, the sum in closed form.
+  const auto n = static_cast<double>(n_);
+  const std::complex<double> zn = std::polar(1.0, -omega_rad_s * p_.ts_s * n);  // z^{-n}
+  const std::complex<double> interior =
+      std::abs(1.0 - z1) < 1e-15 ? std::complex<double>(n - 1.0) : (z1 - zn) / (1.0 - z1);
+  const std::complex<double> zd = 0.5 + interior + c_n_ * zn + c_n1_ * zn * z1;
+  return r_.frequency_response(omega_rad_s) / (p_.beta_s + p_.ts_s * zd);
+}
+
+}  // namespace pdr::control
