@@ -181,8 +181,8 @@ Controller::Controller(const Design& design) : design_(design), kind_(design.kin
   const double max_sigma = 0.5 * (l + max_tau) + ts;
   const double sigma = design.sigma_or_default();
   const bool proposed = kind_ == ControllerKind::Proposed || kind_ == ControllerKind::ProposedLag;
-  q_ = CombFilter(CombFilter::Params{design.q_a, design.q_b, proposed ? sigma : 0.5 * (l + ts) + ts,
-                                     max_sigma, ts});
+  // Built with a placeholder σ; the real one is checked by validate_tuning() below, which names τ.
+  q_ = CombFilter(CombFilter::Params{0.25, 0.5, max_sigma, max_sigma, ts});
   if (uses_model_inverse()) {
     inverse_ = LinearFilter(LinearFilter::tustin(inverse_path(pm, design.lowpass_time_constant_s,
                                                               gamma_s_ > 0.0 ? gamma_s_ : 2.0 * ts), ts));

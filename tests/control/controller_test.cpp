@@ -1,0 +1,388 @@
+// Closed-loop tests of the assembled Controller against the paper's transfer functions.
+//
+// The plant is the exact ZOH image of the nominal model (P = Pm e^{-Ls}), so the loop's
+// sampled frequency response must equal eq. (6) (set-point) and the corrected eq. (7)
+// (disturbance at the plant input) up to the discretization's own error. The expectations
+// below are written out from the paper's continuous formulas, not from the library.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdio>
+#include <complex>
+#include <numbers>
+#include <random>
+#include <vector>
+
+#include "control/controller.hpp"
+#include "control/plant_model.hpp"
+#include "support/alloc_counter.hpp"
+
+namespace pdr::control {
+namespace {
+
+using cd = std::complex<double>;
+constexpr double kPi = std::numbers::pi;
+constexpr double kTs = 1e-3;
+
+// Example (a): P = e^{-8s}/s, λ = 0.5, β = 1, φ = 0.5, τ = 1, σ = 4.5, a = 0.25, b = 0.5.
+// NOTES.md gives no F_LP for (a); T_F = 0.005 s is the scenario's choice.
+Design example_a(ControllerKind kind) {
+  Design d;
+  d.kind = kind;
+  d.ts_s = kTs;
+  d.model = {ModelSpec::Kind::Ipdt, 1.0, 1.0, 8.0};
+  d.lambda_s = 0.5;
+  d.beta_s = 1.0;
+  d.phi_s = 0.5;
+  d.tau_s = 1.0;
+  d.q_a = 0.25;
+  d.q_b = 0.5;
+  d.lowpass_time_constant_s = 0.005;
+  return d;
+}
+
+// Example (c): P = 0.3103 e^{-0.8342s}/(0.8681s + 1), λ = 0.5, β = 1, φ = 0.5, τ = 3.5136, F_LP = 1/(0.2s+1).
+Design example_c(ControllerKind kind) {
+  Design d;
+  d.kind = kind;
+  d.ts_s = kTs;
+  d.model = {ModelSpec::Kind::Fopdt, 0.3103, 0.8681, 0.8342};
+  d.lambda_s = 0.5;
+  d.beta_s = 1.0;
+  d.phi_s = 0.5;
+  d.tau_s = 1.0 / 0.23 - 0.8342;
+  d.lowpass_time_constant_s = 0.2;
+  return d;
+}
+
+// The paper's continuous blocks, written out here.
+struct Paper {
+  Design d;
+  cd pm(cd s) const {
+    return d.model.kind == ModelSpec::Kind::Ipdt ? d.model.gain / (d.model.time_constant_s * s)
+                                                 : d.model.gain / (d.model.time_constant_s * s + 1.0);
+  }
+  cd c(cd s) const { return 1.0 / (pm(s) * d.lambda_s * s); }                            // (9)
+  cd m(cd s) const {                                                                     // (16)
+    return 1.0 / (pm(s) * (1.0 + d.beta_s * s - std::exp(-d.model.dead_time_s * s)) * (d.phi_s * s + 1.0));
+  }
+  cd q(cd s) const {                                                                     // (29)
+    const double sigma = 0.5 * (d.model.dead_time_s + d.tau_s);
+    const cd e = std::exp(-sigma * s);
+    return d.q_a * (1.0 - e) / (1.0 + d.q_b * e) + d.q_a * (1.0 + e) / (1.0 - d.q_b * e);
+  }
+  cd f(cd s) const { return 1.0 / (d.lowpass_time_constant_s * s + 1.0); }
+  cd delay(double t, cd s) const { return std::exp(-t * s); }
+  cd y_over_r(double w) const {                                                          // (6)
+    const cd s(0.0, w);
+    return pm(s) * c(s) * delay(d.model.dead_time_s, s) / (pm(s) * c(s) + 1.0);
+  }
+  cd y_over_d_astrom(double w) const {                                                   // (5)
+    const cd s(0.0, w);
+    const cd p0 = pm(s) * delay(d.model.dead_time_s, s);
+    return p0 / (pm(s) * m(s) * delay(d.model.dead_time_s, s) + 1.0);
+  }
+  cd y_over_d(double w) const {                                                          // (7), corrected
+    const cd s(0.0, w);
+    const cd e = delay(d.tau_s + d.model.dead_time_s, s);
+    const cd factor = (1.0 - q(s) * f(s) * e + c(s) * pm(s) * (1.0 - e)) / (pm(s) * c(s) + 1.0);
+    return factor * y_over_d_astrom(w);
+  }
+};
+
+// Drives the closed loop with r = A cos(ωt) (to_reference) or d = A cos(ωt) at the plant input,
+// lets it settle, and returns the complex gain to y from a single-bin DFT over `window_s`
+// (a whole number of periods and of samples, so there is no leakage).
+cd measure(const Design& d, double w, bool to_reference, double settle_s, double window_s) {
+  Controller c(d);
+  PlantModel plant(PlantModel::zoh(d.model.rational(), d.model.dead_time_s, d.ts_s));
+  const double amplitude = 0.1;
+  const auto settle = static_cast<long>(std::llround(settle_s / d.ts_s));
+  const auto window = static_cast<long>(std::llround(window_s / d.ts_s));
+  cd acc = 0.0;
+  for (long k = 0; k < settle + window; ++k) {
+    const double t = static_cast<double>(k) * d.ts_s;
+    const double x = amplitude * std::cos(w * t);
+    const double y = plant.output();
+    const auto& s = c.step(to_reference ? x : 0.0, y);
+    plant.update(s.u + (to_reference ? 0.0 : x));
+    if (k >= settle) acc += y * std::polar(1.0, -w * t);
+  }
+  return acc * (2.0 / static_cast<double>(window) / amplitude);
+}
+
+// The sampled loop differs from the continuous formulas by the sampling itself: the ZOH's
+// half-sample lag e^{-jωTs/2} (relative error ωTs/2) in the set-point path, and in the
+// disturbance path also the hold on d and the M loop's sensitivity (|S| <= 2 at low frequency),
+// up to ≈ 1.9 ωTs seen. These bounds are the sampling's own; the exact check against the realized
+// blocks (below) is 1e-6.
+double set_point_tolerance(double w) { return 0.6 * w * kTs; }
+double disturbance_tolerance(double w) { return 2.5 * w * kTs; }
+
+// The same loop computed from the realized blocks' discrete responses (no cancellation assumed):
+//   e = -P0 d/(1 + P0 M),  W = (C D_τ + Inv Q D_τ2) e/(1 + C Pm),  y = P0 (W + M e + d).
+cd realized_y_over_d(const Controller& c, double w) {
+  const cd p0 = c.delayed_model_response(w), m = c.m_response(w);
+  const bool compensates = c.design().kind != ControllerKind::Astrom;
+  const cd forward = !compensates ? cd(0.0) : (c.c_response(w) * c.tau_response(w) +
+                      c.inverse_response(w) * c.q_response(w) * c.u2_tap_response(w)) /
+                     (1.0 + c.c_response(w) * c.model_response(w));
+  return p0 - p0 * p0 * (forward + m) / (1.0 + p0 * m);
+}
+cd realized_y_over_r(const Controller& c, double w) {
+  return c.delayed_model_response(w) * c.c_response(w) / (1.0 + c.c_response(w) * c.model_response(w));
+}
+
+// Frequencies for (a): harmonics of L + τ = 9 s that carry the disturbance (1/3, 1, 4/3, 8/3, 4 Hz),
+// inter-harmonics (2k+1)/18 Hz where the additional delay alone would double it, and others.
+// Every one is m/18 Hz, so an 18 s window holds whole periods.
+const std::vector<double> kFrequenciesA = {1.0 / 18, 1.0 / 6, 1.0 / 3, 0.5, 1.0, 4.0 / 3, 1.5,
+                                           2.0, 2.5, 8.0 / 3, 3.5, 4.0};
+
+TEST(ControllerTest, SetPointResponseMatchesEquation6) {
+  for (ControllerKind kind : {ControllerKind::Astrom, ControllerKind::Proposed}) {
+    const Design d = example_a(kind);
+    const Paper paper{d};
+    for (double f : kFrequenciesA) {
+      const double w = 2.0 * kPi * f;
+      const cd measured = measure(d, w, true, 40.0, 18.0);
+      const cd expected = paper.y_over_r(w);
+      EXPECT_LE(std::abs(measured - expected), set_point_tolerance(w) * std::abs(expected) + 1e-6)
+          << to_string(kind) << " at " << f << " Hz: measured " << measured << ", eq. (6) " << expected;
+    }
+  }
+}
+
+TEST(ControllerTest, DisturbanceResponseMatchesCorrectedEquation7) {
+  const Design d = example_a(ControllerKind::Proposed);
+  const Paper paper{d};
+  for (double f : kFrequenciesA) {
+    const double w = 2.0 * kPi * f;
+    // The comb's memory decays by b² = 1/4 every 2σ = 9 s: 90 s leaves < 1e-6 of the start.
+    const cd measured = measure(d, w, false, 90.0, 36.0);
+    const cd expected = paper.y_over_d(w);
+    const double scale = std::abs(paper.y_over_d_astrom(w));
+    EXPECT_LE(std::abs(measured - expected), disturbance_tolerance(w) * scale + 1e-6)
+        << "at " << f << " Hz: measured " << measured << ", eq. (7) " << expected << ", astrom scale " << scale;
+  }
+}
+
+TEST(ControllerTest, AstromDisturbanceResponseMatchesEquation5) {
+  const Design d = example_a(ControllerKind::Astrom);
+  const Paper paper{d};
+  for (double f : kFrequenciesA) {
+    const double w = 2.0 * kPi * f;
+    const cd measured = measure(d, w, false, 60.0, 18.0);
+    const cd expected = paper.y_over_d_astrom(w);
+    EXPECT_LE(std::abs(measured - expected), disturbance_tolerance(w) * std::abs(expected) + 1e-6)
+        << "at " << f << " Hz: measured " << measured << ", expected " << expected;
+  }
+}
+
+TEST(ControllerTest, LoopEqualsTheCompositionOfTheRealizedBlocks) {
+  // Exact to the measurement's precision: every arrow of the diagram is wired as drawn.
+  for (ControllerKind kind : {ControllerKind::Astrom, ControllerKind::Proposed, ControllerKind::ProposedLag}) {
+    for (const Design& d : {example_a(kind), example_c(kind)}) {
+      const Controller c(d);
+      for (double f : {1.0 / 18, 0.5, 1.0, 4.0 / 3, 2.5}) {
+        const double w = 2.0 * kPi * f;
+        const cd yd = measure(d, w, false, 90.0, 36.0);
+        const cd yr = measure(d, w, true, 40.0, 36.0);
+        EXPECT_LE(std::abs(yd - realized_y_over_d(c, w)), 2e-4 * std::abs(c.delayed_model_response(w)))
+            << to_string(kind) << " Y/D at " << f << " Hz: " << yd << " vs " << realized_y_over_d(c, w);
+        EXPECT_LE(std::abs(yr - realized_y_over_r(c, w)), 2e-4 * std::abs(realized_y_over_r(c, w)) + 1e-7)
+            << to_string(kind) << " Y/R at " << f << " Hz";
+      }
+    }
+  }
+}
+
+TEST(ControllerTest, ProposedRejectsHarmonicsAndBoundsInterHarmonics) {
+  // At the harmonics of 1/(L+τ) the residual is (1 - Q F)/(1 + C Pm) of Åström's response; at the
+  // inter-harmonics Q limits the amplification (NOTES.md: at most ≈ 2× at the low ones).
+  const Design d = example_a(ControllerKind::Proposed);
+  const Paper paper{d};
+  for (double f : {1.0 / 3, 1.0, 4.0 / 3, 8.0 / 3}) {
+    const double w = 2.0 * kPi * f;
+    const double ratio = std::abs(measure(d, w, false, 90.0, 36.0)) / std::abs(paper.y_over_d_astrom(w));
+    EXPECT_LT(ratio, 0.12) << "harmonic " << f << " Hz";
+  }
+  for (double f : {1.0 / 18, 0.5, 1.5, 2.5}) {
+    const double w = 2.0 * kPi * f;
+    const double ratio = std::abs(measure(d, w, false, 90.0, 36.0)) / std::abs(paper.y_over_d_astrom(w));
+    EXPECT_LT(ratio, 2.0) << "inter-harmonic " << f << " Hz";
+  }
+}
+
+TEST(ControllerTest, FractionalDelaysOfExampleCRejectTheGearHarmonics) {
+  // (c): L = 834.2 samples, τ = 3513.6, 2σ = 4347.8 — every delay is fractional. At the harmonics of
+  // f0 = 0.23 Hz the measured response must follow eq. (7) too. Windows of 100 periods (434.78 s)
+  // are not whole samples: the leakage of a 1-sample misfit is < 1e-5 relative.
+  const Design d = example_c(ControllerKind::Proposed);
+  const Paper paper{d};
+  for (double f : {0.23, 0.46, 0.69}) {
+    const double w = 2.0 * kPi * f;
+    const cd measured = measure(d, w, false, 60.0, 100.0 / f);
+    const cd expected = paper.y_over_d(w);
+    const double scale = std::abs(paper.y_over_d_astrom(w));
+    EXPECT_LE(std::abs(measured - expected), disturbance_tolerance(w) * scale + 1e-6)
+        << "at " << f << " Hz: measured " << measured << ", eq. (7) " << expected;
+  }
+}
+
+TEST(ControllerTest, StepDoesNotAllocate) {
+  for (ControllerKind kind : kAllControllerKinds) {
+    const Design d = example_c(kind);
+    Controller c(d);
+    std::mt19937_64 rng(42);
+    std::uniform_real_distribution<double> y(-1.0, 1.0);
+    std::vector<double> ys(20000);
+    for (double& v : ys) v = y(rng);
+    double sink = 0.0;
+    pdr::test::AllocationCounter counter;
+    for (double v : ys) sink += c.step(0.8, v).u;
+    EXPECT_EQ(counter.allocations(), 0u) << to_string(kind);
+    EXPECT_EQ(counter.deallocations(), 0u) << to_string(kind);
+    EXPECT_TRUE(std::isfinite(sink));
+  }
+}
+
+TEST(ControllerTest, IsDeterministic) {
+  for (ControllerKind kind : kAllControllerKinds) {
+    Controller a(example_c(kind)), b(example_c(kind));
+    std::mt19937_64 rng(7);
+    std::normal_distribution<double> noise(0.0, 0.3);
+    for (int k = 0; k < 20000; ++k) {
+      const double y = noise(rng);
+      const double ua = a.step(0.8, y).u;
+      const double ub = b.step(0.8, y).u;
+      ASSERT_EQ(ua, ub) << to_string(kind) << " at sample " << k;
+    }
+  }
+}
+
+TEST(ControllerTest, ResetReproducesTheFirstRun) {
+  Controller c(example_c(ControllerKind::Proposed));
+  std::vector<double> first;
+  for (int k = 0; k < 5000; ++k) first.push_back(c.step(0.8, 0.01 * k).u);
+  c.reset();
+  for (int k = 0; k < 5000; ++k) ASSERT_EQ(c.step(0.8, 0.01 * k).u, first[k]) << "sample " << k;
+}
+
+TEST(ControllerTest, SaturationDoesNotLeakIntoTheObserverError) {
+  // Matched plant, no disturbance: the internal model is fed what was applied (minus M's part),
+  // so e = Y1 - Y stays zero even while the valve is held at its limits (NOTES.md anti-windup).
+  for (ControllerKind kind : {ControllerKind::Astrom, ControllerKind::Proposed}) {
+    Design d = example_c(kind);
+    d.limits = {-3.0, 3.0, 20.0};
+    Controller c(d);
+    PlantModel plant(PlantModel::zoh(d.model.rational(), d.model.dead_time_s, d.ts_s));
+    int saturated = 0;
+    double max_rate = 0.0, prev_u = 0.0;
+    for (int k = 0; k < 30000; ++k) {
+      const auto& s = c.step(k < 15000 ? 2.0 : -1.0, plant.output());  // y = 2 needs u = 6.4 > 3
+      saturated += s.saturated ? 1 : 0;
+      ASSERT_NEAR(s.e, 0.0, 1e-12) << to_string(kind) << " at " << k;
+      ASSERT_LE(s.u, 3.0);
+      ASSERT_GE(s.u, -3.0);
+      max_rate = std::max(max_rate, std::abs(s.u - prev_u) / kTs);
+      prev_u = s.u;
+      plant.update(s.u);
+    }
+    EXPECT_GT(saturated, 1000) << "the test must actually saturate";
+    EXPECT_LE(max_rate, 20.0 + 1e-9);
+  }
+}
+
+TEST(ControllerTest, BackCalculationLimitsOvershootAfterSaturation) {
+  // With back-calculation C's integrator does not wind up while the output is limited: after a
+  // step that saturates, y must settle without the long overshoot of a wound-up integrator.
+  Design d = example_c(ControllerKind::Astrom);
+  d.limits = {-10.0, 3.0, std::numeric_limits<double>::infinity()};
+  Controller c(d);
+  PlantModel plant(PlantModel::zoh(d.model.rational(), d.model.dead_time_s, d.ts_s));
+  const double r = 0.9;  // needs u = 2.9: just reachable, the transient saturates
+  double y_max = 0.0;
+  for (int k = 0; k < 40000; ++k) {
+    const double y = plant.output();
+    y_max = std::max(y_max, y);
+    plant.update(c.step(r, y).u);
+  }
+  EXPECT_LT(y_max, r * 1.02);
+  EXPECT_NEAR(plant.output(), r, 1e-3);
+}
+
+TEST(ControllerTest, RefusesTuningsThatAreNotInternallyStable) {
+  auto message_of = [](const Design& d) -> std::string {
+    try {
+      Controller c(d);
+    } catch (const std::invalid_argument& e) {
+      return e.what();
+    }
+    return "";
+  };
+  // Classic Smith predictor with an integrating model.
+  EXPECT_NE(message_of(example_a(ControllerKind::Smith)).find("not internally stable"), std::string::npos);
+  // A non-minimum-phase model: Pm^{-1} would be unstable.
+  Design nmp = example_c(ControllerKind::Proposed);
+  nmp.model = {ModelSpec::Kind::Tf, 1.0, 1.0, 0.8342, {-0.5, 1.0}, {1.0, 2.0, 1.0}};
+  EXPECT_NE(message_of(nmp).find("right half-plane"), std::string::npos);
+  // An unstable model.
+  Design unstable = example_c(ControllerKind::Astrom);
+  unstable.model = {ModelSpec::Kind::Tf, 1.0, 1.0, 0.8342, {1.0}, {1.0, -1.0}};
+  EXPECT_NE(message_of(unstable).find("unstable pole"), std::string::npos);
+  // σ not at (L + τ)/2, eq. (32).
+  Design sigma = example_c(ControllerKind::Proposed);
+  sigma.sigma_s = 1.0;
+  EXPECT_NE(message_of(sigma).find("eq. 32"), std::string::npos);
+  // 2a + b != 1.
+  Design q = example_c(ControllerKind::Proposed);
+  q.q_a = 0.3;
+  EXPECT_NE(message_of(q).find("2a + b"), std::string::npos);
+  // τ beyond the history.
+  Design tau = example_c(ControllerKind::Proposed);
+  tau.tau_s = 50.0;
+  tau.max_tau_s = 20.0;
+  EXPECT_NE(message_of(tau).find("max_tau_s"), std::string::npos);
+  // λ <= 0.
+  Design lambda = example_c(ControllerKind::Proposed);
+  lambda.lambda_s = -1.0;
+  EXPECT_NE(message_of(lambda).find("lambda"), std::string::npos);
+}
+
+TEST(ControllerTest, CertificateIsConsistentWithTheSmallGainBoundOfEquation38) {
+  // For M of eq. (14) (φ = 0) and Q F = 1 the paper bounds |H| by 1 + 2/sqrt(1 + β²ω²), eq. (37);
+  // the realized H with the real Q, F_LP and φ may exceed it by a few per cent (NOTES.md). The
+  // certificate must be finite, > 1 (H → e^{-Ls} M Pm/(1 + ...) ≈ 1 at low frequency) and < 3 + 10 %.
+  const RobustnessCertificate cert = Controller(example_a(ControllerKind::Proposed)).certificate();
+  EXPECT_GT(cert.max_abs_h, 1.0);
+  EXPECT_LT(cert.max_abs_h, 3.3);
+  EXPECT_NEAR(cert.admissible_delta, 1.0 / cert.max_abs_h, 1e-12);
+  EXPECT_GT(cert.grid_points, 1000u);
+}
+
+TEST(ControllerTest, CertificateMatchesTheMeasuredUncertaintyLoop) {
+  // H of eq. (33) is the loop seen by a multiplicative output uncertainty. Inject v at the output
+  // (y = z + v) and measure z/v: it must equal uncertainty_loop(ω).
+  const Design d = example_a(ControllerKind::Proposed);
+  for (double f : {1.0 / 18, 0.5, 1.0}) {
+    const double w = 2.0 * kPi * f;
+    Controller c(d);
+    PlantModel plant(PlantModel::zoh(d.model.rational(), d.model.dead_time_s, d.ts_s));
+    cd acc = 0.0;
+    const long settle = 90000, window = 36000;
+    for (long k = 0; k < settle + window; ++k) {
+      const double t = static_cast<double>(k) * kTs;
+      const double v = 0.1 * std::cos(w * t);
+      const double z = plant.output();
+      plant.update(c.step(0.0, z + v).u);
+      if (k >= settle) acc += z * std::polar(1.0, -w * t);
+    }
+    const cd measured = acc * (2.0 / static_cast<double>(window) / 0.1);
+    const cd expected = c.uncertainty_loop(w);
+    EXPECT_LE(std::abs(measured - expected), 1e-3 * std::abs(expected) + 1e-6) << f << " Hz";
+  }
+}
+
+}  // namespace
+}  // namespace pdr::control
