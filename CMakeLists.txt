@@ -34,5 +34,5 @@ endif()
 
 if(PDR_BUILD_BENCH)
   find_package(benchmark REQUIRED)
-  #add_subdirectory(bench)
+  add_subdirectory(bench)
 endif()
