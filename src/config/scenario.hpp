@@ -1,0 +1,56 @@
+#pragma once
+/// @file
+/// Scenario: one offline-simulation experiment (the true plant, the controller's design, the
+/// reference, the disturbance and the metric windows), as plain validated values. No YAML here:
+/// scenario_loader.hpp makes these from a file.
+
+#include <cstddef>
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "control/design.hpp"
+#include "plant/disturbance.hpp"
+
+namespace pdr::config {
+
+/// r(t) = value of the last step with at_s <= t (0 before the first).
+struct ReferenceStep {
+  double at_s = 0.0;   ///< start time, s
+  double value = 0.0;  ///< set point, plant-output units
+};
+
+/// Where the metrics are taken (half-open windows of sample instants).
+struct MetricsWindow {
+  double from_s = 0.0;         ///< ISE/IAE/ITAE over [from_s, to_s)
+  double to_s = 0.0;
+  double steady_from_s = 0.0;  ///< ripple over [steady_from_s, duration_s)
+};
+
+/// A whole experiment.
+struct Scenario {
+  std::string path;                 ///< file it was loaded from
+  std::string name;                 ///< file name without directory and extension
+  std::string description;          ///< optional free text
+  std::vector<std::string> overrides;  ///< the --set key=value strings applied, in order
+
+  double sample_rate_hz = 1000.0;   ///< 1/Ts of the simulation and of the controller
+  double duration_s = 0.0;          ///< simulated time
+  control::ModelSpec plant;         ///< the true plant P(s) e^{-Ls}, simulated by exact ZOH
+  bool model_is_plant = true;       ///< `model` absent: the controller's model equals the plant
+  std::vector<ReferenceStep> reference;  ///< ascending at_s
+  plant::Disturbance::Params disturbance;  ///< added at the plant input; ts_s set
+  /// The controller as configured: kind, ts_s, model (= the `model` key, or the plant),
+  /// λ, β, φ, τ, σ, a, b, T_F, limits, pi settings.
+  control::Design controller;
+  MetricsWindow metrics;
+
+  /// Ts = 1/sample_rate_hz.
+  double ts_s() const { return 1.0 / sample_rate_hz; }
+  /// Number of simulated samples, round(duration_s / Ts).
+  std::size_t samples() const;
+  /// r(t) from `reference`.
+  double reference_at(double t_s) const;
+};
+
+}  // namespace pdr::config
