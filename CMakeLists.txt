@@ -20,10 +20,12 @@ find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 find_package(yaml-cpp REQUIRED)
 
 add_subdirectory(src/control)
-#add_subdirectory(src/config)
+add_subdirectory(src/analysis)
+add_subdirectory(src/plant)
+add_subdirectory(src/config)
 
 if(PDR_BUILD_TOOLS)
-  #add_subdirectory(tools/offline_sim)
+  add_subdirectory(tools/offline_sim)
 endif()
 
 if(PDR_BUILD_TESTS)

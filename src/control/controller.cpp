@@ -75,7 +75,8 @@ double c_loop_spectral_radius(const IntegralFilter::Params& c, const PlantModel:
 bool Controller::uses_model_inverse() const noexcept { return kind_ != ControllerKind::Pi; }
 
 bool Controller::compensating() const noexcept {
-  return (kind_ == ControllerKind::Proposed || kind_ == ControllerKind::ProposedLag) && tuning_.compensation;
+  return (kind_ == ControllerKind::Proposed || kind_ == ControllerKind::ProposedLag) &&
+         branch_[active_].tuning.compensation;
 }
 
 Controller::Controller(const Design& design) : design_(design), kind_(design.kind) {
@@ -177,24 +178,28 @@ Controller::Controller(const Design& design) : design_(design), kind_(design.kin
   // e history, Q and the U2 path.
   const double max_tau = design.max_tau_or_default();
   require(max_tau > 0.0 && std::isfinite(max_tau), "max_tau_s must be > 0, got " + num(max_tau));
-  e_history_ = DelayLine(DelayLine::Params{max_tau, ts});
   const double max_sigma = 0.5 * (l + max_tau) + ts;
+  // e's history also feeds the warm start: τ plus kWarmTerms comb periods 2σ, plus a chunk.
+  e_history_ = DelayLine(DelayLine::Params{max_tau + kWarmTerms * 2.0 * max_sigma + (kWarmChunk + 4) * ts, ts});
   const double sigma = design.sigma_or_default();
   const bool proposed = kind_ == ControllerKind::Proposed || kind_ == ControllerKind::ProposedLag;
   // Built with a placeholder σ; the real one is checked by validate_tuning() below, which names τ.
-  q_ = CombFilter(CombFilter::Params{0.25, 0.5, max_sigma, max_sigma, ts});
-  if (uses_model_inverse()) {
-    inverse_ = LinearFilter(LinearFilter::tustin(inverse_path(pm, design.lowpass_time_constant_s,
-                                                              gamma_s_ > 0.0 ? gamma_s_ : 2.0 * ts), ts));
-    summary_.inverse = inverse_path(pm, design.lowpass_time_constant_s, gamma_s_ > 0.0 ? gamma_s_ : 2.0 * ts).to_string();
-  } else {
-    inverse_ = LinearFilter(LinearFilter::gain(0.0, ts));
+  for (Branch& b : branch_) {
+    b.q = CombFilter(CombFilter::Params{0.25, 0.5, max_sigma, max_sigma, ts});
+    if (uses_model_inverse()) {
+      const TransferFunction inv = inverse_path(pm, design.lowpass_time_constant_s, gamma_s_ > 0.0 ? gamma_s_ : 2.0 * ts);
+      b.inverse = LinearFilter(LinearFilter::tustin(inv, ts));
+      summary_.inverse = inv.to_string();
+    } else {
+      b.inverse = LinearFilter(LinearFilter::gain(0.0, ts));
+    }
   }
   sat_ = Saturation(Saturation::Params{design.limits.u_min, design.limits.u_max, design.limits.rate_max_per_s, ts});
 
   Tuning t{proposed, design.tau_s, sigma, design.q_a, design.q_b};
-  if (proposed) validate_tuning(t);
-  else t = Tuning{false, 0.0, q_.params().sigma_s, design.q_a, design.q_b};
+  if (proposed && std::isnan(design.tau_s)) t = Tuning{false, 0.0, 0.0, design.q_a, design.q_b};  // auto: off until identified
+  else if (proposed) validate_tuning(t);
+  else t = Tuning{false, 0.0, 0.0, 0.25, 0.5};
   set_tuning(t);
   check_internal_stability();
   reset();
@@ -205,32 +210,81 @@ void Controller::validate_tuning(const Tuning& t) const {
   const double l = design_.model.dead_time_s;
   require(std::isfinite(t.tau_s) && t.tau_s >= ts,
           "tau_s must be >= one sample (" + num(ts) + " s), got " + num(t.tau_s));
-  require(t.tau_s <= e_history_.max_delay_samples() * ts,
-          "tau_s " + num(t.tau_s) + " exceeds the e history of " + num(e_history_.max_delay_samples() * ts) +
-              " s (raise max_tau_s)");
+  require(t.tau_s <= design_.max_tau_or_default(),
+          "tau_s " + num(t.tau_s) + " exceeds max_tau_s = " + num(design_.max_tau_or_default()) +
+              " s, the size of the e history (raise max_tau_s)");
   if (kind_ == ControllerKind::ProposedLag)
     require(t.tau_s - design_.lowpass_time_constant_s >= 0.0,
             "proposed-lag needs tau_s >= lowpass_time_constant_s (" + num(design_.lowpass_time_constant_s) +
                 " s), got " + num(t.tau_s));
-  CombFilter::validate(CombFilter::Params{t.q_a, t.q_b, t.sigma_s, q_.params().max_sigma_s, ts});
+  if (!t.compensation && t.tau_s == 0.0) return;  // "off" needs no valid τ
+  CombFilter::validate(CombFilter::Params{t.q_a, t.q_b, t.sigma_s, branch_[0].q.params().max_sigma_s, ts});
   // Q's peaks must sit on the harmonics e^{-(L+τ)s} cancels, eq. (32), to within one sample.
   require(std::abs(2.0 * t.sigma_s - (l + t.tau_s)) <= ts + 1e-12,
           "sigma_s " + num(t.sigma_s) + " must equal (L + tau)/2 = " + num(0.5 * (l + t.tau_s)) + " (eq. 32)");
 }
 
-void Controller::set_tuning(const Tuning& t) noexcept {
-  tuning_ = t;
+void Controller::configure(Branch& b, const Tuning& t) noexcept {
   const double ts = design_.ts_s;
-  tau_samples_ = t.tau_s / ts;
-  tau_u2_samples_ = kind_ == ControllerKind::ProposedLag ? (t.tau_s - design_.lowpass_time_constant_s) / ts
-                                                          : tau_samples_;
-  CombFilter::Params qp = q_.params();
-  qp.a = t.q_a;
-  qp.b = t.q_b;
-  qp.sigma_s = t.sigma_s;
-  q_.set_params(qp);
+  b.tuning = t;
+  b.tau_samples = t.tau_s / ts;
+  b.tau_u2_samples =
+      kind_ == ControllerKind::ProposedLag ? (t.tau_s - design_.lowpass_time_constant_s) / ts : b.tau_samples;
+  if (t.compensation || t.sigma_s > 0.0) {
+    CombFilter::Params qp = b.q.params();
+    qp.a = t.q_a;
+    qp.b = t.q_b;
+    qp.sigma_s = t.sigma_s;
+    b.q.set_params(qp);
+  }
+  b.q.reset();
+  b.inverse.reset();
+}
+
+void Controller::set_tuning(const Tuning& t) noexcept {
+  phase_ = Phase::Steady;
+  configure(branch_[active_], t);
   summary_.tau_s = t.tau_s;
   summary_.sigma_s = t.sigma_s;
+}
+
+bool Controller::request_tuning(const Tuning& t, double fade_s) noexcept {
+  if (phase_ != Phase::Steady) return false;
+  if (!(kind_ == ControllerKind::Proposed || kind_ == ControllerKind::ProposedLag)) return false;
+  Branch& shadow = branch_[1 - active_];
+  configure(shadow, t);
+  const double ts = design_.ts_s;
+  const auto fade_samples = std::max(1.0, std::round(fade_s / ts));
+  fade_step_ = 1.0 / fade_samples;
+  fade_alpha_ = 0.0;
+  if (t.compensation) {
+    const double n = 2.0 * t.sigma_s / ts;
+    fill_behind_ = static_cast<long>(std::ceil(n)) + 2;  // the history the comb reads, and a spare
+    preroll_left_ = static_cast<long>(std::ceil(5.0 * design_.lowpass_time_constant_s / ts));
+    phase_ = Phase::Filling;
+  } else {
+    phase_ = Phase::Fading;  // the shadow is "off": nothing to warm up
+  }
+  return true;
+}
+
+bool Controller::fill_shadow() noexcept {
+  // w(j) = Σ_{m<M} b^{2m} x(j - mN), x(j') = e(j' - τ_U2): the comb's state as if it had always
+  // run with the new σ (truncation error b^{2M}).
+  Branch& s = branch_[1 - active_];
+  const double n = 2.0 * s.tuning.sigma_s / design_.ts_s;
+  const double b2 = s.tuning.q_b * s.tuning.q_b;
+  ++fill_behind_;  // one sample has passed since the last call
+  for (int done = 0; done < kWarmChunk && fill_behind_ > 0; ++done) {
+    --fill_behind_;
+    double w = 0.0, weight = 1.0;
+    for (int m = 0; m < kWarmTerms && weight > 1e-12; ++m) {
+      w += weight * e_history_.read(static_cast<double>(fill_behind_) + m * n + s.tau_u2_samples);
+      weight *= b2;
+    }
+    s.q.prime(w);
+  }
+  return fill_behind_ == 0;
 }
 
 void Controller::check_internal_stability() {
@@ -269,10 +323,10 @@ void Controller::check_internal_stability() {
     require(rho_m < 1.0, "not internally stable: M's rational part has a pole of modulus " + num(rho_m));
   }
   if (uses_model_inverse()) {
-    const double rho_inv = spectral_radius(matrix_of(inverse_.params()));
+    const double rho_inv = spectral_radius(matrix_of(branch_[0].inverse.params()));
     require(rho_inv < 1.0, "not internally stable: Pm^{-1} F_LP has a pole of modulus " + num(rho_inv));
     if (kind_ == ControllerKind::Proposed || kind_ == ControllerKind::ProposedLag)
-      summary_.checks.push_back("U2 path: Q (b = " + num(tuning_.q_b) + " < 1) and Pm^{-1} F_LP (spectral radius " +
+      summary_.checks.push_back("U2 path: Q (b = " + num(tuning().q_b) + " < 1) and Pm^{-1} F_LP (spectral radius " +
                                 num(rho_inv) + ") stable; with P = Pm e^{-Ls}, e does not depend on u_1, u_2, so "
                                 "y_3 closes no new loop");
   }
@@ -284,8 +338,11 @@ void Controller::reset() noexcept {
   e_history_.reset();
   c_.reset();
   m_.reset();
-  q_.reset();
-  inverse_.reset();
+  for (Branch& b : branch_) {
+    b.q.reset();
+    b.inverse.reset();
+  }
+  phase_ = Phase::Steady;
   sat_.reset(std::clamp(0.0, design_.limits.u_min, design_.limits.u_max));
   sig_ = Signals{};
 }
@@ -298,8 +355,43 @@ const Controller::Signals& Controller::step(double r, double y) noexcept {
   s.y_1 = y_1_.output();
   s.e = s.y_1 - y;
   e_history_.push(s.e);
-  const bool comp = compensating();
-  s.y_3 = comp ? e_history_.read(tau_samples_) : 0.0;
+  // The U2 path: the active branch, and during a switch the shadow branch cross-faded in.
+  Branch& a = branch_[active_];
+  const bool proposed = kind_ == ControllerKind::Proposed || kind_ == ControllerKind::ProposedLag;
+  double y_3 = 0.0, q = 0.0, u_2 = 0.0;
+  if (proposed && a.tuning.compensation) {
+    y_3 = e_history_.read(a.tau_samples);
+    q = a.q.step(kind_ == ControllerKind::ProposedLag ? e_history_.read(a.tau_u2_samples) : y_3);
+    u_2 = a.inverse.step(q);
+  }
+  if (phase_ != Phase::Steady) {
+    Branch& b = branch_[1 - active_];
+    if (phase_ == Phase::Filling) {
+      if (fill_shadow()) phase_ = preroll_left_ > 0 ? Phase::Preroll : Phase::Fading;
+    } else {
+      double y_3s = 0.0, u_2s = 0.0, qs = 0.0;
+      if (b.tuning.compensation) {
+        y_3s = e_history_.read(b.tau_samples);
+        qs = b.q.step(kind_ == ControllerKind::ProposedLag ? e_history_.read(b.tau_u2_samples) : y_3s);
+        u_2s = b.inverse.step(qs);
+      }
+      if (phase_ == Phase::Preroll) {
+        if (--preroll_left_ <= 0) phase_ = Phase::Fading;
+      } else {
+        fade_alpha_ = std::min(1.0, fade_alpha_ + fade_step_);
+        y_3 = (1.0 - fade_alpha_) * y_3 + fade_alpha_ * y_3s;
+        q = (1.0 - fade_alpha_) * q + fade_alpha_ * qs;
+        u_2 = (1.0 - fade_alpha_) * u_2 + fade_alpha_ * u_2s;
+        if (fade_alpha_ >= 1.0) {
+          active_ = 1 - active_;
+          phase_ = Phase::Steady;
+          summary_.tau_s = b.tuning.tau_s;
+          summary_.sigma_s = b.tuning.sigma_s;
+        }
+      }
+    }
+  }
+  s.y_3 = y_3;
 
   double v_c = 0.0;  // C's input
   switch (kind_) {
@@ -311,14 +403,8 @@ const Controller::Signals& Controller::step(double r, double y) noexcept {
   }
   s.u_1 = c_.output(v_c);
   s.u_m = with_m_ ? m_.output(s.e) : 0.0;
-  if (comp) {
-    const double y_3_u2 = kind_ == ControllerKind::ProposedLag ? e_history_.read(tau_u2_samples_) : s.y_3;
-    s.q = q_.step(y_3_u2);
-    s.u_2 = inverse_.step(s.q);
-  } else {
-    s.q = 0.0;
-    s.u_2 = 0.0;
-  }
+  s.q = q;
+  s.u_2 = u_2;
   s.u_requested = s.u_1 + s.u_m + s.u_2;
 
   // Limits: u_1 + u_m first, u_2 in the headroom that is left (NOTES.md, anti-windup).
@@ -343,11 +429,11 @@ const Controller::Signals& Controller::step(double r, double y) noexcept {
 std::complex<double> Controller::m_response(double w) const { return m_.frequency_response(w); }
 
 std::complex<double> Controller::tau_response(double w) const {
-  return DelayLine::frequency_response(tau_samples_, w, design_.ts_s);
+  return DelayLine::frequency_response(branch_[active_].tau_samples, w, design_.ts_s);
 }
 
 std::complex<double> Controller::u2_tap_response(double w) const {
-  return DelayLine::frequency_response(tau_u2_samples_, w, design_.ts_s);
+  return DelayLine::frequency_response(branch_[active_].tau_u2_samples, w, design_.ts_s);
 }
 
 std::complex<double> Controller::uncertainty_loop(double w) const {
@@ -363,7 +449,7 @@ std::complex<double> Controller::uncertainty_loop(double w) const {
     case ControllerKind::Proposed:
     case ControllerKind::ProposedLag: {
       const std::complex<double> m = m_response(w);
-      if (!tuning_.compensation) return -p0 * m / (1.0 + p0 * m);
+      if (!tuning().compensation) return -p0 * m / (1.0 + p0 * m);
       const std::complex<double> forward =
           (tau_response(w) * c + u2_tap_response(w) * q_response(w) * inverse_response(w)) /
           (1.0 + c * model_response(w));
@@ -375,7 +461,7 @@ std::complex<double> Controller::uncertainty_loop(double w) const {
 
 RobustnessCertificate Controller::certificate() const {
   const double l = design_.model.dead_time_s;
-  const double period = compensating() ? l + tuning_.tau_s : std::max(l, design_.ts_s);
+  const double period = compensating() ? l + tuning().tau_s : std::max(l, design_.ts_s);
   return certify([this](double w) { return uncertainty_loop(w); }, 2.0 * std::numbers::pi / period,
                  std::numbers::pi / design_.ts_s);
 }

@@ -34,6 +34,7 @@
 ///   Y/R = Pm C e^{-Ls}/(Pm C + 1)                                                        (6)
 ///   Y/D = [1 - Q F_LP e^{-(τ+L)s} + C Pm (1 - e^{-(τ+L)s})]/(Pm C + 1) · Pm e^{-Ls}/(Pm M e^{-Ls} + 1)  (7, corrected)
 
+#include <array>
 #include <complex>
 #include <string>
 #include <type_traits>
@@ -104,10 +105,23 @@ class Controller {
   /// Checks a tuning against this controller's buffers. Non-RT.
   /// @throws std::invalid_argument naming the parameter.
   void validate_tuning(const Tuning& t) const;
-  /// Applies a validated tuning at a cycle boundary (abruptly; the bumpless switch is the
-  /// retuner's job). RT-safe: wait-free.
+  /// Applies a validated tuning at once, with fresh U2-path state (start-up, tests). RT-safe: wait-free.
   void set_tuning(const Tuning& t) noexcept;
-  const Tuning& tuning() const noexcept { return tuning_; }
+  /// Starts a bumpless switch to a validated tuning (NOTES.md): a shadow branch with the new τ, σ
+  /// is warm-started from the stored e history (its comb's w history is rebuilt from the truncated
+  /// sum w(j) = Σ_m b^{2m} x(j - mN), kWarmChunk values per sample), pre-rolled for 5 T_F so that
+  /// Pm^{-1} F_LP settles, then y_3 and u_2 are cross-faded linearly over fade_s and the shadow
+  /// becomes the active branch. Returns false (and changes nothing) while a switch is running.
+  /// RT-safe: wait-free (bounded work per sample).
+  [[nodiscard]] bool request_tuning(const Tuning& t, double fade_s) noexcept;
+  /// True from request_tuning() until the cross-fade has completed. RT-safe: wait-free.
+  bool transition_active() const noexcept { return phase_ != Phase::Steady; }
+  /// The active tuning (the old one until a switch completes).
+  const Tuning& tuning() const noexcept { return branch_[active_].tuning; }
+  /// History values the warm start rebuilds per sample (bounds its cost to ~8 interpolated reads each).
+  static constexpr int kWarmChunk = 256;
+  /// Terms of the truncated comb sum; e's history is sized for them.
+  static constexpr int kWarmTerms = 8;
   const Design& design() const noexcept { return design_; }
   const Summary& summary() const noexcept { return summary_; }
   const Signals& signals() const noexcept { return sig_; }
@@ -115,8 +129,8 @@ class Controller {
   /// Frequency responses of the blocks as realized (discrete, at e^{jωTs}). Non-RT.
   std::complex<double> c_response(double w) const { return c_.frequency_response(w); }
   std::complex<double> m_response(double w) const;
-  std::complex<double> q_response(double w) const { return q_.frequency_response(w); }
-  std::complex<double> inverse_response(double w) const { return inverse_.frequency_response(w); }
+  std::complex<double> q_response(double w) const { return branch_[active_].q.frequency_response(w); }
+  std::complex<double> inverse_response(double w) const { return branch_[active_].inverse.frequency_response(w); }
   std::complex<double> model_response(double w) const { return y_m_.frequency_response(w); }
   std::complex<double> delayed_model_response(double w) const { return y_1_.frequency_response(w); }
   /// e^{-τs} as read (with interpolation), and the U2 path's tap.
@@ -134,14 +148,32 @@ class Controller {
   bool compensating() const noexcept;
   void check_internal_stability();
 
+  /// One U2 path: the taps of e^{-τs}, its comb and its Pm^{-1} F_LP. Two exist, so a retune can
+  /// build the new one while the old one runs.
+  struct Branch {
+    Tuning tuning{};
+    double tau_samples = 0.0;
+    double tau_u2_samples = 0.0;
+    CombFilter q;
+    LinearFilter inverse;
+  };
+  enum class Phase { Steady, Filling, Preroll, Fading };
+
+  void configure(Branch& b, const Tuning& t) noexcept;
+  bool fill_shadow() noexcept;
+
   Design design_;
-  Tuning tuning_{};
   Summary summary_{};
   Signals sig_{};
   ControllerKind kind_;
-  double tau_samples_ = 0.0;
-  double tau_u2_samples_ = 0.0;
   double gamma_s_ = 0.0;
+  std::array<Branch, 2> branch_{};
+  int active_ = 0;
+  Phase phase_ = Phase::Steady;
+  long fill_behind_ = 0;      ///< the next w to rebuild is w(k - fill_behind_)
+  long preroll_left_ = 0;     ///< samples of pre-roll left
+  double fade_alpha_ = 0.0;   ///< 0 = old branch, 1 = new
+  double fade_step_ = 0.0;    ///< α increment per sample
   bool with_m_ = false;
   TransferFunction c_tf_;
 
@@ -150,8 +182,6 @@ class Controller {
   DelayLine e_history_;  ///< e, read at τ (and at τ - T_F)
   IntegralFilter c_;     ///< C
   Stabilizer m_;         ///< M
-  CombFilter q_;         ///< Q
-  LinearFilter inverse_; ///< Pm^{-1} F_LP
   Saturation sat_;
 };
 

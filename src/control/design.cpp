@@ -62,7 +62,8 @@ std::string ModelSpec::to_string() const {
 
 double Design::max_tau_or_default() const {
   if (!std::isnan(max_tau_s)) return max_tau_s;
-  return std::max({2.0 * (model.dead_time_s + tau_s), 10.0, tau_s + 1.0});
+  const double tau = std::isnan(tau_s) ? 0.0 : tau_s;  // NaN: τ found online ("auto")
+  return std::max({2.0 * (model.dead_time_s + tau), 10.0, tau + 1.0});
 }
 
 }  // namespace pdr::control

@@ -71,7 +71,7 @@ struct Design {
   double lambda_s = 0.5;               ///< λ: C = Pm^{-1}/(λs), eq. (9)
   double beta_s = 1.0;                 ///< β of M, eq. (14)
   double phi_s = 0.5;                  ///< φ of M, eq. (16)
-  double tau_s = 0.0;                  ///< τ, the additional delay e^{-τs}
+  double tau_s = 0.0;                  ///< τ, the additional delay e^{-τs}; NaN = auto (found online)
   double sigma_s = std::numeric_limits<double>::quiet_NaN();  ///< σ of Q; NaN = (L + τ)/2, eq. (32)
   double q_a = 0.25;                   ///< a of Q, eq. (29)
   double q_b = 0.5;                    ///< b of Q, eq. (29); 2a + b = 1
@@ -82,7 +82,9 @@ struct Design {
   PiSettings pi;
 
   /// σ actually used.
-  double sigma_or_default() const { return std::isnan(sigma_s) ? 0.5 * (model.dead_time_s + tau_s) : sigma_s; }
+  double sigma_or_default() const {
+    return std::isnan(sigma_s) ? (std::isnan(tau_s) ? 0.0 : 0.5 * (model.dead_time_s + tau_s)) : sigma_s;
+  }
   /// τ capacity actually used.
   double max_tau_or_default() const;
 };
