@@ -384,5 +384,80 @@ TEST(ControllerTest, CertificateMatchesTheMeasuredUncertaintyLoop) {
   }
 }
 
+// Runs (c) with a gear disturbance whose fundamental jumps from 0.23 to 0.31 Hz at 60 s; at 150 s
+// the tuning is switched to τ(0.31 Hz), abruptly or bumplessly. Returns {max |Δu| over the 20 s
+// before the switch, max |Δu| over the 10 s after it, ripple RMS of the last 30 s}.
+struct SwitchRun {
+  double du_steady = 0.0, du_switch = 0.0, ripple = 0.0;
+};
+SwitchRun run_switch(bool bumpless) {
+  Design d = example_c(ControllerKind::Proposed);
+  Controller c(d);
+  PlantModel plant(PlantModel::zoh(d.model.rational(), d.model.dead_time_s, d.ts_s));
+  const double tau_new = 1.0 / 0.31 - d.model.dead_time_s;
+  const Controller::Tuning next{true, tau_new, 0.5 * (d.model.dead_time_s + tau_new), 0.25, 0.5};
+  c.validate_tuning(next);
+  SwitchRun out;
+  double phase = 0.0, u_prev = 0.0, se = 0.0;
+  long n = 0;
+  for (long k = 0; k < 240000; ++k) {
+    const double t = static_cast<double>(k) * kTs;
+    phase += 2.0 * kPi * (t < 60.0 ? 0.23 : 0.31) * kTs;
+    const double dist = 0.5 * std::sin(phase) + 0.25 * std::sin(2.0 * phase + 0.3);
+    if (k == 150000) {
+      if (bumpless) EXPECT_TRUE(c.request_tuning(next, 2.0));
+      else c.set_tuning(next);
+    }
+    const double y = plant.output();
+    const double u = c.step(0.8, y).u;
+    plant.update(u + dist);
+    const double du = std::abs(u - u_prev);
+    u_prev = u;
+    if (t >= 130.0 && t < 150.0) out.du_steady = std::max(out.du_steady, du);
+    if (t >= 150.0 && t < 160.0) out.du_switch = std::max(out.du_switch, du);
+    if (t >= 210.0) {
+      se += (0.8 - y) * (0.8 - y);
+      ++n;
+    }
+  }
+  out.ripple = std::sqrt(se / static_cast<double>(n));
+  return out;
+}
+
+TEST(ControllerTest, RetuneIsBumpless) {
+  // Issue 3: the retune bump (max |Δu| per sample during a switch) stays within 2x its steady value.
+  const SwitchRun abrupt = run_switch(false);
+  const SwitchRun smooth = run_switch(true);
+  EXPECT_GT(abrupt.du_switch, 2.0 * abrupt.du_steady) << "an abrupt switch must bump, or this test proves nothing";
+  EXPECT_LE(smooth.du_switch, 2.0 * smooth.du_steady)
+      << "bumpless: " << smooth.du_switch << " vs steady " << smooth.du_steady;
+  // And after it the new tuning rejects the new period as well as the abrupt switch does.
+  EXPECT_LT(smooth.ripple, 1.05 * abrupt.ripple);
+}
+
+TEST(ControllerTest, RequestTuningIsRefusedWhileASwitchRuns) {
+  Controller c(example_c(ControllerKind::Proposed));
+  const Controller::Tuning t = c.tuning();
+  ASSERT_TRUE(c.request_tuning(t, 1.0));
+  EXPECT_TRUE(c.transition_active());
+  EXPECT_FALSE(c.request_tuning(t, 1.0));
+  for (int k = 0; k < 3000 && c.transition_active(); ++k) c.step(0.0, 0.0);
+  EXPECT_FALSE(c.transition_active());
+  EXPECT_TRUE(c.request_tuning(t, 1.0));
+}
+
+TEST(ControllerTest, BumplessSwitchDoesNotAllocate) {
+  Controller c(example_c(ControllerKind::Proposed));
+  Controller::Tuning t = c.tuning();
+  t.tau_s = 1.0 / 0.31 - 0.8342;
+  t.sigma_s = 0.5 / 0.31;
+  c.validate_tuning(t);
+  pdr::test::AllocationCounter counter;
+  ASSERT_TRUE(c.request_tuning(t, 1.0));
+  for (int k = 0; k < 5000; ++k) c.step(0.8, 0.1 * std::sin(0.001 * k));
+  EXPECT_EQ(counter.allocations(), 0u);
+  EXPECT_FALSE(c.transition_active());
+}
+
 }  // namespace
 }  // namespace pdr::control
