@@ -349,6 +349,17 @@ void Controller::reset() noexcept {
 
 const Controller::Signals& Controller::step(double r, double y) noexcept {
   Signals& s = sig_;
+  if (!std::isfinite(r) || !std::isfinite(y)) [[unlikely]] {
+    // A non-finite input must not poison any state: hold the applied command, keep the models
+    // and e's history running on what the plant is getting, and report it.
+    s.input_rejected = true;
+    const double u_model = kind_ == ControllerKind::Pi ? s.u : s.u - s.u_m;
+    y_m_.update(u_model);
+    y_1_.update(u_model);
+    e_history_.push(s.e);
+    return s;
+  }
+  s.input_rejected = false;
   s.r = r;
   s.y = y;
   s.y_m = y_m_.output();

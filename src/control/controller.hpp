@@ -73,6 +73,8 @@ class Controller {
     double u_requested = 0.0;  ///< u_1 + u_m + u_2 before limits
     double u = 0.0;            ///< applied command
     bool saturated = false;
+    bool input_rejected = false;  ///< r or y was not finite: u held; only the models and e's history advanced
+
   };
   static_assert(std::is_trivially_copyable_v<Signals>);
 
@@ -95,8 +97,10 @@ class Controller {
   /// @throws std::invalid_argument naming the parameter and why (including "not internally stable").
   explicit Controller(const Design& design);
 
-  /// One sample: reads r(k), y(k), returns u(k) and every internal signal. RT-safe: wait-free,
-  /// no allocation, deterministic.
+  /// One sample: reads r(k), y(k), returns u(k) and every internal signal. A non-finite r or y
+  /// is rejected (Signals::input_rejected): u is held and no controller state absorbs it; the
+  /// caller decides when a run of rejections becomes a fault. RT-safe: wait-free, no allocation,
+  /// deterministic.
   const Signals& step(double r, double y) noexcept;
 
   /// Zero state (plant at rest). RT-safe: wait-free.

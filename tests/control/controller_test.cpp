@@ -435,6 +435,31 @@ TEST(ControllerTest, RetuneIsBumpless) {
   EXPECT_LT(smooth.ripple, 1.05 * abrupt.ripple);
 }
 
+TEST(ControllerTest, NonFiniteMeasurementIsRejectedWithoutPoisoningTheState) {
+  for (ControllerKind kind : kAllControllerKinds) {
+    const Design d = example_c(kind);
+    Controller a(d), b(d);
+    PlantModel pa(PlantModel::zoh(d.model.rational(), d.model.dead_time_s, d.ts_s));
+    PlantModel pb(PlantModel::zoh(d.model.rational(), d.model.dead_time_s, d.ts_s));
+    double held = 0.0;
+    for (int k = 0; k < 20000; ++k) {
+      const bool bad = k >= 5000 && k < 5010;  // ten NaN/Inf readings
+      const double ya = pa.output();
+      const auto& sa = a.step(0.8, bad ? (k % 2 ? std::nan("") : INFINITY) : ya);
+      if (k == 4999) held = sa.u;
+      if (bad) {
+        ASSERT_TRUE(sa.input_rejected) << to_string(kind);
+        ASSERT_EQ(sa.u, held) << to_string(kind) << ": the command is held";
+      }
+      ASSERT_TRUE(std::isfinite(sa.u)) << to_string(kind) << " at " << k;
+      pa.update(sa.u);
+      pb.update(b.step(0.8, pb.output()).u);
+    }
+    // After the burst the loop is back on its set-point, like an undisturbed twin.
+    EXPECT_NEAR(pa.output(), pb.output(), 1e-3) << to_string(kind);
+  }
+}
+
 TEST(ControllerTest, RequestTuningIsRefusedWhileASwitchRuns) {
   Controller c(example_c(ControllerKind::Proposed));
   const Controller::Tuning t = c.tuning();
