@@ -13,17 +13,19 @@ void CombFilter::validate(const Params& p) {
                                 ", b = " + std::to_string(p.b));
   if (!(p.b >= 0.0 && p.b < 1.0))
     throw std::invalid_argument("Q: b must be in [0, 1) for a stable comb, got " + std::to_string(p.b));
+  if (!(p.max_sigma_s >= 0.0) || !std::isfinite(p.max_sigma_s))
+    throw std::invalid_argument("Q: max_sigma_s must be >= 0 and finite, got " + std::to_string(p.max_sigma_s));
   if (!(p.sigma_s >= 0.5 * p.ts_s) || !std::isfinite(p.sigma_s))
     throw std::invalid_argument("Q: sigma_s must be >= Ts/2 (the comb needs 2σ >= one sample), got " +
                                 std::to_string(p.sigma_s));
   if (!(p.sigma_s <= p.max_sigma_s))
-    throw std::invalid_argument("Q: sigma_s " + std::to_string(p.sigma_s) + " exceeds the buffer's " +
+    throw std::invalid_argument("Q: sigma_s " + std::to_string(p.sigma_s) + " exceeds the buffer's max_sigma_s " +
                                 std::to_string(p.max_sigma_s) + " s");
 }
 
+// Validated before the history is sized, so that errors name Q's parameters, not DelayLine's.
 CombFilter::CombFilter(const Params& params)
-    : w_(DelayLine::Params{2.0 * params.max_sigma_s, params.ts_s}) {
-  validate(params);
+    : w_((validate(params), DelayLine::Params{2.0 * params.max_sigma_s, params.ts_s})) {
   set_params(params);
 }
 

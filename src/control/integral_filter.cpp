@@ -29,7 +29,9 @@ void IntegralFilter::preset(double v, double y) {
 
 std::complex<double> IntegralFilter::frequency_response(double omega_rad_s) const {
   const std::complex<double> z = std::polar(1.0, omega_rad_s * p_.ts_s);
-  return p_.k_i * (p_.ts_s / 2.0) * (z + 1.0) / (z - 1.0) + rest_.frequency_response(omega_rad_s);
+  const std::complex<double> rest = rest_.frequency_response(omega_rad_s);
+  if (p_.k_i == 0.0) return rest;  // else 0 · (z+1)/(z-1) is NaN at z = 1
+  return p_.k_i * (p_.ts_s / 2.0) * (z + 1.0) / (z - 1.0) + rest;
 }
 
 }  // namespace pdr::control

@@ -21,19 +21,25 @@ PlantModel::Params PlantModel::zoh(const TransferFunction& g, double dead_time_s
   return p;
 }
 
-PlantModel::PlantModel(const Params& params)
-    : p_(params), u_(DelayLine::Params{(params.d + 1) * params.ts_s, params.ts_s}) {
-  if (p_.n < 1 || p_.n > kMaxOrder) throw std::invalid_argument("PlantModel: state dimension out of range");
-  if (!(p_.ts_s > 0.0)) throw std::invalid_argument("PlantModel: sample time must be > 0");
-  if (p_.d < 0 || !(p_.theta_s >= 0.0) || !(p_.theta_s < p_.ts_s))
+namespace {
+// Checked before the input history is sized from d, so that errors name these parameters.
+const PlantModel::Params& checked(const PlantModel::Params& p) {
+  if (p.n < 1 || p.n > kMaxOrder) throw std::invalid_argument("PlantModel: state dimension out of range");
+  if (!(p.ts_s > 0.0)) throw std::invalid_argument("PlantModel: sample time must be > 0");
+  if (p.d < 0 || !(p.theta_s >= 0.0) || !(p.theta_s < p.ts_s))
     throw std::invalid_argument("PlantModel: dead time split d, theta out of range");
   bool finite = true;
-  for (double v : p_.phi) finite = finite && std::isfinite(v);
-  for (double v : p_.gamma0) finite = finite && std::isfinite(v);
-  for (double v : p_.gamma1) finite = finite && std::isfinite(v);
-  for (double v : p_.c) finite = finite && std::isfinite(v);
+  for (double v : p.phi) finite = finite && std::isfinite(v);
+  for (double v : p.gamma0) finite = finite && std::isfinite(v);
+  for (double v : p.gamma1) finite = finite && std::isfinite(v);
+  for (double v : p.c) finite = finite && std::isfinite(v);
   if (!finite) throw std::invalid_argument("PlantModel: coefficients must be finite");
+  return p;
 }
+}  // namespace
+
+PlantModel::PlantModel(const Params& params)
+    : p_(checked(params)), u_(DelayLine::Params{(params.d + 1.0) * params.ts_s, params.ts_s}) {}
 
 std::complex<double> PlantModel::frequency_response(double omega_rad_s) const {
   const std::complex<double> z = std::polar(1.0, omega_rad_s * p_.ts_s);

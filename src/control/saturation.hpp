@@ -5,8 +5,14 @@
 ///   window(k) = [max(u_min, u(k-1) - r Ts), min(u_max, u(k-1) + r Ts)]
 ///   u(k)      = clamp(u_c(k), window(k))
 ///
+/// The output limits are hard: if u(k-1) lies outside them (reset() to such a command) the
+/// window collapses onto the nearest limit rather than letting the rate limit hold u outside.
+/// A NaN command holds u(k-1) (it never reaches the valve nor the state); reset(NaN) starts
+/// from clamp(0, u_min, u_max) as the constructor does.
+///
 /// Ports: u_c (requested command), u (applied command), both in command units (e.g. % spool).
 
+#include <cmath>
 #include <limits>
 #include <type_traits>
 
@@ -33,19 +39,23 @@ class Saturation {
 
   /// The interval the command may take this sample. RT-safe: wait-free.
   Window window() const noexcept {
-    return {max(p_.u_min, u_prev_ - p_.rate_max_per_s * p_.ts_s),
-            min(p_.u_max, u_prev_ + p_.rate_max_per_s * p_.ts_s)};
+    const double lo = max(p_.u_min, u_prev_ - p_.rate_max_per_s * p_.ts_s);
+    const double hi = min(p_.u_max, u_prev_ + p_.rate_max_per_s * p_.ts_s);
+    return {min(lo, p_.u_max), max(hi, p_.u_min)};  // output limits win over the rate limit
   }
-  /// Clamps into window() and remembers the result. RT-safe: wait-free.
+  /// Clamps into window() and remembers the result; a NaN command holds u(k-1). RT-safe: wait-free.
   double apply(double u_c) noexcept {
     const Window w = window();
+    if (std::isnan(u_c)) u_c = u_prev_;
     u_prev_ = u_c < w.lo ? w.lo : (u_c > w.hi ? w.hi : u_c);
     return u_prev_;
   }
   /// Last applied command (u(k-1) before apply()). RT-safe: wait-free.
   double last() const noexcept { return u_prev_; }
   /// Sets u(k-1) (bumpless start from a known command). RT-safe: wait-free.
-  void reset(double u_prev = 0.0) noexcept { u_prev_ = u_prev; }
+  void reset(double u_prev = 0.0) noexcept {
+    u_prev_ = std::isnan(u_prev) ? (p_.u_min > 0.0 ? p_.u_min : (p_.u_max < 0.0 ? p_.u_max : 0.0)) : u_prev;
+  }
   const Params& params() const noexcept { return p_; }
 
  private:

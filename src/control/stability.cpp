@@ -3,7 +3,9 @@
 #include <algorithm>
 #include <cmath>
 #include <numbers>
+#include <limits>
 #include <stdexcept>
+#include <vector>
 
 namespace pdr::control {
 
@@ -93,21 +95,53 @@ int count_rhp_zeros(const Polynomial& p_in, const Polynomial& q_in, double l) {
 
 RobustnessCertificate certify(const std::function<std::complex<double>(double)>& h, double ripple_rad_s,
                               double omega_max_rad_s) {
+  // A coarse scan (8 points per ripple period from 1 rad/s to Nyquist, log-spaced below) finds
+  // every local maximum; each one within 80 % of the largest is then refined by golden section
+  // inside its bracket, so a peak between two grid points is not missed.
   RobustnessCertificate c;
-  auto visit = [&](double w) {
-    const double a = std::abs(h(w));
-    ++c.grid_points;
-    if (a > c.max_abs_h) {
-      c.max_abs_h = a;
-      c.omega_at_max_rad_s = w;
-    }
+  std::vector<double> w, a;
+  auto visit = [&](double x) {
+    w.push_back(x);
+    a.push_back(std::abs(h(x)));
   };
-  for (double w = 1e-4; w < std::min(1.0, omega_max_rad_s); w *= 1.02) visit(w);
-  // Linear part: 32 points per ripple period, capped at 100k points; then log to Nyquist.
-  const double step = ripple_rad_s > 0.0 ? ripple_rad_s / 32.0 : 0.01;
-  const double linear_end = std::min(omega_max_rad_s, std::max(1.0, step * 1e5));
-  for (double w = 1.0; w < linear_end; w += step) visit(w);
-  for (double w = linear_end; w <= omega_max_rad_s; w *= 1.002) visit(w);
+  for (double x = 1e-4; x < std::min(1.0, omega_max_rad_s); x *= 1.02) visit(x);
+  const double step = ripple_rad_s > 0.0 ? ripple_rad_s / 8.0 : 0.01;
+  const double linear_end = std::min(omega_max_rad_s, std::max(1.0, step * 1e6));
+  for (double x = 1.0; x < linear_end; x += step) visit(x);
+  for (double x = linear_end; x <= omega_max_rad_s; x *= 1.002) visit(x);
+  visit(omega_max_rad_s);
+  c.grid_points = w.size();
+  const double coarse_max = *std::max_element(a.begin(), a.end());
+  c.max_abs_h = coarse_max;
+  c.omega_at_max_rad_s = w[static_cast<std::size_t>(std::max_element(a.begin(), a.end()) - a.begin())];
+  for (std::size_t i = 1; i + 1 < w.size(); ++i) {
+    if (!(a[i] >= a[i - 1] && a[i] >= a[i + 1]) || a[i] < 0.8 * coarse_max) continue;
+    double lo = w[i - 1], hi = w[i + 1];
+    const double g = 0.5 * (std::sqrt(5.0) - 1.0);
+    double x1 = hi - g * (hi - lo), x2 = lo + g * (hi - lo);
+    double f1 = std::abs(h(x1)), f2 = std::abs(h(x2));
+    for (int it = 0; it < 40; ++it) {
+      if (f1 > f2) {
+        hi = x2;
+        x2 = x1;
+        f2 = f1;
+        x1 = hi - g * (hi - lo);
+        f1 = std::abs(h(x1));
+      } else {
+        lo = x1;
+        x1 = x2;
+        f1 = f2;
+        x2 = lo + g * (hi - lo);
+        f2 = std::abs(h(x2));
+      }
+      c.grid_points += 1;
+    }
+    const double x = 0.5 * (lo + hi), v = std::abs(h(x));
+    if (v > c.max_abs_h) {
+      c.max_abs_h = v;
+      c.omega_at_max_rad_s = x;
+    }
+  }
   c.admissible_delta = c.max_abs_h > 0.0 ? 1.0 / c.max_abs_h : std::numeric_limits<double>::infinity();
   return c;
 }

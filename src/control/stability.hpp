@@ -28,8 +28,9 @@ struct RobustnessCertificate {
   std::size_t grid_points = 0;
 };
 
-/// Maximizes |h(ω)| over a grid that resolves oscillations of period `ripple_rad_s` in ω
-/// (2π/(L+τ) for delayed loops) up to `omega_max_rad_s` (Nyquist), log-spaced at low frequency.
+/// Maximizes |h(ω)| up to `omega_max_rad_s` (Nyquist): a scan with 8 points per oscillation
+/// period `ripple_rad_s` in ω (2π/(L+τ) for delayed loops; log-spaced below 1 rad/s), then a
+/// golden-section refinement of every local maximum within 80 % of the largest.
 RobustnessCertificate certify(const std::function<std::complex<double>(double)>& h, double ripple_rad_s,
                               double omega_max_rad_s);
 

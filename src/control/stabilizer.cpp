@@ -6,15 +6,22 @@
 
 namespace pdr::control {
 
+namespace {
+// Checked before the w history is sized from L, so that errors name these parameters.
+const Stabilizer::Params& checked(const Stabilizer::Params& p) {
+  if (!(p.ts_s > 0.0)) throw std::invalid_argument("M: ts_s must be > 0");
+  if (!(p.beta_s > 0.5 * p.ts_s) || !std::isfinite(p.beta_s))
+    throw std::invalid_argument("M: beta must be > Ts/2 = " + std::to_string(0.5 * p.ts_s) + " s, got " +
+                                std::to_string(p.beta_s));
+  if (!(p.dead_time_s >= 2.0 * p.ts_s) || !std::isfinite(p.dead_time_s))
+    throw std::invalid_argument("M: the model dead time must be >= 2 samples (" + std::to_string(2.0 * p.ts_s) +
+                                " s), got " + std::to_string(p.dead_time_s));
+  return p;
+}
+}  // namespace
+
 Stabilizer::Stabilizer(const Params& params)
-    : p_(params), w_(DelayLine::Params{params.dead_time_s + 2.0 * params.ts_s, params.ts_s}), r_(params.r) {
-  if (!(p_.ts_s > 0.0)) throw std::invalid_argument("M: ts_s must be > 0");
-  if (!(p_.beta_s > 0.5 * p_.ts_s) || !std::isfinite(p_.beta_s))
-    throw std::invalid_argument("M: beta must be > Ts/2 = " + std::to_string(0.5 * p_.ts_s) + " s, got " +
-                                std::to_string(p_.beta_s));
-  if (!(p_.dead_time_s >= 2.0 * p_.ts_s) || !std::isfinite(p_.dead_time_s))
-    throw std::invalid_argument("M: the model dead time must be >= 2 samples (" + std::to_string(2.0 * p_.ts_s) +
-                                " s), got " + std::to_string(p_.dead_time_s));
+    : p_(checked(params)), w_(DelayLine::Params{params.dead_time_s + 2.0 * params.ts_s, params.ts_s}), r_(params.r) {
   double samples = p_.dead_time_s / p_.ts_s;
   if (std::abs(samples - std::round(samples)) < 1e-9) samples = std::round(samples);
   n_ = static_cast<std::size_t>(std::floor(samples));

@@ -122,11 +122,13 @@ TransferFunction pid_transfer_function(const PiGains& g) {
 
 double tau_for_period(double f0_hz, double dead_time_s) {
   if (!(f0_hz > 0.0) || !std::isfinite(f0_hz)) throw std::invalid_argument("f0 must be > 0");
-  if (!(dead_time_s >= 0.0)) throw std::invalid_argument("L must be >= 0");
+  if (!(dead_time_s >= 0.0) || !std::isfinite(dead_time_s)) throw std::invalid_argument("L must be >= 0 and finite");
   const double period = 1.0 / f0_hz;
   double k = std::floor(dead_time_s / period) + 1.0;
   double tau = k * period - dead_time_s;
-  if (!(tau > 0.0)) tau = (k + 1.0) * period - dead_time_s;
+  // L a whole number of periods lands on τ = 0 up to rounding (0.6/0.2 = 2.9999999999999996
+  // gives τ = 1e-16 s): that is τ = 0, not > 0, so the next period.
+  if (!(tau > 1e-9 * period)) tau = (k + 1.0) * period - dead_time_s;
   return tau;
 }
 

@@ -52,8 +52,9 @@ PiGains simc_pi(const ModelSpec& model, double tau_c_s);
 /// C(s) = Kp (1 + 1/(Ti s) + Td s/((Td/10) s + 1)).
 TransferFunction pid_transfer_function(const PiGains& g);
 
-/// τ of eq. (26) for a fundamental f0: smallest k ∈ ℕ with τ = k/f0 - L > 0.
-/// @throws std::invalid_argument for f0 <= 0 or L < 0.
+/// τ of eq. (26) for a fundamental f0: smallest k ∈ ℕ with τ = k/f0 - L > 0 (a τ below 1e-9/f0,
+/// i.e. L a whole number of periods up to rounding, counts as 0).
+/// @throws std::invalid_argument for f0 <= 0 or not finite, L < 0 or not finite.
 double tau_for_period(double f0_hz, double dead_time_s);
 
 /// σ of eq. (32).

@@ -9,6 +9,7 @@
 #include <cmath>
 #include <cstdio>
 #include <complex>
+#include <limits>
 #include <numbers>
 #include <random>
 #include <vector>
@@ -445,7 +446,7 @@ TEST(ControllerTest, NonFiniteMeasurementIsRejectedWithoutPoisoningTheState) {
     for (int k = 0; k < 20000; ++k) {
       const bool bad = k >= 5000 && k < 5010;  // ten NaN/Inf readings
       const double ya = pa.output();
-      const auto& sa = a.step(0.8, bad ? (k % 2 ? std::nan("") : INFINITY) : ya);
+      const auto& sa = a.step(0.8, bad ? (k % 2 ? std::nan("") : std::numeric_limits<double>::infinity()) : ya);
       if (k == 4999) held = sa.u;
       if (bad) {
         ASSERT_TRUE(sa.input_rejected) << to_string(kind);
