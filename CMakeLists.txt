@@ -21,6 +21,7 @@ find_package(yaml-cpp REQUIRED)
 
 add_subdirectory(src/control)
 add_subdirectory(src/analysis)
+add_subdirectory(src/can)
 add_subdirectory(src/plant)
 add_subdirectory(src/config)
 

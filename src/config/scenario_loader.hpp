@@ -56,9 +56,13 @@ class ConfigError : public std::runtime_error {
   /// @param allowed the allowed range or values
   ConfigError(std::string where, std::string key, std::string value, std::string problem, std::string allowed);
 
+  /// "file:line", "--set key=value", or "file:line, after --set key=value".
   const std::string& where() const noexcept { return where_; }
+  /// Dotted key path ("controller.q.a", list items by index: "disturbance.harmonics.0.amplitude").
   const std::string& key() const noexcept { return key_; }
+  /// The offending value as written ("" when the key is missing).
   const std::string& value() const noexcept { return value_; }
+  /// The allowed range or values.
   const std::string& allowed() const noexcept { return allowed_; }
 
  private:

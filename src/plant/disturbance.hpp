@@ -22,6 +22,7 @@
 
 namespace pdr::plant {
 
+/// The disturbance generator d(k) of the file comment: harmonics + steps + AR(1) noise.
 class Disturbance {
  public:
   /// A sin(2π f t + φ).
@@ -32,8 +33,8 @@ class Disturbance {
   };
   /// A load step of `value` from `at_s` on (steps add up).
   struct Step {
-    double at_s = 0.0;
-    double value = 0.0;
+    double at_s = 0.0;   ///< start time, s (>= 0); lands on the first sample with k Ts >= at_s
+    double value = 0.0;  ///< plant-input units
   };
   /// AR(1) band-limited Gaussian noise; rms = 0 turns it off.
   struct Noise {
@@ -41,17 +42,18 @@ class Disturbance {
     double bandwidth_hz = 1.0;  ///< f_b of a = exp(-2π f_b Ts), > 0
     std::uint64_t seed = 1;     ///< std::mt19937_64 seed
   };
+  /// Everything the generator is made from (validated by the constructor).
   struct Params {
-    std::vector<Harmonic> harmonics;
-    std::vector<Step> steps;
-    Noise noise;
+    std::vector<Harmonic> harmonics;  ///< any number, summed
+    std::vector<Step> steps;          ///< any order, summed once started
+    Noise noise;                      ///< off when rms = 0
     double ts_s = 1e-3;  ///< sample time
   };
   /// The parts of the last sample returned by step().
   struct Parts {
-    double periodic = 0.0;
-    double steps = 0.0;
-    double noise = 0.0;
+    double periodic = 0.0;  ///< Σ harmonics
+    double steps = 0.0;     ///< Σ started steps
+    double noise = 0.0;     ///< x(k)
   };
 
   /// Re-seed period of the oscillators, in samples.
@@ -72,6 +74,7 @@ class Disturbance {
   std::int64_t sample() const noexcept { return k_; }
   /// The parts of the last d returned.
   const Parts& parts() const noexcept { return parts_; }
+  /// The validated parameters.
   const Params& params() const noexcept { return p_; }
   /// a of the AR(1) noise.
   double noise_pole() const noexcept { return a_; }

@@ -1,0 +1,356 @@
+// SocketCanBus against the real kernel path: needs kernel CAN, the vcan module, an interface that is
+// up (vcan0, or $PDR_VCAN_IF) and root (the tests run `ip link` and `tc`). Label `vcan`; registered
+// DISABLED unless -DPDR_VCAN_TESTS=ON (tests/can/CMakeLists.txt), and meant for the qemu guest
+// (docs: /work/shared/notes/vcan-in-qemu.md). Where vcan cannot be opened every test FAILS with the
+// reason: they are never skipped and never pass by default.
+#include "can/socketcan_bus.hpp"
+
+#include <linux/can/raw.h>
+#include <net/if.h>
+#include <sys/socket.h>
+#include <unistd.h>
+
+#include <linux/can/error.h>
+
+#include <gtest/gtest.h>
+
+#include <cerrno>
+#include <chrono>
+#include <cstdlib>
+#include <cstring>
+#include <ctime>
+#include <string>
+#include <system_error>
+#include <thread>
+#include <vector>
+
+namespace pdr::can {
+namespace {
+
+using namespace std::chrono_literals;
+
+std::string vcan_interface() {
+  const char* env = std::getenv("PDR_VCAN_IF");
+  return env != nullptr && *env != '\0' ? env : "vcan0";
+}
+
+/// Runs a shell command with the sbin directories on PATH; returns its exit status.
+int run(const std::string& command) {
+  const std::string full = "PATH=/usr/sbin:/sbin:/usr/bin:/bin:$PATH " + command;
+  const int rc = std::system(full.c_str());
+  return WIFEXITED(rc) ? WEXITSTATUS(rc) : -1;
+}
+
+can_frame frame(canid_t id, std::uint8_t len, std::uint8_t fill = 0) {
+  can_frame f{};
+  f.can_id = id;
+  f.len = len;
+  std::memset(f.data, fill, len < CAN_MAX_DLEN ? len : CAN_MAX_DLEN);
+  return f;
+}
+
+/// An independent raw CAN socket on the same interface: the other node on the bus.
+class CanPeer {
+ public:
+  explicit CanPeer(const std::string& interface, bool fd_frames = false) {
+    fd_ = ::socket(PF_CAN, SOCK_RAW | SOCK_CLOEXEC, CAN_RAW);
+    if (fd_ < 0) throw std::system_error(errno, std::generic_category(), "peer socket " + interface);
+    if (fd_frames) {
+      const int on = 1;
+      ::setsockopt(fd_, SOL_CAN_RAW, CAN_RAW_FD_FRAMES, &on, sizeof(on));
+    }
+    timeval tv{0, 200000};
+    ::setsockopt(fd_, SOL_SOCKET, SO_RCVTIMEO, &tv, sizeof(tv));
+    sockaddr_can addr{};
+    addr.can_family = AF_CAN;
+    addr.can_ifindex = static_cast<int>(::if_nametoindex(interface.c_str()));
+    if (addr.can_ifindex == 0) {
+      const int err = errno;
+      ::close(fd_);
+      throw std::system_error(err, std::generic_category(), "peer if_nametoindex " + interface);
+    }
+    if (::bind(fd_, reinterpret_cast<sockaddr*>(&addr), sizeof(addr)) < 0) {
+      const int err = errno;
+      ::close(fd_);
+      throw std::system_error(err, std::generic_category(), "peer bind " + interface);
+    }
+  }
+  ~CanPeer() { ::close(fd_); }
+  CanPeer(const CanPeer&) = delete;
+  CanPeer& operator=(const CanPeer&) = delete;
+
+  /// 0, or the errno of the write.
+  int write(const can_frame& f) const {
+    return ::write(fd_, &f, CAN_MTU) == static_cast<ssize_t>(CAN_MTU) ? 0 : errno;
+  }
+  int write_fd(const canfd_frame& f) const {
+    return ::write(fd_, &f, CANFD_MTU) == static_cast<ssize_t>(CANFD_MTU) ? 0 : errno;
+  }
+  /// Reads one frame (200 ms timeout).
+  bool read(can_frame& f) const { return ::read(fd_, &f, CAN_MTU) == static_cast<ssize_t>(CAN_MTU); }
+
+ private:
+  int fd_ = -1;
+};
+
+/// Polls receive() until it returns something other than Empty (or the timeout passes).
+RxStatus receive_within(Bus& bus, can_frame& f, RxInfo& info, std::chrono::milliseconds timeout = 1000ms) {
+  const auto deadline = std::chrono::steady_clock::now() + timeout;
+  for (;;) {
+    const RxStatus s = bus.receive(f, info);
+    if (s != RxStatus::Empty || std::chrono::steady_clock::now() > deadline) return s;
+    std::this_thread::sleep_for(200us);
+  }
+}
+
+class SocketCanVcanTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    interface_ = vcan_interface();
+    try {
+      CanPeer probe(interface_);
+      usable_ = true;
+    } catch (const std::system_error& e) {
+      FAIL() << "vcan tests need kernel CAN and an up '" << interface_ << "' (set PDR_VCAN_IF to change it): "
+             << e.what() << ". These tests are meant for the qemu guest; this run does NOT count them as passed.";
+    }
+  }
+  void TearDown() override {
+    if (!usable_) return;  // never touch a host's interfaces when vcan was not there to begin with
+    // Leave the interface as the next test expects it, whatever this one did to it.
+    if (::if_nametoindex(interface_.c_str()) == 0) run("ip link add dev " + interface_ + " type vcan");
+    run("tc qdisc del dev " + interface_ + " root 2>/dev/null");
+    run("ip link set up " + interface_);
+  }
+
+  SocketCanBus::Config config(std::vector<CanId> ids = {{0x190, false}}) const {
+    SocketCanBus::Config c;
+    c.interface = interface_;
+    c.rx_ids = std::move(ids);
+    return c;
+  }
+
+  std::string interface_;
+  bool usable_ = false;
+};
+
+TEST_F(SocketCanVcanTest, ReceivesExactlyTheFilteredIds) {
+  SocketCanBus bus(config({{0x190, false}, {0x1234567, true}}));
+  CanPeer peer(interface_);
+  for (const can_frame& f : {frame(0x190 | CAN_EFF_FLAG, 1), frame(0x191, 1), frame(0x190 | CAN_RTR_FLAG, 0),
+                             frame(0x7FF, 1), frame(0x190, 1, 0xAA), frame(0x1234567 | CAN_EFF_FLAG, 2, 0xBB),
+                             frame(0x1234567, 0x00) /* 11-bit 0x567 */}) {
+    ASSERT_EQ(peer.write(f), 0);
+  }
+  can_frame f{};
+  RxInfo info{};
+  ASSERT_EQ(receive_within(bus, f, info), RxStatus::Frame);
+  EXPECT_EQ(f.can_id, 0x190U);
+  EXPECT_EQ(f.data[0], 0xAA);
+  ASSERT_EQ(receive_within(bus, f, info), RxStatus::Frame);
+  EXPECT_EQ(f.can_id, 0x1234567U | CAN_EFF_FLAG);
+  EXPECT_EQ(receive_within(bus, f, info, 100ms), RxStatus::Empty);
+  EXPECT_EQ(bus.stats().rx_frames, 2U);
+  EXPECT_EQ(bus.service(), ServiceStatus::Healthy);
+}
+
+TEST_F(SocketCanVcanTest, ReceiveNeverBlocks) {
+  SocketCanBus bus(config());
+  can_frame f{};
+  RxInfo info{};
+  const auto t0 = std::chrono::steady_clock::now();
+  for (int i = 0; i < 1000; ++i) ASSERT_EQ(bus.receive(f, info), RxStatus::Empty);
+  EXPECT_LT(std::chrono::steady_clock::now() - t0, 1s);
+}
+
+TEST_F(SocketCanVcanTest, SendsFramesThePeerReceives) {
+  SocketCanBus bus(config());
+  CanPeer peer(interface_);
+  ASSERT_EQ(bus.send(frame(0x220, 4, 0x11)), TxStatus::Sent);
+  can_frame f{};
+  ASSERT_TRUE(peer.read(f));
+  EXPECT_EQ(f.can_id, 0x220U);
+  EXPECT_EQ(f.len, 4);
+  EXPECT_EQ(f.data[3], 0x11);
+  EXPECT_EQ(bus.send(frame(0x220, 9)), TxStatus::InvalidFrame);
+  EXPECT_EQ(bus.stats().tx_frames, 1U);
+}
+
+TEST_F(SocketCanVcanTest, ReceivesErrorFramesThroughTheErrorFilter) {
+  SocketCanBus bus(config());
+  CanPeer peer(interface_);
+  can_frame crtl = frame(CAN_ERR_FLAG | CAN_ERR_CRTL, CAN_ERR_DLC);
+  crtl.data[1] = CAN_ERR_CRTL_TX_PASSIVE;
+  ASSERT_EQ(peer.write(frame(CAN_ERR_FLAG | CAN_ERR_LOSTARB, CAN_ERR_DLC)), 0);  // not subscribed
+  ASSERT_EQ(peer.write(frame(CAN_ERR_FLAG | CAN_ERR_BUSERROR, CAN_ERR_DLC)), 0);  // not subscribed
+  ASSERT_EQ(peer.write(frame(CAN_ERR_FLAG | CAN_ERR_BUSOFF, CAN_ERR_DLC)), 0);
+  ASSERT_EQ(peer.write(crtl), 0);
+  ASSERT_EQ(peer.write(frame(CAN_ERR_FLAG | CAN_ERR_RESTARTED, CAN_ERR_DLC)), 0);
+  can_frame f{};
+  RxInfo info{};
+  for (int i = 0; i < 3; ++i) ASSERT_EQ(receive_within(bus, f, info), RxStatus::ErrorFrame) << i;
+  EXPECT_EQ(receive_within(bus, f, info, 100ms), RxStatus::Empty);
+  const ErrorFrameCounts& e = bus.stats().error_frames;
+  EXPECT_EQ(e.bus_off, 1U);
+  EXPECT_EQ(e.controller, 1U);
+  EXPECT_EQ(e.error_passive, 1U);
+  EXPECT_EQ(e.restarted, 1U);
+  EXPECT_EQ(e.lost_arbitration, 0U);
+  EXPECT_EQ(e.bus_error, 0U);
+  EXPECT_EQ(bus.stats().rx_error_frames, 3U);
+}
+
+TEST_F(SocketCanVcanTest, KernelTimestampsArePresentAndRealtime) {
+  SocketCanBus bus(config());
+  CanPeer peer(interface_);
+  ASSERT_EQ(peer.write(frame(0x190, 0)), 0);
+  ASSERT_EQ(peer.write(frame(0x190, 0)), 0);
+  can_frame f{};
+  RxInfo first{};
+  RxInfo second{};
+  ASSERT_EQ(receive_within(bus, f, first), RxStatus::Frame);
+  ASSERT_EQ(receive_within(bus, f, second), RxStatus::Frame);
+  std::timespec now{};
+  ::clock_gettime(CLOCK_REALTIME, &now);
+  const auto now_ns = std::chrono::seconds(now.tv_sec) + std::chrono::nanoseconds(now.tv_nsec);
+  EXPECT_EQ(first.clock, RxClock::KernelRealtime);
+  EXPECT_LT(std::chrono::abs(first.timestamp - now_ns), 5s);
+  EXPECT_LE(first.timestamp, second.timestamp);
+}
+
+TEST_F(SocketCanVcanTest, CountsKernelDropsFromRxqOvfl) {
+  SocketCanBus::Config c = config();
+  c.rcvbuf_bytes = 1;  // raised to the kernel's floor: a few frames
+  SocketCanBus bus(c);
+  CanPeer peer(interface_);
+  constexpr int kSent = 300;  // below netdev_max_backlog, so only the socket queue overflows
+  for (int i = 0; i < kSent; ++i) ASSERT_EQ(peer.write(frame(0x190, 8, static_cast<std::uint8_t>(i))), 0);
+  std::this_thread::sleep_for(50ms);
+  int received = 0;
+  can_frame f{};
+  RxInfo info{};
+  while (bus.receive(f, info) == RxStatus::Frame) ++received;
+  ASSERT_GT(received, 0);
+  ASSERT_LT(received, kSent) << "the minimal receive buffer should have overflowed";
+  // SO_RXQ_OVFL travels with the next frame the kernel queues.
+  ASSERT_EQ(peer.write(frame(0x190, 8)), 0);
+  ASSERT_EQ(receive_within(bus, f, info), RxStatus::Frame);
+  EXPECT_EQ(info.dropped_before, static_cast<std::uint32_t>(kSent - received));
+  EXPECT_NE(info.flags & kRxKernelDrops, 0U);
+  EXPECT_EQ(bus.stats().rx_kernel_dropped, static_cast<std::uint64_t>(kSent - received));
+}
+
+TEST_F(SocketCanVcanTest, FdFramesNeverReachTheClassicSocket) {
+  SocketCanBus bus(config());
+  CanPeer peer(interface_, /*fd_frames=*/true);
+  canfd_frame fd{};
+  fd.can_id = 0x190;
+  fd.len = 12;
+  const int err = peer.write_fd(fd);
+  ASSERT_TRUE(err == 0 || err == EINVAL) << "write of a CAN FD frame: " << std::strerror(err);
+  ASSERT_EQ(peer.write(frame(0x190, 1, 0x5A)), 0);
+  can_frame f{};
+  RxInfo info{};
+  ASSERT_EQ(receive_within(bus, f, info), RxStatus::Frame);
+  EXPECT_EQ(f.len, 1);
+  EXPECT_EQ(f.data[0], 0x5A);
+  EXPECT_EQ(receive_within(bus, f, info, 100ms), RxStatus::Empty);
+}
+
+TEST_F(SocketCanVcanTest, FullTxQueueIsCountedNotRetried) {
+  // vcan itself never pushes back: a slow qdisc does (notes/vcan-in-qemu.md).
+  ASSERT_EQ(run("tc qdisc add dev " + interface_ + " root tbf rate 500kbit burst 1600 limit 1600"), 0);
+  SocketCanBus bus(config());
+  int full = 0;
+  const auto t0 = std::chrono::steady_clock::now();
+  for (int i = 0; i < 2000; ++i) {
+    const TxStatus s = bus.send(frame(0x220, 8));
+    if (s == TxStatus::QueueFull) ++full;
+    ASSERT_TRUE(s == TxStatus::Sent || s == TxStatus::QueueFull) << to_string(s);
+  }
+  EXPECT_LT(std::chrono::steady_clock::now() - t0, 2s) << "send() must never wait for room";
+  EXPECT_GT(full, 0);
+  EXPECT_EQ(bus.stats().tx_enobufs + bus.stats().tx_eagain, static_cast<std::uint64_t>(full));
+  std::printf("[ INFO     ] 2000 sends: %llu sent, %llu EAGAIN, %llu ENOBUFS\n",
+              static_cast<unsigned long long>(bus.stats().tx_frames),
+              static_cast<unsigned long long>(bus.stats().tx_eagain),
+              static_cast<unsigned long long>(bus.stats().tx_enobufs));
+}
+
+TEST_F(SocketCanVcanTest, LinkDownIsCountedAndServiceRebindsWhenItComesBack) {
+  SocketCanBus bus(config());
+  ASSERT_EQ(run("ip link set down " + interface_), 0);
+  can_frame f{};
+  RxInfo info{};
+  EXPECT_EQ(receive_within(bus, f, info), RxStatus::LinkDown);
+  EXPECT_EQ(info.error, ENETDOWN);
+  EXPECT_EQ(bus.receive(f, info), RxStatus::Empty) << "ENETDOWN is reported once on read";
+  EXPECT_EQ(bus.send(frame(0x220, 4)), TxStatus::LinkDown);
+  EXPECT_EQ(bus.stats().rx_enetdown, 1U);
+  EXPECT_GE(bus.stats().tx_enetdown, 1U);
+  EXPECT_EQ(bus.link_state(), SocketCanBus::LinkState::RebindPending);
+  EXPECT_EQ(bus.service(), ServiceStatus::Waiting) << "the interface is still down";
+  EXPECT_EQ(bus.last_service_errno(), ENETDOWN);
+
+  ASSERT_EQ(run("ip link set up " + interface_), 0);
+  EXPECT_EQ(bus.service(), ServiceStatus::Published);
+  EXPECT_EQ(bus.service(), ServiceStatus::AwaitingAdoption);
+  bus.begin_cycle();
+  EXPECT_EQ(bus.stats().reopens, 1U);
+  EXPECT_EQ(bus.link_state(), SocketCanBus::LinkState::Up);
+  EXPECT_EQ(bus.service(), ServiceStatus::Healthy);  // and closes the retired socket
+
+  CanPeer peer(interface_);
+  ASSERT_EQ(peer.write(frame(0x190, 1, 0x42)), 0);
+  ASSERT_EQ(receive_within(bus, f, info), RxStatus::Frame);
+  EXPECT_EQ(f.data[0], 0x42);
+  EXPECT_EQ(receive_within(bus, f, info, 100ms), RxStatus::Empty) << "no duplicate from the old socket";
+  ASSERT_EQ(bus.send(frame(0x220, 4, 0x24)), TxStatus::Sent);
+  ASSERT_TRUE(peer.read(f));
+  EXPECT_EQ(f.data[0], 0x24);
+}
+
+TEST_F(SocketCanVcanTest, DeletedAndReAddedInterfaceRebinds) {
+  SocketCanBus bus(config());
+  ASSERT_EQ(run("ip link del " + interface_), 0);
+  can_frame f{};
+  RxInfo info{};
+  EXPECT_EQ(receive_within(bus, f, info), RxStatus::NoDevice);
+  const TxStatus tx = bus.send(frame(0x220, 4));
+  EXPECT_TRUE(tx == TxStatus::NoDevice || tx == TxStatus::LinkDown) << to_string(tx);
+  EXPECT_GE(bus.stats().rx_enodev, 1U);
+  EXPECT_EQ(bus.service(), ServiceStatus::Waiting);
+  EXPECT_EQ(bus.last_service_errno(), ENODEV);
+
+  ASSERT_EQ(run("ip link add dev " + interface_ + " type vcan && ip link set up " + interface_), 0);
+  EXPECT_EQ(bus.service(), ServiceStatus::Published);
+  bus.begin_cycle();
+  EXPECT_EQ(bus.stats().reopens, 1U);
+  CanPeer peer(interface_);
+  ASSERT_EQ(peer.write(frame(0x190, 1, 0x77)), 0);
+  ASSERT_EQ(receive_within(bus, f, info), RxStatus::Frame);
+  EXPECT_EQ(f.data[0], 0x77);
+  ASSERT_EQ(bus.send(frame(0x220, 1, 0x88)), TxStatus::Sent);
+  ASSERT_TRUE(peer.read(f));
+  EXPECT_EQ(f.data[0], 0x88);
+}
+
+TEST_F(SocketCanVcanTest, ConstructorRequiresTheLinkUp) {
+  ASSERT_EQ(run("ip link set down " + interface_), 0);
+  try {
+    SocketCanBus bus(config());
+    ADD_FAILURE() << "a down interface must be refused at startup";
+  } catch (const std::system_error& e) {
+    EXPECT_EQ(e.code().value(), ENETDOWN);
+    EXPECT_NE(std::string(e.what()).find(interface_), std::string::npos);
+  }
+  SocketCanBus::Config lenient = config();
+  lenient.require_link_up = false;
+  SocketCanBus bus(lenient);
+  can_frame f{};
+  RxInfo info{};
+  EXPECT_EQ(bus.receive(f, info), RxStatus::LinkDown) << "bind to a down link flags ENETDOWN on the socket";
+}
+
+}  // namespace
+}  // namespace pdr::can

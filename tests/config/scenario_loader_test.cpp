@@ -1,0 +1,312 @@
+// load_scenario(): a valid file maps onto control::Design; every bad input names key, value,
+// allowed range and file:line (or the --set that caused it).
+#include "config/scenario_loader.hpp"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <filesystem>
+#include <string>
+#include <vector>
+
+#include "control/controller.hpp"
+
+namespace {
+
+using pdr::config::ConfigError;
+using pdr::config::parse_scenario;
+using pdr::config::Scenario;
+using pdr::control::ControllerKind;
+
+// Line numbers below refer to this text (line 1 is "sample_rate_hz").
+const std::string kValid =
+    "sample_rate_hz: 1000\n"                                                               // 1
+    "duration_s: 120\n"                                                                    // 2
+    "plant: {kind: fopdt, gain: 0.3103, time_constant_s: 0.8681, dead_time_s: 0.8342}\n"   // 3
+    "reference: {value: 0.8, at_s: 0}\n"                                                   // 4
+    "disturbance:\n"                                                                       // 5
+    "  harmonics: [{amplitude: 0.5, frequency_hz: 0.23, phase_rad: 0}]\n"                  // 6
+    "  steps: [{at_s: 5, value: 0.1}]\n"                                                   // 7
+    "  noise: {rms: 0.1, bandwidth_hz: 0.3, seed: 1}\n"                                    // 8
+    "controller:\n"                                                                        // 9
+    "  kind: proposed\n"                                                                   // 10
+    "  lambda: 0.5\n"                                                                      // 11
+    "  beta: 1.0\n"                                                                        // 12
+    "  phi: 0.5\n"                                                                         // 13
+    "  tau_s: 3.5136\n"                                                                    // 14
+    "  q: {a: 0.25, b: 0.5}\n"                                                             // 15
+    "  lowpass_time_constant_s: 0.2\n"                                                     // 16
+    "  output_limits: [-10, 10]\n"                                                         // 17
+    "metrics: {from_s: 0, to_s: 25, steady_from_s: 60}\n";                                 // 18
+
+// Replaces the first occurrence of `from` in `s`.
+std::string subst(std::string s, const std::string& from, const std::string& to) {
+  const std::size_t at = s.find(from);
+  EXPECT_NE(at, std::string::npos) << from;
+  if (at != std::string::npos) s.replace(at, from.size(), to);
+  return s;
+}
+
+// kValid with the first `from` replaced.
+std::string with(const std::string& from, const std::string& to) { return subst(kValid, from, to); }
+
+// The ConfigError that parsing `text` throws (fails the test if none).
+ConfigError error_of(const std::string& text, const std::vector<std::string>& overrides = {}) {
+  try {
+    (void)parse_scenario(text, "test.yaml", overrides);
+  } catch (const ConfigError& e) {
+    return e;
+  }
+  ADD_FAILURE() << "no ConfigError for:\n" << text;
+  return ConfigError("", "", "", "", "");
+}
+
+void expect_mentions(const ConfigError& e, const std::vector<std::string>& parts) {
+  const std::string what = e.what();
+  for (const std::string& p : parts) EXPECT_NE(what.find(p), std::string::npos) << "'" << p << "' not in: " << what;
+}
+
+TEST(ScenarioLoaderTest, LoadsValidScenarioToExpectedDesign) {
+  const Scenario sc = parse_scenario(kValid, "dir/c_test.yaml");
+  EXPECT_EQ(sc.name, "c_test");
+  EXPECT_DOUBLE_EQ(sc.sample_rate_hz, 1000.0);
+  EXPECT_DOUBLE_EQ(sc.ts_s(), 1e-3);
+  EXPECT_EQ(sc.samples(), 120000u);
+  EXPECT_EQ(sc.plant.kind, pdr::control::ModelSpec::Kind::Fopdt);
+  EXPECT_DOUBLE_EQ(sc.plant.gain, 0.3103);
+  EXPECT_DOUBLE_EQ(sc.plant.time_constant_s, 0.8681);
+  EXPECT_DOUBLE_EQ(sc.plant.dead_time_s, 0.8342);
+  EXPECT_TRUE(sc.model_is_plant);
+
+  const pdr::control::Design& d = sc.controller;
+  EXPECT_EQ(d.kind, ControllerKind::Proposed);
+  EXPECT_DOUBLE_EQ(d.ts_s, 1e-3);
+  EXPECT_DOUBLE_EQ(d.model.gain, 0.3103);
+  EXPECT_DOUBLE_EQ(d.model.dead_time_s, 0.8342);
+  EXPECT_DOUBLE_EQ(d.lambda_s, 0.5);
+  EXPECT_DOUBLE_EQ(d.beta_s, 1.0);
+  EXPECT_DOUBLE_EQ(d.phi_s, 0.5);
+  EXPECT_DOUBLE_EQ(d.tau_s, 3.5136);
+  EXPECT_TRUE(std::isnan(d.sigma_s));  // default: (L + τ)/2, eq. (32)
+  EXPECT_NEAR(d.sigma_or_default(), 2.1739, 1e-12);
+  EXPECT_DOUBLE_EQ(d.q_a, 0.25);
+  EXPECT_DOUBLE_EQ(d.q_b, 0.5);
+  EXPECT_DOUBLE_EQ(d.lowpass_time_constant_s, 0.2);
+  EXPECT_DOUBLE_EQ(d.limits.u_min, -10.0);
+  EXPECT_DOUBLE_EQ(d.limits.u_max, 10.0);
+  EXPECT_TRUE(std::isinf(d.limits.rate_max_per_s));
+  EXPECT_TRUE(std::isnan(d.pi.kp));
+
+  ASSERT_EQ(sc.reference.size(), 1u);
+  EXPECT_DOUBLE_EQ(sc.reference[0].value, 0.8);
+  ASSERT_EQ(sc.disturbance.harmonics.size(), 1u);
+  EXPECT_DOUBLE_EQ(sc.disturbance.harmonics[0].amplitude, 0.5);
+  EXPECT_DOUBLE_EQ(sc.disturbance.harmonics[0].frequency_hz, 0.23);
+  ASSERT_EQ(sc.disturbance.steps.size(), 1u);
+  EXPECT_DOUBLE_EQ(sc.disturbance.steps[0].at_s, 5.0);
+  EXPECT_DOUBLE_EQ(sc.disturbance.noise.rms, 0.1);
+  EXPECT_DOUBLE_EQ(sc.disturbance.noise.bandwidth_hz, 0.3);
+  EXPECT_EQ(sc.disturbance.noise.seed, 1u);
+  EXPECT_DOUBLE_EQ(sc.disturbance.ts_s, 1e-3);
+  EXPECT_DOUBLE_EQ(sc.metrics.to_s, 25.0);
+  EXPECT_DOUBLE_EQ(sc.metrics.steady_from_s, 60.0);
+
+  // The design is one the Controller accepts.
+  EXPECT_NO_THROW(pdr::control::Controller{d});
+}
+
+TEST(ScenarioLoaderTest, ModelKeyReplacesThePlantAsControllerModel) {
+  const Scenario sc = parse_scenario(
+      with("reference:", "model: {kind: fopdt, gain: 0.3, time_constant_s: 0.9, dead_time_s: 0.8}\nreference:"), "t.yaml");
+  EXPECT_FALSE(sc.model_is_plant);
+  EXPECT_DOUBLE_EQ(sc.plant.gain, 0.3103);
+  EXPECT_DOUBLE_EQ(sc.controller.model.gain, 0.3);
+  EXPECT_DOUBLE_EQ(sc.controller.model.dead_time_s, 0.8);
+}
+
+TEST(ScenarioLoaderTest, OptionalKeysTakeDocumentedDefaults) {
+  const std::string minimal =
+      "duration_s: 10\n"
+      "plant: {kind: ipdt, gain: 1, time_constant_s: 1, dead_time_s: 8}\n"
+      "reference: {value: 1}\n"
+      "controller: {lambda: 0.5, tau_s: 1}\n";
+  const Scenario sc = parse_scenario(minimal, "m.yaml");
+  EXPECT_DOUBLE_EQ(sc.sample_rate_hz, 1000.0);
+  EXPECT_EQ(sc.controller.kind, ControllerKind::Proposed);
+  EXPECT_DOUBLE_EQ(sc.controller.beta_s, 1.0);
+  EXPECT_DOUBLE_EQ(sc.controller.phi_s, 0.5);
+  EXPECT_DOUBLE_EQ(sc.controller.lowpass_time_constant_s, 0.2);
+  EXPECT_NEAR(sc.controller.sigma_or_default(), 4.5, 1e-12);
+  EXPECT_TRUE(sc.disturbance.harmonics.empty());
+  EXPECT_DOUBLE_EQ(sc.disturbance.noise.rms, 0.0);
+  EXPECT_DOUBLE_EQ(sc.metrics.from_s, 0.0);
+  EXPECT_DOUBLE_EQ(sc.metrics.to_s, 10.0);
+  EXPECT_DOUBLE_EQ(sc.metrics.steady_from_s, 5.0);
+  EXPECT_TRUE(std::isinf(sc.controller.limits.u_max));
+}
+
+TEST(ScenarioLoaderTest, ParsesTfPlantAndReferenceSteps) {
+  const Scenario sc = parse_scenario(
+      subst(with("plant: {kind: fopdt, gain: 0.3103, time_constant_s: 0.8681, dead_time_s: 0.8342}",
+                 "plant: {kind: tf, num: [3.648], den: [0.5, 10, 0], dead_time_s: 0.5}"),
+            "reference: {value: 0.8, at_s: 0}", "reference: {steps: [{at_s: 0, value: 1}, {at_s: 50, value: 2}]}"),
+      "b.yaml");
+  EXPECT_EQ(sc.plant.kind, pdr::control::ModelSpec::Kind::Tf);
+  EXPECT_EQ(sc.plant.den, (pdr::control::Polynomial{0.5, 10.0, 0.0}));
+  ASSERT_EQ(sc.reference.size(), 2u);
+  EXPECT_DOUBLE_EQ(sc.reference_at(49.999), 1.0);
+  EXPECT_DOUBLE_EQ(sc.reference_at(50.0), 2.0);
+}
+
+TEST(ScenarioLoaderTest, RejectsNegativeLambdaNamingKeyValueRangeAndLine) {
+  const ConfigError e = error_of(with("lambda: 0.5", "lambda: -0.5"));
+  EXPECT_EQ(e.key(), "controller.lambda");
+  EXPECT_EQ(e.value(), "-0.5");
+  EXPECT_EQ(e.where(), "test.yaml:11");
+  expect_mentions(e, {"test.yaml:11", "controller.lambda", "-0.5", "> 0"});
+}
+
+TEST(ScenarioLoaderTest, RejectsUnknownKey) {
+  const ConfigError e = error_of(with("  beta: 1.0", "  betta: 1.0"));
+  EXPECT_EQ(e.key(), "controller.betta");
+  EXPECT_EQ(e.where(), "test.yaml:12");
+  expect_mentions(e, {"unknown key", "betta", "beta", "test.yaml:12"});
+  const ConfigError dup = error_of(with("  phi: 0.5\n", "  phi: 0.5\n  phi: 0.7\n"));
+  EXPECT_EQ(dup.key(), "controller.phi");
+  EXPECT_EQ(dup.where(), "test.yaml:14");
+  expect_mentions(dup, {"duplicate key"});
+  const ConfigError top = error_of("durations_s: 3\n" + kValid);
+  EXPECT_EQ(top.key(), "durations_s");
+  EXPECT_EQ(top.where(), "test.yaml:1");
+}
+
+TEST(ScenarioLoaderTest, RejectsWrongType) {
+  const ConfigError e = error_of(with("tau_s: 3.5136", "tau_s: fast"));
+  EXPECT_EQ(e.key(), "controller.tau_s");
+  EXPECT_EQ(e.value(), "fast");
+  EXPECT_EQ(e.where(), "test.yaml:14");
+  expect_mentions(e, {"expected a number"});
+  const ConfigError list = error_of(with("output_limits: [-10, 10]", "output_limits: 10"));
+  EXPECT_EQ(list.key(), "controller.output_limits");
+  EXPECT_EQ(list.where(), "test.yaml:17");
+  const ConfigError quoted = error_of(with("lambda: 0.5", "lambda: \"0.5\""));
+  EXPECT_EQ(quoted.key(), "controller.lambda");
+  const ConfigError map = error_of(with("controller:\n", "controller: 3\nx:\n"));
+  EXPECT_EQ(map.key(), "x");  // unknown keys are reported before types
+}
+
+TEST(ScenarioLoaderTest, RejectsMissingPlant) {
+  std::string text = kValid;
+  text.erase(text.find("plant:"), text.find("reference:") - text.find("plant:"));
+  const ConfigError e = error_of(text);
+  EXPECT_EQ(e.key(), "plant");
+  expect_mentions(e, {"missing", "fopdt"});
+  const ConfigError gain = error_of(with("gain: 0.3103, ", ""));
+  EXPECT_EQ(gain.key(), "plant.gain");
+  EXPECT_EQ(gain.where(), "test.yaml:3");
+}
+
+TEST(ScenarioLoaderTest, RejectsTauAutoUntilRetuningExists) {
+  const ConfigError e = error_of(with("tau_s: 3.5136", "tau_s: auto"));
+  EXPECT_EQ(e.key(), "controller.tau_s");
+  EXPECT_EQ(e.value(), "auto");
+  EXPECT_EQ(e.where(), "test.yaml:14");
+  expect_mentions(e, {"not implemented"});
+}
+
+TEST(ScenarioLoaderTest, RejectsOutOfRangeValuesWithoutClamping) {
+  EXPECT_EQ(error_of(with("b: 0.5", "b: 0.6")).key(), "controller.q");  // 2a + b != 1
+  EXPECT_EQ(error_of(with("q: {a: 0.25, b: 0.5}", "q: {a: 0.25, b: 0.5, sigma_s: 3}")).key(), "controller.q.sigma_s");
+  EXPECT_EQ(error_of(with("frequency_hz: 0.23", "frequency_hz: 600")).key(), "disturbance.harmonics.0.frequency_hz");
+  EXPECT_EQ(error_of(with("amplitude: 0.5", "amplitude: -0.5")).key(), "disturbance.harmonics.0.amplitude");
+  EXPECT_EQ(error_of(with("seed: 1", "seed: -1")).key(), "disturbance.noise.seed");
+  EXPECT_EQ(error_of(with("rms: 0.1", "rms: -0.1")).key(), "disturbance.noise.rms");
+  EXPECT_EQ(error_of(with("[-10, 10]", "[10, -10]")).key(), "controller.output_limits");
+  EXPECT_EQ(error_of(with("to_s: 25", "to_s: 200")).key(), "metrics.to_s");
+  EXPECT_EQ(error_of(with("kind: proposed", "kind: pid")).key(), "controller.kind");
+  EXPECT_EQ(error_of(with("kind: fopdt", "kind: sopdt")).key(), "plant.kind");
+  EXPECT_EQ(error_of(with("time_constant_s: 0.8681", "time_constant_s: 0")).key(), "plant.time_constant_s");
+  EXPECT_EQ(error_of(with("beta: 1.0", "beta: 0.0001")).key(), "controller.beta");
+  const ConfigError tf = error_of(with("kind: fopdt, gain: 0.3103, time_constant_s: 0.8681",
+                                       "kind: tf, num: [1, 1], den: [1, 1]"));
+  EXPECT_EQ(tf.key(), "plant.num");
+  expect_mentions(tf, {"strictly proper"});
+}
+
+TEST(ScenarioLoaderTest, SetOverridesApplyBeforeValidation) {
+  const Scenario sc = parse_scenario(kValid, "t.yaml",
+                                     {"controller.lambda=0.7", "controller.output_limits=[-5, 5]",
+                                      "disturbance.harmonics.0.amplitude=0.3", "controller.kind=astrom",
+                                      "model.kind=ipdt", "model.gain=1", "model.time_constant_s=1",
+                                      "model.dead_time_s=8"});
+  EXPECT_DOUBLE_EQ(sc.controller.lambda_s, 0.7);
+  EXPECT_DOUBLE_EQ(sc.controller.limits.u_min, -5.0);
+  EXPECT_DOUBLE_EQ(sc.disturbance.harmonics[0].amplitude, 0.3);
+  EXPECT_EQ(sc.controller.kind, ControllerKind::Astrom);
+  EXPECT_FALSE(sc.model_is_plant);
+  EXPECT_EQ(sc.controller.model.kind, pdr::control::ModelSpec::Kind::Ipdt);
+  EXPECT_EQ(sc.overrides.size(), 8u);
+}
+
+TEST(ScenarioLoaderTest, RejectsBadSetNamingTheSet) {
+  const ConfigError range = error_of(kValid, {"controller.lambda=-1"});
+  EXPECT_EQ(range.where(), "--set controller.lambda=-1");
+  EXPECT_EQ(range.key(), "controller.lambda");
+  expect_mentions(range, {"--set controller.lambda=-1", "-1", "> 0"});
+
+  const ConfigError unknown = error_of(kValid, {"controller.lamda=1"});
+  EXPECT_EQ(unknown.where(), "--set controller.lamda=1");
+  expect_mentions(unknown, {"unknown key"});
+
+  EXPECT_EQ(error_of(kValid, {"controller.lambda"}).where(), "--set controller.lambda");
+  EXPECT_EQ(error_of(kValid, {"controller..lambda=1"}).where(), "--set controller..lambda=1");
+  EXPECT_EQ(error_of(kValid, {"controller.lambda=[1,"}).where(), "--set controller.lambda=[1,");
+  EXPECT_EQ(error_of(kValid, {"disturbance.harmonics.3.amplitude=1"}).where(),
+            "--set disturbance.harmonics.3.amplitude=1");
+  EXPECT_EQ(error_of(kValid, {"duration_s.x=1"}).where(), "--set duration_s.x=1");
+  // A file map broken by an override inside it names both.
+  const ConfigError inside = error_of(kValid, {"controller.q.b=0.6"});
+  EXPECT_EQ(inside.key(), "controller.q");
+  EXPECT_EQ(inside.where(), "test.yaml:15, after --set controller.q.b=0.6");
+  // A map an override creates is reported against that override.
+  const ConfigError partial = error_of(kValid, {"model.gain=0.3"});
+  EXPECT_EQ(partial.key(), "model.kind");
+  EXPECT_EQ(partial.where(), "--set model.gain=0.3");
+}
+
+TEST(ScenarioLoaderTest, RejectsSyntaxErrorsAndMissingFiles) {
+  const ConfigError syntax = error_of("duration_s: [1, 2\nplant: 3\n");
+  EXPECT_EQ(syntax.key(), "(yaml)");
+  EXPECT_NE(syntax.where().find("test.yaml:"), std::string::npos);
+  EXPECT_THROW((void)pdr::config::load_scenario("/nonexistent/x.yaml"), ConfigError);
+}
+
+TEST(ScenarioLoaderTest, LoadsEveryShippedScenario) {
+  const std::filesystem::path dir = std::filesystem::path(PDR_SOURCE_DIR) / "config" / "scenarios";
+  std::size_t count = 0;
+  for (const auto& entry : std::filesystem::directory_iterator(dir)) {
+    if (entry.path().extension() != ".yaml") continue;
+    SCOPED_TRACE(entry.path().string());
+    const Scenario sc = pdr::config::load_scenario(entry.path().string());
+    EXPECT_NO_THROW(pdr::control::Controller{sc.controller});
+    ++count;
+  }
+  EXPECT_GE(count, 7u);
+}
+
+TEST(ScenarioLoaderTest, NumericalExampleMatchesThePaper) {
+  const Scenario sc =
+      pdr::config::load_scenario((std::filesystem::path(PDR_SOURCE_DIR) / "config/scenarios/a_numerical.yaml").string());
+  EXPECT_EQ(sc.plant.kind, pdr::control::ModelSpec::Kind::Ipdt);
+  EXPECT_DOUBLE_EQ(sc.plant.dead_time_s, 8.0);
+  EXPECT_DOUBLE_EQ(sc.controller.tau_s, 1.0);
+  EXPECT_NEAR(sc.controller.sigma_or_default(), 4.5, 1e-12);
+  ASSERT_EQ(sc.disturbance.harmonics.size(), 4u);
+  // Every line is a harmonic of T0 = 3 s and L + τ = 9 s is a whole number of their periods.
+  for (const auto& h : sc.disturbance.harmonics) {
+    const double periods = h.frequency_hz * (sc.controller.model.dead_time_s + sc.controller.tau_s);
+    EXPECT_NEAR(periods, std::round(periods), 1e-9) << h.frequency_hz;
+  }
+}
+
+}  // namespace

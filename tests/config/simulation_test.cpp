@@ -1,0 +1,121 @@
+// The offline simulation engine in-process, on the paper's examples: the closed-loop facts of
+// NOTES.md (offset under a load step, ripple reduction), refusals, traces and determinism.
+#include "offline_sim/simulation.hpp"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <filesystem>
+#include <string>
+
+#include "config/scenario_loader.hpp"
+
+namespace {
+
+using pdr::control::ControllerKind;
+using pdr::sim::RunOptions;
+using pdr::sim::RunResult;
+using pdr::sim::simulate;
+
+pdr::config::Scenario scenario(const std::string& name, const std::vector<std::string>& overrides = {}) {
+  return pdr::config::load_scenario(
+      (std::filesystem::path(PDR_SOURCE_DIR) / "config" / "scenarios" / (name + ".yaml")).string(), overrides);
+}
+
+RunOptions fast() {
+  RunOptions o;
+  o.certificate = false;
+  return o;
+}
+
+TEST(SimulationTest, AstromKeepsLoadOffsetOnIntegratingPlantAndProposedRemovesIt) {
+  const auto sc = scenario("a_load_step");
+  const RunResult astrom = simulate(sc, ControllerKind::Astrom, fast());
+  const RunResult proposed = simulate(sc, ControllerKind::Proposed, fast());
+  ASSERT_FALSE(astrom.refused) << astrom.refusal;
+  ASSERT_FALSE(proposed.refused) << proposed.refusal;
+  // (β + L)(T/K) d0 = 9 × 0.1; y sits above r.
+  EXPECT_NEAR(astrom.metrics.ripple_mean, -0.9, 1e-3);
+  EXPECT_LT(std::abs(proposed.metrics.ripple_mean), 1e-3);
+}
+
+TEST(SimulationTest, ProposedCutsPeriodicRippleOnNumericalExample) {
+  const auto sc = scenario("a_numerical");
+  const RunResult astrom = simulate(sc, ControllerKind::Astrom, fast());
+  const RunResult proposed = simulate(sc, ControllerKind::Proposed, fast());
+  EXPECT_LT(proposed.metrics.ripple_rms, 0.1 * astrom.metrics.ripple_rms);
+  EXPECT_LT(proposed.metrics.itae, astrom.metrics.itae);
+  EXPECT_DOUBLE_EQ(proposed.tau_s, 1.0);
+  EXPECT_NEAR(proposed.sigma_s, 4.5, 1e-12);
+  EXPECT_TRUE(std::isnan(astrom.tau_s));
+}
+
+TEST(SimulationTest, SmithIsRefusedOnIntegratingPlant) {
+  const RunResult r = simulate(scenario("a_numerical"), ControllerKind::Smith, fast());
+  EXPECT_TRUE(r.refused);
+  EXPECT_NE(r.refusal.find("not internally stable"), std::string::npos) << r.refusal;
+}
+
+TEST(SimulationTest, ReportsCertificateOfTheController) {
+  RunOptions o;
+  o.certificate = true;
+  const auto sc = scenario("c_manipulator", {"duration_s=1", "metrics.to_s=1", "metrics.steady_from_s=0.5"});
+  const RunResult r = simulate(sc, ControllerKind::Proposed, o);
+  ASSERT_TRUE(r.has_certificate);
+  pdr::control::Design d = sc.controller;
+  d.kind = ControllerKind::Proposed;
+  const auto want = pdr::control::Controller(d).certificate();
+  EXPECT_DOUBLE_EQ(r.certificate.max_abs_h, want.max_abs_h);
+  EXPECT_DOUBLE_EQ(r.certificate.admissible_delta, want.admissible_delta);
+  o.certificate_in_parallel = false;
+  EXPECT_DOUBLE_EQ(simulate(sc, ControllerKind::Proposed, o).certificate.max_abs_h, want.max_abs_h);
+}
+
+TEST(SimulationTest, TraceIsDecimatedAndConsistentWithMetrics) {
+  const auto sc = scenario("c_manipulator", {"duration_s=10", "metrics.to_s=10", "metrics.steady_from_s=5"});
+  RunOptions o = fast();
+  o.trace = true;
+  o.trace_decimation = 1;
+  const RunResult full = simulate(sc, ControllerKind::Proposed, o);
+  ASSERT_TRUE(full.trace);
+  ASSERT_EQ(full.trace->size(), 10000u);
+  double ise = 0.0, max_u = 0.0;
+  for (std::size_t i = 0; i < full.trace->size(); ++i) {
+    const double e = full.trace->r[i] - full.trace->y[i];
+    ise += e * e * 1e-3;
+    max_u = std::max(max_u, std::abs(full.trace->u[i]));
+  }
+  EXPECT_NEAR(ise, full.metrics.ise, 1e-9);
+  EXPECT_DOUBLE_EQ(max_u, full.max_abs_u);
+
+  o.trace_decimation = 7;
+  const RunResult dec = simulate(sc, ControllerKind::Proposed, o);
+  ASSERT_EQ(dec.trace->size(), (10000u + 6u) / 7u);
+  EXPECT_DOUBLE_EQ(dec.trace->t_s[1], 7e-3);
+  EXPECT_DOUBLE_EQ(dec.trace->y[3], full.trace->y[21]);
+  EXPECT_DOUBLE_EQ(dec.metrics.ise, full.metrics.ise);  // metrics never depend on the trace
+}
+
+TEST(SimulationTest, RunsAreDeterministicAndParallelRunsMatchSequential) {
+  const auto sc = scenario("c_manipulator", {"duration_s=20", "metrics.to_s=20", "metrics.steady_from_s=10"});
+  const std::vector<ControllerKind> kinds(std::begin(pdr::control::kAllControllerKinds),
+                                          std::end(pdr::control::kAllControllerKinds));
+  const auto seq = pdr::sim::simulate_all(sc, kinds, fast(), 1);
+  const auto par = pdr::sim::simulate_all(sc, kinds, fast(), 2);
+  ASSERT_EQ(seq.size(), kinds.size());
+  for (std::size_t i = 0; i < kinds.size(); ++i) {
+    EXPECT_EQ(seq[i].kind, kinds[i]);
+    EXPECT_EQ(par[i].kind, kinds[i]);
+    EXPECT_EQ(seq[i].metrics.ise, par[i].metrics.ise) << seq[i].controller;
+    EXPECT_EQ(seq[i].metrics.ripple_halfpp, par[i].metrics.ripple_halfpp) << seq[i].controller;
+  }
+}
+
+TEST(SimulationTest, ModelMismatchChangesTheResult) {
+  const auto nominal = simulate(scenario("c_manipulator"), ControllerKind::Proposed, fast());
+  const auto plus = simulate(scenario("c_mismatch_plus10"), ControllerKind::Proposed, fast());
+  EXPECT_NE(nominal.metrics.ise, plus.metrics.ise);
+  EXPECT_LT(plus.metrics.ripple_rms, 0.5 * simulate(scenario("c_mismatch_plus10"), ControllerKind::Astrom, fast()).metrics.ripple_rms);
+}
+
+}  // namespace

@@ -1,0 +1,12 @@
+# pdr-sim: the offline simulator. The same pdr::control::Controller as the daemon, in a plain
+# loop with the true plant (exact ZOH) and the scenario's disturbance; no RT threads, no sockets.
+add_library(pdr_offline_sim simulation.cpp metrics.cpp report.cpp plot.cpp)
+add_library(pdr::offline_sim ALIAS pdr_offline_sim)
+target_include_directories(pdr_offline_sim PUBLIC ${PROJECT_SOURCE_DIR}/src ${PROJECT_SOURCE_DIR}/tools)
+find_package(Threads REQUIRED)
+target_link_libraries(pdr_offline_sim PUBLIC pdr::control pdr::plant pdr::config PRIVATE Threads::Threads)
+pdr_target_defaults(pdr_offline_sim)
+
+add_executable(pdr-sim main.cpp)
+target_link_libraries(pdr-sim PRIVATE pdr::offline_sim)
+pdr_target_defaults(pdr-sim)

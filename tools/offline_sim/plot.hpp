@@ -1,0 +1,35 @@
+#pragma once
+/// @file
+/// PNG plots of simulation runs in the style of the paper's Figs. 6, 9 and 12: top panel r and y
+/// of every run, bottom panel u. Drawn by gnuplot (Debian package gnuplot-nox; pngcairo when the
+/// build has it, else png) fed a script on a pipe and the data in a temporary file. Non-RT.
+
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include "config/scenario.hpp"
+#include "offline_sim/simulation.hpp"
+
+namespace pdr::sim {
+
+/// gnuplot is missing or failed.
+class PlotError : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
+/// Most points per curve a plot gets; traces are subsampled down to it.
+inline constexpr std::size_t kMaxPlotPoints = 20000;
+
+/// Full path of the gnuplot executable on PATH, or "" if there is none.
+std::string find_gnuplot();
+
+/// @throws PlotError naming the Debian package if gnuplot is not on PATH.
+void require_gnuplot();
+
+/// Writes the PNG. Runs without a trace and refused runs are left out.
+/// @throws PlotError if gnuplot is missing, fails, or no run has a trace.
+void write_plot(const std::string& png_path, const config::Scenario& scenario, const std::vector<RunResult>& runs);
+
+}  // namespace pdr::sim

@@ -1,0 +1,197 @@
+#include "offline_sim/simulation.hpp"
+
+#include <time.h>
+
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <limits>
+#include <stdexcept>
+#include <thread>
+
+#include "control/plant_model.hpp"
+#include "plant/disturbance.hpp"
+
+namespace pdr::sim {
+
+namespace {
+
+double seconds_since(std::chrono::steady_clock::time_point t0) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+}
+
+// CPU time of the calling thread: unlike wall time, it does not count time other processes took.
+double thread_cpu_s() {
+  timespec ts{};
+  ::clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+  return static_cast<double>(ts.tv_sec) + 1e-9 * static_cast<double>(ts.tv_nsec);
+}
+
+void size_trace(Trace& tr, std::size_t n) {
+  for (std::vector<double>* c : {&tr.t_s, &tr.r, &tr.y, &tr.u, &tr.d, &tr.e, &tr.y_m, &tr.y_1, &tr.y_3, &tr.u_1,
+                                 &tr.u_m, &tr.q, &tr.u_2, &tr.u_requested})
+    c->assign(n, 0.0);
+  tr.saturated.assign(n, 0);
+}
+
+}  // namespace
+
+RunResult simulate(const config::Scenario& sc, control::ControllerKind kind, const RunOptions& options) {
+  if (options.trace && options.trace_decimation == 0) throw std::invalid_argument("trace_decimation must be >= 1");
+  RunResult res;
+  res.kind = kind;
+  res.controller = std::string(control::to_string(kind));
+
+  const double ts = sc.ts_s();
+  control::Design design = sc.controller;
+  design.kind = kind;
+  design.ts_s = ts;
+  std::optional<control::Controller> ctl;
+  try {
+    ctl.emplace(design);
+  } catch (const std::invalid_argument& ex) {
+    res.refused = true;
+    res.refusal = ex.what();
+    return res;
+  }
+  res.summary = ctl->summary();
+  const bool delayed = kind == control::ControllerKind::Proposed || kind == control::ControllerKind::ProposedLag;
+  res.tau_s = delayed ? res.summary.tau_s : std::numeric_limits<double>::quiet_NaN();
+  res.sigma_s = delayed ? res.summary.sigma_s : std::numeric_limits<double>::quiet_NaN();
+  // The certificate sweep (tens of ms for the delayed kinds) runs on its own copy of the freshly
+  // built controller, in parallel with the sample loop: the two share no state.
+  std::optional<control::Controller> cert_ctl;
+  std::thread cert_thread;
+  if (options.certificate && !options.certificate_in_parallel) {
+    const auto t0 = std::chrono::steady_clock::now();
+    res.certificate = ctl->certificate();
+    res.has_certificate = true;
+    res.certificate_wall_s = seconds_since(t0);
+  } else if (options.certificate) {
+    cert_ctl.emplace(*ctl);
+    cert_thread = std::thread([&res, &cert_ctl] {
+      const auto t0 = std::chrono::steady_clock::now();
+      res.certificate = cert_ctl->certificate();
+      res.certificate_wall_s = seconds_since(t0);
+    });
+  }
+  struct Joiner {
+    std::thread& t;
+    ~Joiner() {
+      if (t.joinable()) t.join();
+    }
+  } joiner{cert_thread};
+
+  control::PlantModel plant(control::PlantModel::zoh(sc.plant.rational(), sc.plant.dead_time_s, ts));
+  plant::Disturbance::Params dp = sc.disturbance;
+  dp.ts_s = ts;
+  plant::Disturbance dist(dp);
+  MetricsAccumulator acc(MetricsAccumulator::Params{ts, sc.metrics.from_s, sc.metrics.to_s, sc.metrics.steady_from_s});
+
+  const std::size_t n = sc.samples();
+  res.samples = n;
+  // r(t) is piecewise constant: switch at precomputed sample indices instead of searching.
+  std::vector<std::int64_t> ref_k;
+  std::vector<double> ref_v;
+  for (const config::ReferenceStep& s : sc.reference) {
+    ref_k.push_back(MetricsAccumulator::first_sample_at(s.at_s, ts));
+    ref_v.push_back(s.value);
+  }
+  ref_k.push_back(INT64_MAX);
+
+  const std::size_t dec = options.trace ? options.trace_decimation : 0;
+  Trace* tr = nullptr;
+  if (options.trace) {
+    res.trace.emplace();
+    tr = &*res.trace;
+    tr->decimation = dec;
+    size_trace(*tr, (n + dec - 1) / dec);
+  }
+
+  double r = 0.0;
+  std::size_t next_ref = 0;
+  double max_abs_u = 0.0;
+  std::size_t saturated = 0;
+  std::size_t countdown = 0;  // samples until the next trace point
+  std::size_t row = 0;
+
+  const double cpu0 = thread_cpu_s();
+  const auto t0 = std::chrono::steady_clock::now();
+  for (std::size_t i = 0; i < n; ++i) {
+    const auto k = static_cast<std::int64_t>(i);
+    while (k >= ref_k[next_ref]) r = ref_v[next_ref++];
+    const double y = plant.output();
+    const control::Controller::Signals& s = ctl->step(r, y);
+    const double d = dist.step();
+    plant.update(s.u + d);
+
+    acc.add(k, r - y);
+    max_abs_u = std::max(max_abs_u, std::abs(s.u));
+    saturated += s.saturated ? 1u : 0u;
+    if (tr && countdown-- == 0) {
+      countdown = dec - 1;
+      tr->t_s[row] = static_cast<double>(i) * ts;
+      tr->r[row] = r;
+      tr->y[row] = y;
+      tr->u[row] = s.u;
+      tr->d[row] = d;
+      tr->e[row] = s.e;
+      tr->y_m[row] = s.y_m;
+      tr->y_1[row] = s.y_1;
+      tr->y_3[row] = s.y_3;
+      tr->u_1[row] = s.u_1;
+      tr->u_m[row] = s.u_m;
+      tr->q[row] = s.q;
+      tr->u_2[row] = s.u_2;
+      tr->u_requested[row] = s.u_requested;
+      tr->saturated[row] = s.saturated ? 1 : 0;
+      ++row;
+    }
+  }
+  res.loop_wall_s = seconds_since(t0);
+  res.loop_cpu_s = thread_cpu_s() - cpu0;
+  if (cert_thread.joinable()) {
+    cert_thread.join();
+    res.has_certificate = true;
+  }
+  res.metrics = acc.result();
+  res.max_abs_u = max_abs_u;
+  res.saturated_samples = saturated;
+  return res;
+}
+
+std::vector<RunResult> simulate_all(const config::Scenario& sc, std::span<const control::ControllerKind> kinds,
+                                    const RunOptions& options, unsigned threads) {
+  std::vector<RunResult> out(kinds.size());
+  if (threads == 0) threads = std::max(1u, std::thread::hardware_concurrency());
+  threads = std::min<unsigned>(threads, static_cast<unsigned>(std::max<std::size_t>(kinds.size(), 1)));
+  if (threads <= 1) {
+    for (std::size_t i = 0; i < kinds.size(); ++i) out[i] = simulate(sc, kinds[i], options);
+    return out;
+  }
+  // The workers already fill the cores: one thread per run keeps each loop's timing clean.
+  RunOptions per_run = options;
+  per_run.certificate_in_parallel = false;
+  // Runs are independent (each has its own controller, plant and disturbance); workers take the
+  // next index. An exception in a worker is rethrown here, the first one by index.
+  std::atomic<std::size_t> next{0};
+  std::vector<std::exception_ptr> errors(kinds.size());
+  auto worker = [&] {
+    for (std::size_t i = next++; i < kinds.size(); i = next++) {
+      try {
+        out[i] = simulate(sc, kinds[i], per_run);
+      } catch (...) {
+        errors[i] = std::current_exception();
+      }
+    }
+  };
+  std::vector<std::thread> pool;
+  for (unsigned t = 0; t < threads; ++t) pool.emplace_back(worker);
+  for (std::thread& t : pool) t.join();
+  for (const std::exception_ptr& e : errors)
+    if (e) std::rethrow_exception(e);
+  return out;
+}
+
+}  // namespace pdr::sim

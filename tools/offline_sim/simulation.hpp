@@ -1,0 +1,81 @@
+#pragma once
+/// @file
+/// The offline simulation engine: one scenario, one controller kind, a plain fixed-step loop.
+///
+///   per sample k (t = k Ts):   y = P.output();  s = controller.step(r(t), y);  P.update(s.u + d(t))
+///
+/// P is the scenario's true plant, discretized exactly (control::PlantModel::zoh: ZOH with the
+/// fractional dead time by the modified z-transform); the controller is the same
+/// control::Controller the daemon runs, built from the scenario's Design with `kind` substituted.
+/// Metrics accumulate online; a trace is kept only when asked for, decimated, in buffers sized
+/// before the loop, so the loop itself does not allocate.
+
+#include <cstddef>
+#include <optional>
+#include <span>
+#include <string>
+#include <vector>
+
+#include "config/scenario.hpp"
+#include "control/controller.hpp"
+#include "control/design.hpp"
+#include "control/stability.hpp"
+#include "offline_sim/metrics.hpp"
+
+namespace pdr::sim {
+
+/// What to compute besides the metrics.
+struct RunOptions {
+  bool trace = false;                ///< keep a trace (for CSV and plots)
+  std::size_t trace_decimation = 1;  ///< keep every n-th sample (k = 0, n, 2n, ...), n >= 1
+  bool certificate = true;           ///< evaluate Controller::certificate() (a frequency sweep)
+  bool certificate_in_parallel = true;  ///< sweep on a second thread, on a copy of the controller,
+                                        ///< while the loop runs (simulate_all turns it off when it
+                                        ///< already runs several simulations at once)
+};
+
+/// Decimated time series of one run: columns of equal length.
+struct Trace {
+  std::size_t decimation = 1;            ///< samples per trace point
+  std::vector<double> t_s, r, y, u, d;   ///< time, set point, plant output, applied u, disturbance
+  std::vector<double> e, y_m, y_1, y_3, u_1, u_m, q, u_2, u_requested;  ///< Controller::Signals
+  std::vector<unsigned char> saturated;  ///< Signals::saturated, 0/1
+  /// Number of trace points.
+  std::size_t size() const { return t_s.size(); }
+};
+
+/// Everything one controller run produces.
+struct RunResult {
+  control::ControllerKind kind = control::ControllerKind::Proposed;  ///< the kind simulated
+  std::string controller;          ///< to_string(kind)
+  bool refused = false;            ///< the Controller constructor refused the design
+  std::string refusal;             ///< its reason (std::invalid_argument::what())
+  Metrics metrics;                 ///< of r - y
+  double tau_s = 0.0;              ///< τ as built (NaN for kinds without e^{-τs}: pi, smith, astrom)
+  double sigma_s = 0.0;            ///< σ as built (NaN for kinds without Q)
+  double max_abs_u = 0.0;          ///< max |u| applied
+  std::size_t saturated_samples = 0;  ///< samples with Signals::saturated
+  std::size_t samples = 0;         ///< simulated samples
+  bool has_certificate = false;    ///< `certificate` was computed (RunOptions::certificate)
+  control::RobustnessCertificate certificate;  ///< max |H| and admissible |Δ| (eq. 33)
+  control::Controller::Summary summary;        ///< the design as built: C(s), Kp, Ki, M, checks
+  std::optional<Trace> trace;      ///< when RunOptions::trace
+  double loop_wall_s = 0.0;        ///< wall time of the sample loop alone
+  double loop_cpu_s = 0.0;         ///< CPU time of the sample loop (its thread)
+  double certificate_wall_s = 0.0; ///< wall time of the certificate sweep
+};
+
+/// Simulates `scenario` under controller `kind`. Non-RT (startup allocations, then a loop that
+/// does not allocate).
+/// A design the Controller refuses (std::invalid_argument from its constructor, e.g. "not
+/// internally stable: ...") is returned as refused = true with the reason, not thrown.
+/// @throws std::invalid_argument for an invalid plant, disturbance or options (which a
+///         validated Scenario does not have).
+RunResult simulate(const config::Scenario& scenario, control::ControllerKind kind, const RunOptions& options = {});
+
+/// simulate() for each kind, in order; independent runs are spread over `threads` threads
+/// (0 = one per hardware thread, 1 = sequential). The result order is the order of `kinds`.
+std::vector<RunResult> simulate_all(const config::Scenario& scenario, std::span<const control::ControllerKind> kinds,
+                                    const RunOptions& options = {}, unsigned threads = 1);
+
+}  // namespace pdr::sim
