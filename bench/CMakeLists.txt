@@ -3,7 +3,7 @@ add_executable(controller_bench controller_bench.cpp)
 target_link_libraries(controller_bench PRIVATE pdr::control benchmark::benchmark benchmark::benchmark_main)
 pdr_target_defaults(controller_bench)
 
-if(TARGET pdr_offline_sim AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/sim_bench.cpp)
+if(TARGET pdr_offline_sim)
   add_executable(sim_bench sim_bench.cpp)
   target_link_libraries(sim_bench PRIVATE pdr_offline_sim benchmark::benchmark benchmark::benchmark_main)
   target_compile_definitions(sim_bench PRIVATE PDR_SCENARIO_DIR="${PROJECT_SOURCE_DIR}/config/scenarios")
