@@ -43,7 +43,8 @@ TEST(SimulationTest, ProposedCutsPeriodicRippleOnNumericalExample) {
   const auto sc = scenario("a_numerical");
   const RunResult astrom = simulate(sc, ControllerKind::Astrom, fast());
   const RunResult proposed = simulate(sc, ControllerKind::Proposed, fast());
-  EXPECT_LT(proposed.metrics.ripple_rms, 0.1 * astrom.metrics.ripple_rms);
+  // Issue 2: below 5 % of Åström's steady ripple (4.6 % with T_F = 0.005 s, the scenario's choice).
+  EXPECT_LT(proposed.metrics.ripple_rms, 0.05 * astrom.metrics.ripple_rms);
   EXPECT_LT(proposed.metrics.itae, astrom.metrics.itae);
   EXPECT_DOUBLE_EQ(proposed.tau_s, 1.0);
   EXPECT_NEAR(proposed.sigma_s, 4.5, 1e-12);
@@ -116,6 +117,22 @@ TEST(SimulationTest, ModelMismatchChangesTheResult) {
   const auto plus = simulate(scenario("c_mismatch_plus10"), ControllerKind::Proposed, fast());
   EXPECT_NE(nominal.metrics.ise, plus.metrics.ise);
   EXPECT_LT(plus.metrics.ripple_rms, 0.5 * simulate(scenario("c_mismatch_plus10"), ControllerKind::Astrom, fast()).metrics.ripple_rms);
+}
+
+TEST(SimulationTest, EveryControllerStaysStableUnderTenPercentMismatch) {
+  // (c) with the true K, T and L all +10 % or all -10 %: no controller may diverge. A stable loop
+  // driven by a stationary disturbance has the same ripple in the last 30 s as in the 30 s before;
+  // an unstable one grows (or saturates and sticks at a limit).
+  for (const char* name : {"c_mismatch_plus10", "c_mismatch_minus10"}) {
+    for (ControllerKind kind : pdr::control::kAllControllerKinds) {
+      const auto early = simulate(scenario(name, {"metrics.steady_from_s=60", "duration_s=90"}), kind, fast());
+      const auto late = simulate(scenario(name, {"metrics.steady_from_s=90", "duration_s=120"}), kind, fast());
+      ASSERT_FALSE(late.refused) << name << " " << late.controller << ": " << late.refusal;
+      EXPECT_TRUE(std::isfinite(late.metrics.ripple_rms)) << name << " " << late.controller;
+      EXPECT_LT(late.metrics.ripple_rms, 1.5 * early.metrics.ripple_rms) << name << " " << late.controller;
+      EXPECT_LT(late.max_abs_u, 10.0) << name << " " << late.controller << " rides a limit";
+    }
+  }
 }
 
 }  // namespace
