@@ -6,8 +6,8 @@
 /// `update_period_s`, and decides:
 ///   - start as `astrom` (compensation off) until the first confident estimate → Engage;
 ///   - Retune only when a new period differs from the active one beyond both estimates'
-///     uncertainty AND by enough to matter (the residual it would leave exceeds half the target),
-///     on two consecutive analyses;
+///     uncertainty (5 combined σ: it is tested at every analysis) AND by enough to matter (the
+///     residual it would leave exceeds half the target), on two consecutive analyses;
 ///   - Freeze while the output is saturated and for settle_s after an onset or the end of a
 ///     saturation (the data of those seconds are discarded: the inner loop rings); after an
 ///     Engage/Retune no decision is taken for settle_s, but the window is kept: with a matching
@@ -79,6 +79,8 @@ class Retuner {
 
   const std::vector<RetuneEvent>& events() const noexcept { return events_; }
   const Estimate& last_estimate() const noexcept { return last_; }
+  /// The estimate behind the active tuning (Kind::None while compensation is off).
+  const Estimate& active_estimate() const noexcept { return active_estimate_; }
   /// The tuning the retuner believes is active (compensation off until Engage).
   const control::Controller::Tuning& active() const noexcept { return active_; }
   /// Time of the last Engage/Retune while engaged; nullopt if never or disengaged since.

@@ -28,6 +28,25 @@ struct MetricsWindow {
 };
 
 /// A whole experiment.
+/// Online identification of the periodic disturbance (`controller.retuner`), used when
+/// `controller.tau_s: auto` (issue 3). Zero means "derive from the sample rate".
+struct RetunerSettings {
+  bool enabled = false;            ///< tau_s: auto
+  int decimation = 0;              ///< e is analysed at sample_rate_hz / decimation; 0: to ≈ 25 Hz
+  double window_s = 90.0;          ///< longest analysis window
+  double min_window_s = 25.0;      ///< first analysis after this much clean data
+  double segment_s = 20.0;         ///< Welch segment
+  double update_period_s = 5.0;    ///< analyses run this often
+  double settle_s = 10.0;          ///< no decision this long after a switch, onset or saturation
+  double fade_s = 2.0;             ///< cross-fade of the bumpless switch
+  double min_frequency_hz = 0.05;  ///< lines below are ignored
+  double max_frequency_hz = 0.0;   ///< lines above are ignored; 0: 0.4 × the analysis rate
+  double line_threshold = 10.0;    ///< peak / local noise floor
+  double min_confidence = 0.5;     ///< engage / retune at or above this
+  double residual_target = 0.05;   ///< residual at the highest harmonic the period error may leave
+  int confirmations = 2;           ///< consecutive analyses to retune or disengage
+};
+
 struct Scenario {
   std::string path;                 ///< file it was loaded from
   std::string name;                 ///< file name without directory and extension
@@ -43,6 +62,7 @@ struct Scenario {
   /// The controller as configured: kind, ts_s, model (= the `model` key, or the plant),
   /// λ, β, φ, τ, σ, a, b, T_F, limits, pi settings.
   control::Design controller;
+  RetunerSettings retuner;          ///< used when controller.tau_s is `auto` (tau_s NaN)
   MetricsWindow metrics;
 
   /// Ts = 1/sample_rate_hz.

@@ -421,9 +421,40 @@ plant::Disturbance::Params parse_disturbance(const Loader& ld, const Field& f, d
   return d;
 }
 
-control::Design parse_controller(const Loader& ld, const Field& f, double ts_s, const control::ModelSpec& model) {
+RetunerSettings parse_retuner(const Loader& ld, const Field& f, double ts_s) {
+  ld.expect_map(f, {"decimation", "window_s", "min_window_s", "segment_s", "update_period_s", "settle_s", "fade_s",
+                    "min_frequency_hz", "max_frequency_hz", "line_threshold", "min_confidence", "residual_target",
+                    "confirmations"});
+  RetunerSettings r;
+  r.enabled = true;
+  if (auto d = Loader::child(f, "decimation")) {
+    const std::uint64_t v = ld.unsigned_integer(*d);
+    if (v < 1 || v > 100000) ld.fail(*d, "out of range", "an integer from 1 to 100000");
+    r.decimation = static_cast<int>(v);
+  }
+  r.segment_s = ld.number_or(f, "segment_s", greater(0.0, "s"), r.segment_s);
+  r.min_window_s = ld.number_or(f, "min_window_s", at_least(r.segment_s, "s, >= segment_s"), r.min_window_s);
+  r.window_s = ld.number_or(f, "window_s", at_least(r.min_window_s, "s, >= min_window_s"), r.window_s);
+  r.update_period_s = ld.number_or(f, "update_period_s", at_least(ts_s, "s"), r.update_period_s);
+  r.settle_s = ld.number_or(f, "settle_s", at_least(0.0, "s"), r.settle_s);
+  r.fade_s = ld.number_or(f, "fade_s", at_least(ts_s, "s"), r.fade_s);
+  r.min_frequency_hz = ld.number_or(f, "min_frequency_hz", greater(0.0, "Hz"), r.min_frequency_hz);
+  r.max_frequency_hz = ld.number_or(f, "max_frequency_hz", greater(r.min_frequency_hz, "Hz, > min_frequency_hz"), 0.0);
+  r.line_threshold = ld.number_or(f, "line_threshold", greater(1.0, "x the local noise floor"), r.line_threshold);
+  r.min_confidence = ld.number_or(f, "min_confidence", Range{0.0, 1.0, true, false, ""}, r.min_confidence);
+  r.residual_target = ld.number_or(f, "residual_target", Range{0.0, 1.0, true, false, ""}, r.residual_target);
+  if (auto c = Loader::child(f, "confirmations")) {
+    const std::uint64_t v = ld.unsigned_integer(*c);
+    if (v < 1 || v > 100) ld.fail(*c, "out of range", "an integer from 1 to 100");
+    r.confirmations = static_cast<int>(v);
+  }
+  return r;
+}
+
+control::Design parse_controller(const Loader& ld, const Field& f, double ts_s, const control::ModelSpec& model,
+                                 RetunerSettings& retuner) {
   ld.expect_map(f, {"kind", "lambda", "beta", "phi", "tau_s", "q", "lowpass_time_constant_s", "output_limits",
-                    "rate_limit_per_s", "derivative_filter_s", "max_tau_s", "pi"});
+                    "rate_limit_per_s", "derivative_filter_s", "max_tau_s", "pi", "retuner"});
   control::Design d;
   d.ts_s = ts_s;
   d.model = model;
@@ -439,10 +470,17 @@ control::Design parse_controller(const Loader& ld, const Field& f, double ts_s, 
 
   const Range tau_range = at_least(ts_s, "s, >= Ts; eq. 26: k/f0 - L");
   const Field tau = ld.require(f, "tau_s", tau_range.text());
-  if (tau.node.IsScalar() && tau.node.Scalar() == "auto")
-    ld.fail(tau, "automatic tau (online spectrum analysis and retuning) is not implemented yet",
-            "a number of seconds " + tau_range.text());
-  d.tau_s = ld.number(tau, tau_range);
+  const bool automatic = tau.node.IsScalar() && tau.node.Scalar() == "auto";
+  if (automatic) {
+    d.tau_s = std::numeric_limits<double>::quiet_NaN();  // found online (issue 3)
+    retuner.enabled = true;
+  } else {
+    d.tau_s = ld.number(tau, tau_range);
+  }
+  if (auto rt = Loader::child(f, "retuner")) {
+    if (!automatic) ld.fail(*rt, "retuner settings need tau_s: auto", "omit retuner, or set tau_s: auto");
+    retuner = parse_retuner(ld, *rt, ts_s);
+  }
 
   if (auto q = Loader::child(f, "q")) {
     ld.expect_map(*q, {"a", "b", "sigma_s"});
@@ -452,6 +490,7 @@ control::Design parse_controller(const Loader& ld, const Field& f, double ts_s, 
       ld.fail(*q, "2a + b = " + fmt(2.0 * d.q_a + d.q_b) + ", must be 1 (eq. 31)",
               "a and b with 2a + b = 1, e.g. {a: 0.25, b: 0.5}");
     if (auto sigma = Loader::child(*q, "sigma_s")) {
+      if (automatic) ld.fail(*sigma, "sigma_s is found online with tau_s: auto", "omit sigma_s");
       const double want = 0.5 * (model.dead_time_s + d.tau_s);
       d.sigma_s = ld.number(*sigma, greater(0.0));
       if (std::abs(2.0 * d.sigma_s - (model.dead_time_s + d.tau_s)) > ts_s + 1e-12)
@@ -472,7 +511,8 @@ control::Design parse_controller(const Loader& ld, const Field& f, double ts_s, 
 
   const double history_max_s = kMaxHistorySamples * ts_s;
   if (auto mt = Loader::child(f, "max_tau_s")) {
-    d.max_tau_s = ld.number(*mt, Range{d.tau_s, history_max_s, false, false, "s, >= tau_s, <= 1e7 samples"});
+    d.max_tau_s = ld.number(*mt, Range{automatic ? ts_s : d.tau_s, history_max_s, false, false,
+                                       "s, >= tau_s, <= 1e7 samples"});
   } else if (d.max_tau_or_default() > history_max_s) {
     ld.fail(tau, "needs an e history of " + fmt(d.max_tau_or_default()) + " s, more than 1e7 samples",
             "tau_s <= " + fmt(0.5 * history_max_s - model.dead_time_s) + " s");
@@ -524,7 +564,7 @@ Scenario build(const YAML::Node& root_node, const Loader& ld) {
   if (auto d = Loader::child(root, "disturbance")) sc.disturbance = parse_disturbance(ld, *d, ts, sc.duration_s);
   else sc.disturbance.ts_s = ts;
   const control::ModelSpec model = sc.controller.model;
-  sc.controller = parse_controller(ld, ld.require(root, "controller", "a map with at least lambda and tau_s"), ts, model);
+  sc.controller = parse_controller(ld, ld.require(root, "controller", "a map with at least lambda and tau_s"), ts, model, sc.retuner);
   sc.metrics = parse_metrics(ld, Loader::child(root, "metrics"), sc.duration_s);
   return sc;
 }

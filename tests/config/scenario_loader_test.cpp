@@ -206,12 +206,31 @@ TEST(ScenarioLoaderTest, RejectsMissingPlant) {
   EXPECT_EQ(gain.where(), "test.yaml:3");
 }
 
-TEST(ScenarioLoaderTest, RejectsTauAutoUntilRetuningExists) {
-  const ConfigError e = error_of(with("tau_s: 3.5136", "tau_s: auto"));
-  EXPECT_EQ(e.key(), "controller.tau_s");
-  EXPECT_EQ(e.value(), "auto");
-  EXPECT_EQ(e.where(), "test.yaml:14");
-  expect_mentions(e, {"not implemented"});
+TEST(ScenarioLoaderTest, TauAutoEnablesTheRetunerWithItsSettings) {
+  const Scenario sc = parse_scenario(with("tau_s: 3.5136", "tau_s: auto"), "test.yaml",
+                                     {"controller.retuner={window_s: 80, decimation: 50, confirmations: 3}"});
+  EXPECT_TRUE(std::isnan(sc.controller.tau_s));
+  EXPECT_TRUE(sc.retuner.enabled);
+  EXPECT_DOUBLE_EQ(sc.retuner.window_s, 80.0);
+  EXPECT_EQ(sc.retuner.decimation, 50);
+  EXPECT_EQ(sc.retuner.confirmations, 3);
+  EXPECT_DOUBLE_EQ(sc.retuner.min_window_s, 25.0);  // default kept
+}
+
+TEST(ScenarioLoaderTest, RejectsRetunerSettingsThatCannotWork) {
+  const std::string automatic = with("tau_s: 3.5136", "tau_s: auto");
+  // Retuner settings without tau_s: auto.
+  EXPECT_EQ(error_of(kValid, {"controller.retuner={window_s: 80}"}).key(), "controller.retuner");
+  // A window shorter than the first analysis.
+  const ConfigError w = error_of(automatic, {"controller.retuner={window_s: 10}"});
+  EXPECT_EQ(w.key(), "controller.retuner.window_s");
+  EXPECT_EQ(w.value(), "10");
+  // Unknown keys, out-of-range integers.
+  EXPECT_EQ(error_of(automatic, {"controller.retuner={windw_s: 80}"}).key(), "controller.retuner.windw_s");
+  EXPECT_EQ(error_of(automatic, {"controller.retuner={confirmations: 0}"}).key(), "controller.retuner.confirmations");
+  // σ is found online too.
+  EXPECT_EQ(error_of(with("q: {a: 0.25, b: 0.5}", "q: {a: 0.25, b: 0.5, sigma_s: 2}"), {"controller.tau_s=auto"}).key(),
+            "controller.q.sigma_s");
 }
 
 TEST(ScenarioLoaderTest, RejectsOutOfRangeValuesWithoutClamping) {

@@ -4,7 +4,7 @@ add_library(pdr_offline_sim simulation.cpp metrics.cpp report.cpp plot.cpp)
 add_library(pdr::offline_sim ALIAS pdr_offline_sim)
 target_include_directories(pdr_offline_sim PUBLIC ${PROJECT_SOURCE_DIR}/src ${PROJECT_SOURCE_DIR}/tools)
 find_package(Threads REQUIRED)
-target_link_libraries(pdr_offline_sim PUBLIC pdr::control pdr::plant pdr::config PRIVATE Threads::Threads)
+target_link_libraries(pdr_offline_sim PUBLIC pdr::control pdr::analysis pdr::plant pdr::config PRIVATE Threads::Threads)
 pdr_target_defaults(pdr_offline_sim)
 
 add_executable(pdr-sim main.cpp)

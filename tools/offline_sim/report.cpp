@@ -157,6 +157,18 @@ void print_table(std::ostream& os, const std::vector<RunResult>& runs) {
   }
   if (ref) os << "  (x/a: ratio to astrom, Åström's modified Smith predictor; paper's Table 1, proposed/astrom:"
                  " ISE 0.912, IAE 0.727, ITAE 0.485)\n";
+  for (const RunResult& r : runs) {
+    if (r.refused || !r.auto_tuned) continue;
+    os << "retuner   " << pad(r.controller, 13, true) << "f0 " << (std::isfinite(r.f0_hz) ? g6(r.f0_hz) + " Hz" : "-")
+       << ", tau " << (std::isfinite(r.tau_s) ? g6(r.tau_s) + " s" : "off") << ", retunes " << r.retunes
+       << ", converged at " << (r.converged_at_s ? g6(*r.converged_at_s) + " s" : "never") << "\n";
+    for (const analysis::RetuneEvent& e : r.events) {
+      if (e.action == analysis::RetuneEvent::Action::Hold || e.action == analysis::RetuneEvent::Action::Collect) continue;
+      os << "          " << pad(fixed(e.t_s, 1) + " s", 9) << "  " << pad(std::string(analysis::to_string(e.action)), 9, true)
+         << " lines " << e.lines << ", f0 " << g6(e.f0_hz) << " Hz (sd " << general(e.f0_sd_hz, 2) << "), tau "
+         << g6(e.tau_s) << " s, confidence " << fixed(e.confidence, 2) << ": " << e.detail << "\n";
+    }
+  }
 }
 
 void print_timing(std::ostream& os, const config::Scenario& sc, const std::vector<RunResult>& runs) {
@@ -178,7 +190,7 @@ void write_csv(const std::string& path, const std::vector<RunResult>& runs) {
   const bool label = with_trace > 1;
   std::string out;
   out += label ? "controller," : "";
-  out += "t_s,r,y,u,d,e,u2,y_m,y_1,y_3,u_1,u_m,q,u_requested,r_minus_y,saturated\n";
+  out += "t_s,r,y,u,d,e,u2,y_m,y_1,y_3,u_1,u_m,q,u_requested,r_minus_y,tau_s,saturated\n";
   std::ofstream f(path, std::ios::binary | std::ios::trunc);
   if (!f) throw std::runtime_error("cannot open " + path + " for writing");
   for (const RunResult& r : runs) {
@@ -187,7 +199,7 @@ void write_csv(const std::string& path, const std::vector<RunResult>& runs) {
     for (std::size_t i = 0; i < t.size(); ++i) {
       if (label) out += r.controller + ",";
       for (double v : {t.t_s[i], t.r[i], t.y[i], t.u[i], t.d[i], t.e[i], t.u_2[i], t.y_m[i], t.y_1[i], t.y_3[i],
-                       t.u_1[i], t.u_m[i], t.q[i], t.u_requested[i], t.r[i] - t.y[i]}) {
+                       t.u_1[i], t.u_m[i], t.q[i], t.u_requested[i], t.r[i] - t.y[i], t.tau_s[i]}) {
         append_csv_number(out, v);
         out += ',';
       }
@@ -268,6 +280,34 @@ std::string to_json(const config::Scenario& sc, const std::vector<RunResult>& ru
     num("tau_s", r.tau_s, ok);  // NaN (null) for kinds without e^{-τs}
     num("sigma_s", r.sigma_s, ok);
     num("max_abs_u", r.max_abs_u, ok);
+    key("auto_tuned");
+    out += r.auto_tuned ? "true," : "false,";
+    if (r.auto_tuned) {
+      num("f0_hz", r.f0_hz, ok && std::isfinite(r.f0_hz));
+      num("retunes", static_cast<double>(r.retunes), ok);
+      num("converged_at_s", r.converged_at_s.value_or(0.0), ok && r.converged_at_s.has_value());
+      key("events");
+      out += "[";
+      for (std::size_t ev = 0; ev < r.events.size(); ++ev) {
+        const analysis::RetuneEvent& e = r.events[ev];
+        out += ev ? ",\n      {" : "\n      {";
+        out += "\"t_s\": ";
+        append_json_number(out, e.t_s);
+        out += ", \"action\": " + json_string(analysis::to_string(e.action));
+        out += ", \"lines\": " + std::to_string(e.lines) + ", \"f0_hz\": ";
+        append_json_number(out, e.f0_hz);
+        out += ", \"f0_sd_hz\": ";
+        append_json_number(out, e.f0_sd_hz);
+        out += ", \"tau_s\": ";
+        append_json_number(out, e.tau_s);
+        out += ", \"sigma_s\": ";
+        append_json_number(out, e.sigma_s);
+        out += ", \"confidence\": ";
+        append_json_number(out, e.confidence);
+        out += ", \"detail\": " + json_string(e.detail) + "}";
+      }
+      out += "],";
+    }
     num("saturated_samples", static_cast<double>(r.saturated_samples), ok);
     num("samples", static_cast<double>(r.samples), ok);
     num("max_abs_h", r.certificate.max_abs_h, cert);

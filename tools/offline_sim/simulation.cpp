@@ -30,9 +30,38 @@ double thread_cpu_s() {
 
 void size_trace(Trace& tr, std::size_t n) {
   for (std::vector<double>* c : {&tr.t_s, &tr.r, &tr.y, &tr.u, &tr.d, &tr.e, &tr.y_m, &tr.y_1, &tr.y_3, &tr.u_1,
-                                 &tr.u_m, &tr.q, &tr.u_2, &tr.u_requested})
+                                 &tr.u_m, &tr.q, &tr.u_2, &tr.u_requested, &tr.tau_s})
     c->assign(n, 0.0);
   tr.saturated.assign(n, 0);
+}
+
+analysis::Retuner::Params retuner_params(const config::Scenario& sc, const control::Design& design) {
+  const config::RetunerSettings& rs = sc.retuner;
+  analysis::Retuner::Params p;
+  p.ts_s = sc.ts_s();
+  p.decimation = rs.decimation > 0 ? rs.decimation
+                                   : std::max(1, static_cast<int>(std::lround(sc.sample_rate_hz / 25.0)));
+  const double rate = sc.sample_rate_hz / p.decimation;
+  p.window_s = rs.window_s;
+  p.min_window_s = rs.min_window_s;
+  p.update_period_s = rs.update_period_s;
+  p.settle_s = rs.settle_s;
+  p.confirmations = rs.confirmations;
+  p.min_confidence = rs.min_confidence;
+  p.fade_s = rs.fade_s;
+  p.q_a = design.q_a;
+  p.q_b = design.q_b;
+  p.estimator.segment_s = rs.segment_s;
+  p.estimator.min_frequency_hz = rs.min_frequency_hz;
+  p.estimator.max_frequency_hz = rs.max_frequency_hz > 0.0 ? rs.max_frequency_hz : 0.4 * rate;
+  p.estimator.line_threshold = rs.line_threshold;
+  p.estimator.residual_target = rs.residual_target;
+  p.estimator.dead_time_s = design.model.dead_time_s;
+  p.estimator.tau_min_s = std::max(p.ts_s, design.kind == control::ControllerKind::ProposedLag
+                                               ? design.lowpass_time_constant_s + p.ts_s
+                                               : p.ts_s);
+  p.estimator.tau_max_s = design.max_tau_or_default();
+  return p;
 }
 
 }  // namespace
@@ -57,8 +86,19 @@ RunResult simulate(const config::Scenario& sc, control::ControllerKind kind, con
   }
   res.summary = ctl->summary();
   const bool delayed = kind == control::ControllerKind::Proposed || kind == control::ControllerKind::ProposedLag;
-  res.tau_s = delayed ? res.summary.tau_s : std::numeric_limits<double>::quiet_NaN();
-  res.sigma_s = delayed ? res.summary.sigma_s : std::numeric_limits<double>::quiet_NaN();
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  std::optional<analysis::Retuner> retuner;
+  if (delayed && std::isnan(design.tau_s)) {
+    try {
+      retuner.emplace(retuner_params(sc, design));
+    } catch (const std::invalid_argument& ex) {
+      res.refused = true;
+      res.refusal = std::string("retuner: ") + ex.what();
+      return res;
+    }
+    res.auto_tuned = true;
+  }
+  std::optional<control::Controller::Tuning> pending;
   // The certificate sweep (tens of ms for the delayed kinds) runs on its own copy of the freshly
   // built controller, in parallel with the sample loop: the two share no state.
   std::optional<control::Controller> cert_ctl;
@@ -126,6 +166,20 @@ RunResult simulate(const config::Scenario& sc, control::ControllerKind kind, con
     const double d = dist.step();
     plant.update(s.u + d);
 
+    if (retuner) {
+      retuner->push(s.e, s.saturated);
+      if (auto t = retuner->poll(static_cast<double>(i) * ts)) pending = *t;
+      if (pending && !ctl->transition_active()) {
+        try {
+          ctl->validate_tuning(*pending);
+          (void)ctl->request_tuning(*pending, sc.retuner.fade_s);
+        } catch (const std::invalid_argument& ex) {
+          res.events.push_back({static_cast<double>(i) * ts, analysis::RetuneEvent::Action::Hold, 0, 0.0, 0.0,
+                                pending->tau_s, pending->sigma_s, 0.0, std::string("tuning refused: ") + ex.what()});
+        }
+        pending.reset();
+      }
+    }
     acc.add(k, r - y);
     max_abs_u = std::max(max_abs_u, std::abs(s.u));
     saturated += s.saturated ? 1u : 0u;
@@ -146,6 +200,7 @@ RunResult simulate(const config::Scenario& sc, control::ControllerKind kind, con
       tr->u_2[row] = s.u_2;
       tr->u_requested[row] = s.u_requested;
       tr->saturated[row] = s.saturated ? 1 : 0;
+      tr->tau_s[row] = delayed && ctl->tuning().compensation ? ctl->tuning().tau_s : nan;
       ++row;
     }
   }
@@ -154,6 +209,20 @@ RunResult simulate(const config::Scenario& sc, control::ControllerKind kind, con
   if (cert_thread.joinable()) {
     cert_thread.join();
     res.has_certificate = true;
+  }
+  const bool on = delayed && ctl->tuning().compensation;
+  res.tau_s = on ? ctl->tuning().tau_s : nan;
+  res.sigma_s = on ? ctl->tuning().sigma_s : nan;
+  res.f0_hz = nan;
+  if (retuner) {
+    const analysis::Estimate& a = retuner->active_estimate();
+    res.f0_hz = a.kind == analysis::Estimate::Kind::Harmonic ? a.f0_hz : nan;
+    res.retunes = retuner->retunes();
+    res.converged_at_s = retuner->converged_at_s();
+    std::vector<analysis::RetuneEvent> merged = retuner->events();
+    merged.insert(merged.end(), res.events.begin(), res.events.end());
+    std::stable_sort(merged.begin(), merged.end(), [](const auto& a1, const auto& b1) { return a1.t_s < b1.t_s; });
+    res.events = std::move(merged);
   }
   res.metrics = acc.result();
   res.max_abs_u = max_abs_u;

@@ -16,6 +16,7 @@
 #include <string>
 #include <vector>
 
+#include "analysis/retuner.hpp"
 #include "config/scenario.hpp"
 #include "control/controller.hpp"
 #include "control/design.hpp"
@@ -40,6 +41,7 @@ struct Trace {
   std::vector<double> t_s, r, y, u, d;   ///< time, set point, plant output, applied u, disturbance
   std::vector<double> e, y_m, y_1, y_3, u_1, u_m, q, u_2, u_requested;  ///< Controller::Signals
   std::vector<unsigned char> saturated;  ///< Signals::saturated, 0/1
+  std::vector<double> tau_s;             ///< active τ (NaN while the compensation is off)
   /// Number of trace points.
   std::size_t size() const { return t_s.size(); }
 };
@@ -51,8 +53,13 @@ struct RunResult {
   bool refused = false;            ///< the Controller constructor refused the design
   std::string refusal;             ///< its reason (std::invalid_argument::what())
   Metrics metrics;                 ///< of r - y
-  double tau_s = 0.0;              ///< τ as built (NaN for kinds without e^{-τs}: pi, smith, astrom)
-  double sigma_s = 0.0;            ///< σ as built (NaN for kinds without Q)
+  double tau_s = 0.0;              ///< τ at the end of the run (NaN for pi, smith, astrom, or compensation off)
+  double sigma_s = 0.0;            ///< σ at the end of the run (NaN likewise)
+  bool auto_tuned = false;         ///< tau_s: auto — the retuner ran in the loop
+  double f0_hz = 0.0;              ///< the active estimate's fundamental at the end (NaN if none)
+  std::size_t retunes = 0;         ///< retunes after the first engagement
+  std::optional<double> converged_at_s;  ///< time of the last engage/retune, if still engaged
+  std::vector<analysis::RetuneEvent> events;  ///< every analysis and decision, in order
   double max_abs_u = 0.0;          ///< max |u| applied
   std::size_t saturated_samples = 0;  ///< samples with Signals::saturated
   std::size_t samples = 0;         ///< simulated samples
@@ -65,7 +72,10 @@ struct RunResult {
   double certificate_wall_s = 0.0; ///< wall time of the certificate sweep
 };
 
-/// Simulates `scenario` under controller `kind`. Non-RT (startup allocations, then a loop that
+/// Simulates `scenario` under controller `kind`. With `controller.tau_s: auto` the proposed kinds
+/// start with the compensation off and run analysis::Retuner synchronously in the loop (e and the
+/// saturation flag each sample; a new tuning is validated and applied bumplessly through
+/// Controller::request_tuning), deterministically. Non-RT (startup allocations, then a loop that
 /// does not allocate).
 /// A design the Controller refuses (std::invalid_argument from its constructor, e.g. "not
 /// internally stable: ...") is returned as refused = true with the reason, not thrown.
