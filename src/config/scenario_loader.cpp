@@ -394,12 +394,14 @@ plant::Disturbance::Params parse_disturbance(const Loader& ld, const Field& f, d
   ld.expect_map(f, {"harmonics", "steps", "noise"});
   const double nyquist = 0.5 / ts_s;
   if (auto h = Loader::child(f, "harmonics")) {
-    for (const Field& item : ld.sequence(*h, "a list of {amplitude, frequency_hz, phase_rad}")) {
-      ld.expect_map(item, {"amplitude", "frequency_hz", "phase_rad"});
+    for (const Field& item : ld.sequence(*h, "a list of {amplitude, frequency_hz, phase_rad, from_s, to_s}")) {
+      ld.expect_map(item, {"amplitude", "frequency_hz", "phase_rad", "from_s", "to_s"});
       plant::Disturbance::Harmonic x;
       x.amplitude = ld.number(item, "amplitude", Range{0.0, kInf, false, false, "plant-input units; phase_rad: 3.14159 flips the sign"});
       x.frequency_hz = ld.number(item, "frequency_hz", Range{0.0, nyquist, true, true, "Hz, below Nyquist"});
       x.phase_rad = ld.number_or(item, "phase_rad", any("rad"), 0.0);
+      x.from_s = ld.number_or(item, "from_s", Range{0.0, duration_s, false, false, "s, start of the active window"}, 0.0);
+      x.to_s = ld.number_or(item, "to_s", Range{x.from_s, kInf, true, false, "s, after from_s"}, kInf);
       d.harmonics.push_back(x);
     }
   }

@@ -206,6 +206,7 @@ Controller::Controller(const Design& design) : design_(design), kind_(design.kin
 }
 
 void Controller::validate_tuning(const Tuning& t) const {
+  if (!t.compensation) return;  // "off" (astrom behaviour) needs no valid τ or σ
   const double ts = design_.ts_s;
   const double l = design_.model.dead_time_s;
   require(std::isfinite(t.tau_s) && t.tau_s >= ts,
@@ -217,7 +218,6 @@ void Controller::validate_tuning(const Tuning& t) const {
     require(t.tau_s - design_.lowpass_time_constant_s >= 0.0,
             "proposed-lag needs tau_s >= lowpass_time_constant_s (" + num(design_.lowpass_time_constant_s) +
                 " s), got " + num(t.tau_s));
-  if (!t.compensation && t.tau_s == 0.0) return;  // "off" needs no valid τ
   CombFilter::validate(CombFilter::Params{t.q_a, t.q_b, t.sigma_s, branch_[0].q.params().max_sigma_s, ts});
   // Q's peaks must sit on the harmonics e^{-(L+τ)s} cancels, eq. (32), to within one sample.
   require(std::abs(2.0 * t.sigma_s - (l + t.tau_s)) <= ts + 1e-12,

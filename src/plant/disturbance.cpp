@@ -35,6 +35,8 @@ Disturbance::Disturbance(const Params& params) : p_(params) {
             name + "frequency_hz must be in (0, " + std::to_string(nyquist) + "), got " +
                 std::to_string(h.frequency_hz));
     require(std::isfinite(h.phase_rad), name + "phase_rad must be finite");
+    require(std::isfinite(h.from_s) && h.from_s >= 0.0 && !(h.to_s <= h.from_s),
+            name + "needs 0 <= from_s < to_s, got [" + std::to_string(h.from_s) + ", " + std::to_string(h.to_s) + ")");
   }
   for (std::size_t i = 0; i < p_.steps.size(); ++i) {
     const Step& s = p_.steps[i];
@@ -52,10 +54,16 @@ Disturbance::Disturbance(const Params& params) : p_(params) {
   z_im_.assign(n, 0.0);
   rot_re_.resize(n);
   rot_im_.resize(n);
+  from_k_.resize(n);
+  to_k_.resize(n);
   for (std::size_t i = 0; i < n; ++i) {
     const double w = 2.0 * std::numbers::pi * p_.harmonics[i].frequency_hz * ts;
     rot_re_[i] = std::cos(w);
     rot_im_[i] = std::sin(w);
+    from_k_[i] = first_sample_at(p_.harmonics[i].from_s, ts);
+    to_k_[i] = std::isfinite(p_.harmonics[i].to_s) && p_.harmonics[i].to_s / ts < 9e18
+                   ? first_sample_at(p_.harmonics[i].to_s, ts)
+                   : std::numeric_limits<std::int64_t>::max();
   }
 
   std::vector<std::size_t> order(p_.steps.size());
@@ -118,7 +126,7 @@ double Disturbance::step() noexcept {
   if (k_ == next_reseed_) reseed();
   double periodic = 0.0;
   for (std::size_t i = 0; i < z_re_.size(); ++i) {
-    periodic += z_im_[i];
+    if (k_ >= from_k_[i] && k_ < to_k_[i]) periodic += z_im_[i];
     const double re = z_re_[i] * rot_re_[i] - z_im_[i] * rot_im_[i];
     const double im = z_re_[i] * rot_im_[i] + z_im_[i] * rot_re_[i];
     z_re_[i] = re;
@@ -135,7 +143,8 @@ double Disturbance::step() noexcept {
 double Disturbance::periodic_reference(const Params& params, double t_s) {
   double d = 0.0;
   for (const Harmonic& h : params.harmonics)
-    d += h.amplitude * std::sin(2.0 * std::numbers::pi * h.frequency_hz * t_s + h.phase_rad);
+    if (t_s >= h.from_s && t_s < h.to_s)
+      d += h.amplitude * std::sin(2.0 * std::numbers::pi * h.frequency_hz * t_s + h.phase_rad);
   return d;
 }
 

@@ -17,6 +17,7 @@
 
 #include <cstddef>
 #include <cstdint>
+#include <limits>
 #include <random>
 #include <vector>
 
@@ -30,6 +31,8 @@ class Disturbance {
     double amplitude = 0.0;     ///< A, plant-input units (>= 0; use φ = π for a sign flip)
     double frequency_hz = 0.0;  ///< f, in (0, Nyquist)
     double phase_rad = 0.0;     ///< φ
+    double from_s = 0.0;        ///< active on [from_s, to_s) (a speed change, a gear engaged)
+    double to_s = std::numeric_limits<double>::infinity();  ///< end of the active window
   };
   /// A load step of `value` from `at_s` on (steps add up).
   struct Step {
@@ -89,6 +92,7 @@ class Disturbance {
   Params p_;
   std::vector<double> z_re_, z_im_;      ///< A e^{jθ_i(k)}
   std::vector<double> rot_re_, rot_im_;  ///< e^{j 2π f_i Ts}
+  std::vector<std::int64_t> from_k_, to_k_;  ///< active window of each harmonic, in samples
   std::vector<std::int64_t> step_k_;     ///< sample at which each step starts, ascending
   std::vector<double> step_value_;
   std::size_t next_step_ = 0;
