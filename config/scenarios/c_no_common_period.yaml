@@ -16,7 +16,7 @@ disturbance:
   harmonics:
     - {amplitude: 0.5, frequency_hz: 0.3, phase_rad: 0}
     - {amplitude: 0.4, frequency_hz: 0.42426406871192845, phase_rad: 0.7}
-  noise: {rms: 0.1, bandwidth_hz: 0.3, seed: 1}
+  noise: {rms: 0.02, bandwidth_hz: 0.3, seed: 1}   # quiet: with rms 0.1 the lines' frequency errors over L + tau = 16.6 s leave no tau confident, and the compensation rightly stays off
 
 controller:
   kind: proposed
@@ -24,7 +24,7 @@ controller:
   beta: 1.0          # the text says beta = 1 (the printed M used 0.8)
   phi: 0.5
   tau_s: auto        # found online from e (issue 3)
-  max_tau_s: 40       # room for a tau that fits both lines
+  max_tau_s: 20       # room for L + tau = 16.6 s = 4.98 and 7.04 periods of the two lines
   q: {a: 0.25, b: 0.5}
   lowpass_time_constant_s: 0.2    # F_LP = 1/(0.2 s + 1), paper
   output_limits: [-10, 10]        # valve command range

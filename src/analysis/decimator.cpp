@@ -13,7 +13,9 @@ Decimator::Decimator(const Params& p) : p_(p) {
   if (p.factor == 1) {
     h_ = {1.0};
   } else {
-    const int n = 8 * p.factor + 1;
+    // Blackman's transition band is ≈ 5.5/(n-1) cycles per sample wide, centred on fc: n - 1 = 28 D
+    // puts its stop edge at f_s,out/2 (8 D, the old length, reached 70 dB only at 0.75 f_s,out).
+    const int n = 28 * p.factor + 1;
     const double fc = 0.8 * 0.5 / p.factor;  // cycles per input sample
     h_.resize(n);
     double sum = 0.0;

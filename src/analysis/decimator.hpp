@@ -2,10 +2,12 @@
 /// @file
 /// Decimator: anti-aliased down-sampling of the observer error e before spectral analysis.
 ///
-///   h[i] = windowed sinc (Blackman), cutoff f_c = 0.8 · f_s,out / 2, length 8 D + 1
+///   h[i] = windowed sinc (Blackman), cutoff f_c = 0.8 · f_s,out / 2, length 28 D + 1
 ///   y(m) = Σ_i h[i] x(mD - i)          computed only every D-th input sample
 ///
-/// DC gain 1; ≥ 70 dB stop band beyond f_s,out / 2 (Blackman). Non-RT (analysis thread), but
+/// DC gain 1; -6 dB at f_c; within 0.5 % up to 0.3 f_s,out; ≥ 70 dB stop band beyond f_s,out / 2
+/// (Blackman's transition ≈ 5.5/(28 D) cycles per input sample, centred on f_c), so nothing aliases
+/// into the analysed band. Group delay 14 D input samples. Non-RT (analysis thread), but
 /// allocation-free after construction so the simulator can call it per sample.
 
 #include <cstddef>

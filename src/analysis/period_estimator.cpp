@@ -79,15 +79,51 @@ std::vector<Line> PeriodEstimator::detect_lines(std::span<const double> x) {
   const long k_hi = std::min(nb - 2, static_cast<long>(std::floor(p_.max_frequency_hz / bin)));
   std::vector<double> neighbourhood;
   neighbourhood.reserve(32);
+  // A floor comes from the ±12 bins around a maximum, its own ±2 left out, and also the peak bins
+  // (±1) of the lines found so far: harmonics 4.7 bins apart (0.23 Hz at 20 s segments) otherwise
+  // fill the neighbourhood with their main lobes and hide each other. What the exclusions leave is
+  // lopsided, so on a sloping (coloured) spectrum the floor is the geometric mean of the left and
+  // the right medians (≥ 3 bins each), else the median of what is left (≥ 6 bins), else the plain
+  // median. The lines are found by iterating from the plain median until they no longer change.
+  std::vector<long> maxima;
+  for (long k = k_lo; k <= k_hi; ++k)
+    if (psd_[k] >= psd_[k - 1] && psd_[k] > psd_[k + 1]) maxima.push_back(k);
+  std::vector<int> near_line(static_cast<std::size_t>(nb), 0);
   std::vector<std::pair<long, double>> candidates;
-  for (long k = k_lo; k <= k_hi; ++k) {
-    if (!(psd_[k] >= psd_[k - 1] && psd_[k] > psd_[k + 1])) continue;
-    neighbourhood.clear();
-    for (long j = std::max(1L, k - 6); j <= std::min(nb - 1, k + 6); ++j)
-      if (std::abs(j - k) > 2) neighbourhood.push_back(psd_[j]);
-    std::nth_element(neighbourhood.begin(), neighbourhood.begin() + neighbourhood.size() / 2, neighbourhood.end());
-    const double floor = std::max(neighbourhood[neighbourhood.size() / 2], 1e-300);
-    if (psd_[k] > p_.line_threshold * floor) candidates.emplace_back(k, psd_[k] / floor);
+  for (int pass = 0; pass < 4; ++pass) {
+    std::vector<std::pair<long, double>> found;
+    for (long k : maxima) {
+      auto median = [](std::vector<double>& v) {
+        std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
+        return v[v.size() / 2];
+      };
+      std::vector<double> left, right;
+      for (long j = std::max(1L, k - 12); j <= std::min(nb - 1, k + 12); ++j)
+        if (std::abs(j - k) > 2 && near_line[j] == 0) (j < k ? left : right).push_back(psd_[j]);
+      double floor;
+      if (left.size() >= 3 && right.size() >= 3) {
+        floor = std::sqrt(median(left) * median(right));
+      } else {
+        neighbourhood.clear();
+        neighbourhood.insert(neighbourhood.end(), left.begin(), left.end());
+        neighbourhood.insert(neighbourhood.end(), right.begin(), right.end());
+        if (neighbourhood.size() < 6) {
+          neighbourhood.clear();
+          for (long j = std::max(1L, k - 12); j <= std::min(nb - 1, k + 12); ++j)
+            if (std::abs(j - k) > 2) neighbourhood.push_back(psd_[j]);
+        }
+        floor = median(neighbourhood);
+      }
+      floor = std::max(floor, 1e-300);
+      if (psd_[k] > p_.line_threshold * floor) found.emplace_back(k, psd_[k] / floor);
+    }
+    bool same = found.size() == candidates.size();
+    for (std::size_t i = 0; same && i < found.size(); ++i) same = found[i].first == candidates[i].first;
+    candidates = std::move(found);
+    if (same) break;
+    std::fill(near_line.begin(), near_line.end(), 0);
+    for (auto [k, snr] : candidates)
+      for (long j = std::max(0L, k - 1); j <= std::min(nb - 1, k + 1); ++j) ++near_line[j];
   }
   if (candidates.empty()) return lines;
   double largest = 0.0;
@@ -183,6 +219,10 @@ Estimate PeriodEstimator::analyze(std::span<const double> x) {
   // Tolerant GCD: the largest f0 = f_strongest / n that explains every strong line as a harmonic.
   const double tol = 0.3 / window_s;
   const double f_s = est.lines.front().frequency_hz;
+  if (f_s < 2.5 / window_s) {
+    est.reason = "the strongest line (" + fmt(f_s) + " Hz) has fewer than 2.5 periods in the " + fmt(window_s) + " s window";
+    return est;
+  }
   double f0 = 0.0;
   int n_found = 0;
   for (int n = 1; n <= p_.max_harmonic; ++n) {
@@ -232,11 +272,24 @@ Estimate PeriodEstimator::analyze(std::span<const double> x) {
                    fmt(jbest) + " > " + fmt(p_.j_max);
       return est;
     }
+    // A small J is only as good as the lines' frequencies: an error δf_i leaves 2π δf_i (L + τ) at
+    // line i. With each line's own σ (the one-line bound of the f0 fit below; A from the fit, or
+    // from its Welch peak A² = 6 P/N_seg), the worst r = 2π (L + τ) 2σ_i counts like the
+    // Harmonic estimate's residual.
+    const double n3 = std::pow(static_cast<double>(x.size()), 3);
+    const double n_seg = static_cast<double>(2 * (welch_.bins() - 1));
+    double r_freq = 0.0;
+    for (const Line& l : est.lines) {
+      const double a2 = l.amplitude > 0.0 ? l.amplitude * l.amplitude : 6.0 * l.power / n_seg;
+      const double sd = std::sqrt(24.0 * p_.rate_hz * p_.rate_hz * l.floor / (kTwoPi * kTwoPi * a2 * n3));
+      r_freq = std::max(r_freq, kTwoPi * (p_.dead_time_s + best) * 2.0 * sd);
+    }
     est.kind = Estimate::Kind::Fitted;
     est.tau_s = best;
     est.sigma_s = 0.5 * (p_.dead_time_s + best);
-    est.predicted_residual = std::sqrt(jbest);
-    est.confidence = std::clamp(1.0 - jbest / p_.j_max, 0.0, 1.0);
+    est.predicted_residual = std::sqrt(jbest) + r_freq;
+    est.confidence =
+        std::clamp(std::min(1.0 - jbest / p_.j_max, 1.0 - r_freq / p_.residual_target), 0.0, 1.0);
     est.reason = why + "; tau minimizes J(tau): J/sum(P) = " + fmt(jbest);
     return est;
   };
@@ -298,8 +351,25 @@ Estimate PeriodEstimator::analyze(std::span<const double> x) {
   for (Line& l : est.lines)
     for (std::size_t i = 0; i < harmonics.size(); ++i)
       if (l.harmonic == harmonics[i]) l.amplitude = amplitude[i];
+  const double f0_sd = std::sqrt(variance);
+  // The tolerant GCD matched the strong lines to 0.3/W only. Each one's own refined frequency must
+  // agree with h f0 within its precision (the one-line form of the bound above, plus h σ_f0) and
+  // the refinement's bias allowance of 0.02/W; else the lines share no period (0.3 and 0.3·√2 Hz
+  // are "harmonics 5 and 7 of 0.0603 Hz" to 0.3/W, yet hundreds of σ apart).
+  for (const Line& l : est.lines) {
+    if (!strong(l) || !(l.amplitude > 0.0)) continue;
+    const double sd_line = std::sqrt(24.0 * p_.rate_hz * p_.rate_hz * l.floor /
+                                     (kTwoPi * kTwoPi * l.amplitude * l.amplitude * n_samples * n_samples * n_samples));
+    const double off = std::abs(l.frequency_hz - l.harmonic * f0);
+    if (off > 8.0 * std::hypot(sd_line, l.harmonic * f0_sd) + 0.02 / window_s) {
+      const std::string why = "the line at " + fmt(l.frequency_hz) + " Hz is " + fmt(off) + " Hz from harmonic " +
+                              std::to_string(l.harmonic) + " of f0 = " + fmt(f0) + " Hz: the lines share no period";
+      for (Line& m : est.lines) m.harmonic = 0;
+      return fitted(why);
+    }
+  }
   est.f0_hz = f0;
-  est.f0_sd_hz = std::sqrt(variance);
+  est.f0_sd_hz = f0_sd;
   est.periodic_fraction = r0 > 0.0 ? 1.0 - r_min / r0 : 0.0;
   if (est.periodic_fraction < p_.min_periodic_fraction) {
     est.kind = Estimate::Kind::None;
@@ -318,6 +388,12 @@ Estimate PeriodEstimator::analyze(std::span<const double> x) {
   est.sigma_s = 0.5 * (p_.dead_time_s + tau);
   est.predicted_residual = kTwoPi * h_max * k * 2.0 * est.f0_sd_hz / f0;
   est.confidence = std::clamp(1.0 - est.predicted_residual / p_.residual_target, 0.0, 1.0);
+  // Weak lines only (none at 2 line_threshold): reported, so that a weak but real line keeps an
+  // engaged retuner engaged, but never confident — a random peak must not start or move anything.
+  if (std::none_of(est.lines.begin(), est.lines.end(), strong)) {
+    est.confidence = 0.0;
+    est.reason += "; weak lines only: not confident";
+  }
   est.reason = std::to_string(est.lines.size()) + " lines, harmonics of f0 (h_max " + std::to_string(h_max) + ")" +
                (dropped ? ", " + std::to_string(dropped) + " weak non-harmonic peak(s) ignored" : "");
   return est;

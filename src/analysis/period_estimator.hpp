@@ -4,20 +4,26 @@
 ///
 ///  1. Welch PSD (Hann, 50 % overlap). A line is a local maximum that stands `line_threshold`
 ///     times above the local noise floor (running median over ±12 bins, the line's own ±2 bins
-///     left out) and above `line_relative` times the largest line — not the paper's single fixed
-///     threshold of eq. (20), which picks random peaks.
+///     and the peak bins ±1 of the other lines found left out, iterated; the geometric mean of
+///     the left and right medians where both exist) and above `line_relative` times the largest
+///     line — not the paper's single fixed threshold of eq. (20), which picks random peaks.
 ///  2. Sub-bin refinement of each line on a zero-padded Hann periodogram of the whole window
 ///     (parabolic interpolation of the log magnitude).
-///  3. Fundamental f0 = the largest frequency that explains every line as a harmonic h_i f0
-///     (a tolerant GCD; the fundamental itself may be missing), then refined by a joint
+///  3. Fundamental f0 = the largest frequency that explains every strong line (2 line_threshold)
+///     as a harmonic h_i f0 (a tolerant GCD; the fundamental itself may be missing; a strongest
+///     line with < 2.5 periods in the window: None), then refined by a joint
 ///     least-squares fit of Σ_h a_h cos(2π h f0 t) + b_h sin(2π h f0 t) to the window (variable
-///     projection, golden-section search on f0). σ_f0 from the curvature of the residual.
+///     projection, golden-section search on f0). σ_f0 from the curvature of the residual. Every
+///     strong line must then lie within 8 of its own σ (+ 0.02/W) of h_i f0, else the lines share
+///     no period (step 4, J(τ)).
 ///  4. τ by eq. (26) with the smallest k: L + τ = k/f0; or, when the lines share no period or
 ///     that τ exceeds the buffer, τ minimizing J(τ) = Σ_i P_i |1 - e^{-j2πf_i(L+τ)}|².
 ///     σ = (L + τ)/2, eq. (32).
 ///  5. Confidence: the residual a period error leaves at the highest harmonic,
 ///     r = 2π h_max k (2 σ_f0)/f0 (NOTES.md: the period must be known to 1e-3..1e-4), against
-///     `residual_target`: confidence = clamp(1 - r/target, 0, 1).
+///     `residual_target`: confidence = clamp(1 - r/target, 0, 1); 0 when no line is strong.
+///     Fitted: the worst line's r = 2π (L + τ) 2σ_i the same way, and 1 - J/(j_max ΣP),
+///     whichever is lower.
 /// Non-RT (analysis thread; synchronous in pdr-sim).
 
 #include <cstddef>
@@ -76,7 +82,7 @@ class PeriodEstimator {
     double tau_max_s = 10.0;          ///< largest τ the controller's buffer holds
     double residual_target = 0.05;    ///< acceptable residual at the highest harmonic
     double j_max = 0.1;               ///< largest J(τ)/Σ P_i accepted for a Fitted τ
-    double min_periodic_fraction = 0.02; ///< below: the periodic part is "gone"
+    double min_periodic_fraction = 0.1;  ///< below: the periodic part is "gone" (a line explains > 10 % of e)
   };
 
   /// Plans the FFTs. @throws std::invalid_argument for inconsistent params.

@@ -106,9 +106,19 @@ bool Retuner::differs(const Estimate& e) const {
     for (const Line& l : e.lines) h_max = std::max(h_max, l.harmonic);
     // The residual the difference would leave at the highest harmonic, 2π h k Δf/f0.
     const double residual = 2.0 * std::numbers::pi * h_max * std::max(e.k, 1) * df / e.f0_hz;
-    return df > 3.0 * sd && residual > 0.5 * estimator_.params().residual_target;
+    // 5 σ, not 3: the frozen active estimate is compared with ~100 overlapping windows per 10 min,
+    // and at 3 σ a calibrated f0_sd_hz retunes an unchanged period in ~10 % of such runs. 5 σ is
+    // ≈ 1.5x the "matters" threshold at 90 s, so what it lets pass still leaves < residual_target.
+    // Against the NEW estimate's σ: a later, longer window that places the period 5 of its own σ
+    // away from the one engaged early (on a short window) is a better estimate, not noise. The
+    // "matters" test stops flapping once the active estimate is good.
+    (void)sd;
+    return df > 5.0 * e.f0_sd_hz && residual > 0.2 * estimator_.params().residual_target;
   }
-  return std::abs(e.tau_s - a.tau_s) > 2.0 * p_.ts_s;
+  // Fitted: the phase a change of τ makes at the highest line, 2π f_max Δτ, must matter.
+  double f_max = 0.0;
+  for (const Line& l : e.lines) f_max = std::max(f_max, l.frequency_hz);
+  return 2.0 * std::numbers::pi * f_max * std::abs(e.tau_s - a.tau_s) > 0.5 * estimator_.params().residual_target;
 }
 
 control::Controller::Tuning Retuner::tuning_of(const Estimate& e) const {
@@ -134,10 +144,28 @@ std::optional<control::Controller::Tuning> Retuner::poll(double t_s) {
   // A change shows first in the newest half: if it disagrees with the whole, keep only it.
   // (Only when the newest half holds two Welch segments, or its spectrum is too coarse to judge.)
   if (have_s >= 2.0 * p_.min_window_s && 0.5 * have_s >= 1.5 * p_.estimator.segment_s) {
-    const Estimate recent = estimator_.analyze(all.last(n / 2));
-    const bool kinds_differ = (recent.kind == Estimate::Kind::None) != (est.kind == Estimate::Kind::None);
+    const std::span<const double> newest = all.last(n / 2);
+    const Estimate recent = estimator_.analyze(newest);
+    bool kinds_differ = (recent.kind == Estimate::Kind::None) != (est.kind == Estimate::Kind::None);
+    // The newest half finding nothing is a vanished periodic part only if the whole window's
+    // harmonics no longer explain it; if they still explain half as much as in the whole, the half's
+    // weaker statistics missed a line (a floor inflated by undetected neighbours' lobes), and
+    // discarding the older half would throw away the data that found it.
+    if (kinds_differ && recent.kind == Estimate::Kind::None && est.kind == Estimate::Kind::Harmonic) {
+      std::vector<int> harmonics;
+      for (const Line& l : est.lines)
+        if (l.harmonic > 0) harmonics.push_back(l.harmonic);
+      double mean = 0.0, r0 = 0.0;
+      for (double v : newest) mean += v;
+      mean /= static_cast<double>(newest.size());
+      for (double v : newest) r0 += (v - mean) * (v - mean);
+      const double explained = r0 > 0.0 ? 1.0 - estimator_.harmonic_residual(newest, est.f0_hz, harmonics) / r0 : 0.0;
+      if (explained >= 0.5 * est.periodic_fraction) kinds_differ = false;
+    }
     const bool f0_differ = recent.kind == Estimate::Kind::Harmonic && est.kind == Estimate::Kind::Harmonic &&
-                           std::abs(recent.f0_hz - est.f0_hz) > 3.0 * std::hypot(recent.f0_sd_hz, est.f0_sd_hz);
+                           std::abs(recent.f0_hz - est.f0_hz) > 5.0 * std::hypot(recent.f0_sd_hz, est.f0_sd_hz) &&
+                           2.0 * std::numbers::pi * std::abs(recent.f0_hz - est.f0_hz) / est.f0_hz >
+                               0.5 * estimator_.params().residual_target;
     const bool recent_confident_other = confident(recent) && !confident(est);
     if (kinds_differ || f0_differ || recent_confident_other) {
       window_.erase(window_.begin(), window_.end() - static_cast<long>(n / 2));
@@ -153,7 +181,16 @@ std::optional<control::Controller::Tuning> Retuner::poll(double t_s) {
     return std::nullopt;
   }
   if (!active_.compensation) {
-    if (confident(est)) {
+    // Engage on a confident estimate that the previous analysis confirms (the same period within
+    // 3 σ): a narrow-band noise peak also passes the line tests now and then, but it wanders
+    // between analyses by far more than its nominal σ, while a line does not.
+    const bool confirmed = confident(est) && confident(candidate_) && est.kind == candidate_.kind &&
+                           (est.kind == Estimate::Kind::Harmonic
+                                ? std::abs(est.f0_hz - candidate_.f0_hz) <= 3.0 * std::hypot(est.f0_sd_hz, candidate_.f0_sd_hz)
+                                : std::abs(est.tau_s - candidate_.tau_s) <= 2.0 * p_.ts_s);
+    candidate_ = confident(est) ? est : Estimate{};
+    if (confirmed) {
+      candidate_ = Estimate{};
       active_ = tuning_of(est);
       active_estimate_ = est;
       converged_at_ = t_s;
@@ -162,7 +199,8 @@ std::optional<control::Controller::Tuning> Retuner::poll(double t_s) {
       decide_after_ = t_s + p_.settle_s;
       return active_;
     }
-    events_.push_back(event_of(t_s, RetuneEvent::Action::Hold, est, "not confident: " + est.reason));
+    events_.push_back(event_of(t_s, RetuneEvent::Action::Hold, est,
+                               (confident(est) ? "confident, awaiting confirmation: " : "not confident: ") + est.reason));
     return std::nullopt;
   }
   if (est.kind == Estimate::Kind::None) {

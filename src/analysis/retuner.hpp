@@ -4,7 +4,8 @@
 /// τ and Q (issue 3). It consumes the observer error e (not y: e does not depend on r, U2 or Y3
 /// when the model matches), decimates it, analyses a sliding window with PeriodEstimator every
 /// `update_period_s`, and decides:
-///   - start as `astrom` (compensation off) until the first confident estimate → Engage;
+///   - start as `astrom` (compensation off) until the first confident estimate, confirmed by the
+///     next analysis (same period within 3 σ) → Engage;
 ///   - Retune only when a new period differs from the active one beyond both estimates'
 ///     uncertainty (5 combined σ: it is tested at every analysis) AND by enough to matter (the
 ///     residual it would leave exceeds half the target), on two consecutive analyses;
@@ -18,6 +19,8 @@
 ///   - a change of the disturbance (a speed change, lines appearing or vanishing) shows first in
 ///     the newest part of the window: when the newest half disagrees with the whole, the older
 ///     half is discarded (Discard) so the estimate follows the new disturbance within a window.
+///     A newest half that finds nothing disagrees only if the whole window's harmonics explain
+///     less than half as much of it as of the whole (else the half merely missed a line).
 /// Every analysis is an event (time, lines, f0, τ, σ, confidence, action).
 /// Non-RT: the daemon runs it on its analysis thread; pdr-sim calls it synchronously per sample.
 
@@ -112,6 +115,7 @@ class Retuner {
   control::Controller::Tuning active_{};
   Estimate active_estimate_{};
   Estimate last_{};
+  Estimate candidate_{};        ///< confident estimate awaiting confirmation before Engage
   int pending_retune_ = 0;
   int pending_off_ = 0;
   std::optional<double> converged_at_;
