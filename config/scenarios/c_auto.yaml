@@ -25,6 +25,7 @@ controller:
   beta: 1.0          # the text says beta = 1 (the printed M used 0.8)
   phi: 0.5
   tau_s: auto        # found online from e (issue 3); by hand 3.5136 s (eq. 26, k = 1)
+  retuner: {window_s: 120}   # f0 to ~3e-4 relative with this noise (90 s: ~5e-4)
   q: {a: 0.25, b: 0.5}
   lowpass_time_constant_s: 0.2    # F_LP = 1/(0.2 s + 1), paper
   output_limits: [-10, 10]        # valve command range

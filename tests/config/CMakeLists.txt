@@ -11,3 +11,8 @@ if(TARGET pdr_offline_sim)
   target_compile_definitions(sim_simulation_test PRIVATE PDR_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
   pdr_add_test(sim_report_test report_test.cpp LIBS pdr::offline_sim)
 endif()
+
+if(TARGET pdr_offline_sim)
+  pdr_add_test(sim_retuning_test retuning_test.cpp LIBS pdr::offline_sim)
+  target_compile_definitions(sim_retuning_test PRIVATE PDR_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+endif()
