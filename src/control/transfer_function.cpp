@@ -113,7 +113,9 @@ int TransferFunction::poles_at_origin() const {
 }
 
 std::string TransferFunction::to_string() const {
-  return "(" + pdr::control::to_string(num) + ") / (" + pdr::control::to_string(den) + ")";
+  std::string out = "(";
+  out.append(pdr::control::to_string(num)).append(") / (").append(pdr::control::to_string(den)).append(")");
+  return out;
 }
 
 TransferFunction operator*(const TransferFunction& g, const TransferFunction& h) {
