@@ -6,9 +6,11 @@
 /// `update_period_s`, and decides:
 ///   - start as `astrom` (compensation off) until the first confident estimate, confirmed by the
 ///     next analysis (same period within 3 σ) → Engage;
-///   - Retune only when a new period differs from the active one beyond both estimates'
-///     uncertainty (5 combined σ: it is tested at every analysis) AND by enough to matter (the
-///     residual it would leave exceeds half the target), on two consecutive analyses;
+///   - Retune only when a new period differs from the active one beyond its uncertainty (5 σ of
+///     the new estimate: a later, longer window also refines an early engagement) AND by enough
+///     to matter (the residual the difference leaves at the highest harmonic exceeds 0.2 × the
+///     target, 1 %), on two consecutive analyses; a Fitted τ when its phase at the highest line
+///     moves by more than half the target;
 ///   - Freeze while the output is saturated and for settle_s after an onset or the end of a
 ///     saturation (the data of those seconds are discarded: the inner loop rings); after an
 ///     Engage/Retune no decision is taken for settle_s, but the window is kept: with a matching

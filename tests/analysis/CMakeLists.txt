@@ -1,0 +1,7 @@
+# One test file per source file of src/analysis (decimator, spectrum, period_estimator, retuner).
+# synthetic.hpp holds the test signals with known truth (sums of sines, white and AR(1) noise).
+file(GLOB _analysis_tests CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*_test.cpp)
+foreach(_t ${_analysis_tests})
+  get_filename_component(_name ${_t} NAME_WE)
+  pdr_add_test(${_name} ${_t} LIBS pdr::analysis)
+endforeach()
