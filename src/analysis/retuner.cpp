@@ -39,9 +39,17 @@ PeriodEstimator::Params estimator_params(const Retuner::Params& p) {
 }
 }  // namespace
 
+namespace {
+// Checked before the members are built from it (1/ts_s, the window sizes).
+const Retuner::Params& checked(const Retuner::Params& p) {
+  if (!(p.ts_s > 0.0) || !std::isfinite(p.ts_s)) throw std::invalid_argument("retuner: ts_s must be > 0");
+  if (p.decimation < 1) throw std::invalid_argument("retuner: decimation must be >= 1");
+  return p;
+}
+}  // namespace
+
 Retuner::Retuner(const Params& p)
-    : p_(p), decimator_({p.decimation, 1.0 / p.ts_s}), estimator_(estimator_params(p)) {
-  if (!(p.ts_s > 0.0)) throw std::invalid_argument("retuner: ts_s must be > 0");
+    : p_(checked(p)), decimator_({p.decimation, 1.0 / p.ts_s}), estimator_(estimator_params(p)) {
   if (!(p.window_s >= p.min_window_s) || !(p.min_window_s >= p.estimator.segment_s))
     throw std::invalid_argument("retuner: need segment_s <= min_window_s <= window_s");
   if (!(p.update_period_s > 0.0)) throw std::invalid_argument("retuner: update_period_s must be > 0");
