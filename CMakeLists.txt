@@ -22,6 +22,7 @@ find_package(yaml-cpp REQUIRED)
 add_subdirectory(src/control)
 add_subdirectory(src/analysis)
 add_subdirectory(src/can)
+add_subdirectory(src/runtime)
 add_subdirectory(src/plant)
 add_subdirectory(src/config)
 

@@ -1,0 +1,72 @@
+#include "runtime/cycle_clock.hpp"
+
+#include <gtest/gtest.h>
+
+#include <chrono>
+#include <cstdint>
+#include <stdexcept>
+#include <time.h>
+
+namespace pdr::runtime {
+namespace {
+
+using namespace std::chrono_literals;
+
+void sleep_until(MonotonicClock::time_point t) {
+  timespec ts{};
+  const auto ns = t.time_since_epoch().count();
+  ts.tv_sec = static_cast<time_t>(ns / 1'000'000'000);
+  ts.tv_nsec = static_cast<long>(ns % 1'000'000'000);
+  while (::clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &ts, nullptr) != 0) {
+  }
+}
+
+TEST(CycleClockTest, RejectsNonPositivePeriod) {
+  EXPECT_THROW(CycleClock(0ns), std::invalid_argument);
+  EXPECT_THROW(CycleClock(-1ms), std::invalid_argument);
+}
+
+TEST(CycleClockTest, FirstDeadlineIsOnePeriodAfterStart) {
+  CycleClock clock(1ms);
+  clock.start();
+  EXPECT_EQ(clock.next_deadline() - clock.start_time(), 1ms);
+}
+
+// Functional checks only, with periods long enough that a loaded CI host cannot turn them into
+// latency assertions; the loop's timing figures belong to the benchmark (issue 4).
+TEST(CycleClockTest, LatencyIsWakeMinusDeadline) {
+  CycleClock clock(50ms);
+  clock.start();
+  const auto deadline = clock.next_deadline();
+  const auto wake = clock.wait_next();
+  EXPECT_EQ(wake.deadline, deadline);
+  EXPECT_GE(wake.latency, 0ns);
+  EXPECT_EQ(wake.skipped, 0u);
+}
+
+TEST(CycleClockTest, StallOfFiveAndAHalfPeriodsSkipsFiveCyclesOnGrid) {
+  CycleClock clock(20ms);
+  clock.start();
+  const auto first = clock.wait_next();
+  ASSERT_EQ(first.skipped, 0u);
+  // Deliberate stall: until 5.5 periods after the deadline just served.
+  sleep_until(first.deadline + 110ms);
+  const auto wake = clock.wait_next();
+  EXPECT_EQ(wake.skipped, 5u);
+  EXPECT_EQ(clock.skipped_total(), 5u);
+  EXPECT_EQ(wake.deadline - first.deadline, 120ms);
+  const auto since_start = clock.next_deadline() - clock.start_time();
+  EXPECT_EQ(since_start % clock.period(), 0ns) << since_start.count() << " ns";
+}
+
+TEST(CycleClockTest, SkipPolicyDropsOnlyWholePassedPeriods) {
+  EXPECT_EQ(cycles_to_skip(-3ms, 1ms), 0u);
+  EXPECT_EQ(cycles_to_skip(0ns, 1ms), 0u);
+  EXPECT_EQ(cycles_to_skip(1ms, 1ms), 0u);        // at most one period late: run late
+  EXPECT_EQ(cycles_to_skip(1001us, 1ms), 2u);
+  EXPECT_EQ(cycles_to_skip(4500us, 1ms), 5u);     // the 5.5 ms stall case
+  EXPECT_EQ(cycles_to_skip(10ms, 1ms), 11u);
+}
+
+}  // namespace
+}  // namespace pdr::runtime
