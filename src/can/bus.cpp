@@ -37,4 +37,14 @@ const char* to_string(ServiceStatus s) noexcept {
   return "Unknown";
 }
 
+RxStatus account_received(const can_frame& frame, BusStats& stats) noexcept {
+  if ((frame.can_id & CAN_ERR_FLAG) != 0) {
+    count_error_frame(decode_error_frame(frame), stats.error_frames);
+    ++stats.rx_error_frames;
+    return RxStatus::ErrorFrame;
+  }
+  ++stats.rx_frames;
+  return RxStatus::Frame;
+}
+
 }  // namespace pdr::can

@@ -115,6 +115,11 @@ struct BusStats {
   ErrorFrameCounts error_frames;        ///< error frames by class
 };
 
+/// Classifies a frame a transport has just received and counts it in `stats`: an error frame
+/// (CAN_ERR_FLAG) by class into error_frames and rx_error_frames, any other into rx_frames.
+/// Shared by every Bus implementation. RT-safe: wait-free.
+RxStatus account_received(const can_frame& frame, BusStats& stats) noexcept;
+
 /// A CAN transport. Non-copyable and non-movable (implementations hold pointers into themselves).
 class Bus {
  public:

@@ -143,13 +143,7 @@ RxStatus FakeBus::receive(can_frame& frame, RxInfo& info) noexcept {
     if (pending_drops_ != 0) info.flags |= kRxKernelDrops;
     stats_.rx_kernel_dropped += pending_drops_;
     pending_drops_ = 0;
-    if ((frame.can_id & CAN_ERR_FLAG) != 0) {
-      count_error_frame(decode_error_frame(frame), stats_.error_frames);
-      ++stats_.rx_error_frames;
-      return RxStatus::ErrorFrame;
-    }
-    ++stats_.rx_frames;
-    return RxStatus::Frame;
+    return account_received(frame, stats_);
   }
   return RxStatus::Empty;
 }

@@ -176,13 +176,7 @@ RxStatus SocketCanBus::receive(can_frame& frame, RxInfo& info) noexcept {
   if (unreported_drops_ != 0) info.flags |= kRxKernelDrops;
   unreported_drops_ = 0;
 
-  if ((frame.can_id & CAN_ERR_FLAG) != 0) {
-    count_error_frame(decode_error_frame(frame), stats_.error_frames);
-    ++stats_.rx_error_frames;
-    return RxStatus::ErrorFrame;
-  }
-  ++stats_.rx_frames;
-  return RxStatus::Frame;
+  return account_received(frame, stats_);
 }
 
 TxStatus SocketCanBus::tx_fault(int err) noexcept {

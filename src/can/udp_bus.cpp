@@ -83,13 +83,7 @@ RxStatus UdpBus::deliver(can_frame& frame, RxInfo& info) noexcept {
   info = rx_info_;
   rx_info_.dropped_before = 0;  // reported once, with the datagram's first frame
   rx_info_.flags &= ~kRxKernelDrops;
-  if ((frame.can_id & CAN_ERR_FLAG) != 0) {
-    count_error_frame(decode_error_frame(frame), stats_.error_frames);
-    ++stats_.rx_error_frames;
-    return RxStatus::ErrorFrame;
-  }
-  ++stats_.rx_frames;
-  return RxStatus::Frame;
+  return account_received(frame, stats_);
 }
 
 RxStatus UdpBus::receive(can_frame& frame, RxInfo& info) noexcept {
