@@ -13,6 +13,7 @@
 #include <string>
 #include <vector>
 
+#include "support/construction_error.hpp"
 #include "support/alloc_counter.hpp"
 #include "support/frequency_probe.hpp"
 
@@ -45,14 +46,7 @@ cd interpolated_delay(double n_samples, double w) {
   return (1.0 - alpha) * std::pow(z, -n) + alpha * std::pow(z, -n - 1.0);
 }
 
-std::string throws_message(const CombFilter::Params& p) {
-  try {
-    CombFilter q(p);
-  } catch (const std::invalid_argument& e) {
-    return e.what();
-  }
-  return "no exception";
-}
+std::string throws_message(const CombFilter::Params& p) { return pdr::test::construction_error<CombFilter>(p); }
 
 TEST(CombFilterTest, InitialOutputIsZero) {
   CombFilter q(params(kSigmaC));

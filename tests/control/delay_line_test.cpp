@@ -11,6 +11,7 @@
 #include <string>
 #include <vector>
 
+#include "support/construction_error.hpp"
 #include "support/alloc_counter.hpp"
 #include "support/frequency_probe.hpp"
 
@@ -24,14 +25,7 @@ constexpr double kTs = 1e-3;
 const double kNaN = std::numeric_limits<double>::quiet_NaN();
 const double kInf = std::numeric_limits<double>::infinity();
 
-std::string throws_message(const DelayLine::Params& p) {
-  try {
-    DelayLine d(p);
-  } catch (const std::invalid_argument& e) {
-    return e.what();
-  }
-  return "no exception";
-}
+std::string throws_message(const DelayLine::Params& p) { return pdr::test::construction_error<DelayLine>(p); }
 
 TEST(DelayLineTest, InitialOutputIsZero) {
   DelayLine d(DelayLine::Params{4.0, kTs});

@@ -11,6 +11,7 @@
 #include <stdexcept>
 #include <string>
 
+#include "support/construction_error.hpp"
 #include "support/alloc_counter.hpp"
 #include "support/frequency_probe.hpp"
 #include "support/reference_models.hpp"
@@ -38,14 +39,7 @@ double step_filter(IntegralFilter& f, double v, double deficit = 0.0) {
   return y;
 }
 
-std::string throws_message(const IntegralFilter::Params& p) {
-  try {
-    IntegralFilter f(p);
-  } catch (const std::invalid_argument& e) {
-    return e.what();
-  }
-  return "no exception";
-}
+std::string throws_message(const IntegralFilter::Params& p) { return pdr::test::construction_error<IntegralFilter>(p); }
 
 // The header's equations: I(k) = ι(k) + (k_i h/2) v(k); y = I + rest(v);
 // ι(k+1) = ι(k) + k_i h v(k) + (h/T_t) Δu(k)   (T_t > 0), or, for T_t = 0,

@@ -11,6 +11,7 @@
 #include <stdexcept>
 #include <string>
 
+#include "support/construction_error.hpp"
 #include "support/alloc_counter.hpp"
 #include "support/frequency_probe.hpp"
 #include "support/reference_models.hpp"
@@ -30,14 +31,7 @@ const TransferFunction kCc{{0.8681, 1.0}, {0.3103 * 0.5, 0.0}};                 
 const TransferFunction kInvFlpC{{0.8681, 1.0}, {0.3103 * 0.2, 0.3103}};         // Pm^{-1} F_LP of (c)
 const TransferFunction kThird{{1.0, 0.5, 4.0}, multiply({1.0, 1.0}, {1.0, 1.0, 9.0})};  // complex poles
 
-std::string throws_message(const LinearFilter::Params& p) {
-  try {
-    LinearFilter f(p);
-  } catch (const std::invalid_argument& e) {
-    return e.what();
-  }
-  return "no exception";
-}
+std::string throws_message(const LinearFilter::Params& p) { return pdr::test::construction_error<LinearFilter>(p); }
 
 TEST(LinearFilterTest, InitialOutputIsZero) {
   LinearFilter f(LinearFilter::tustin(kInvFlpC, kTs));

@@ -11,6 +11,7 @@
 #include <string>
 #include <vector>
 
+#include "support/construction_error.hpp"
 #include "support/alloc_counter.hpp"
 #include "support/frequency_probe.hpp"
 
@@ -75,14 +76,7 @@ double step_model(PlantModel& m, double u) {
   return y;
 }
 
-std::string throws_message(const PlantModel::Params& p) {
-  try {
-    PlantModel m(p);
-  } catch (const std::invalid_argument& e) {
-    return e.what();
-  }
-  return "no exception";
-}
+std::string throws_message(const PlantModel::Params& p) { return pdr::test::construction_error<PlantModel>(p); }
 
 TEST(PlantModelTest, InitialOutputIsZero) {
   PlantModel m(PlantModel::zoh(kPc, kLc, kTs));

@@ -12,6 +12,7 @@
 #include <stdexcept>
 #include <string>
 
+#include "support/construction_error.hpp"
 #include "support/alloc_counter.hpp"
 #include "support/frequency_probe.hpp"
 
@@ -22,14 +23,7 @@ constexpr double kTs = 1e-3;
 const double kNaN = std::numeric_limits<double>::quiet_NaN();
 const double kInf = std::numeric_limits<double>::infinity();
 
-std::string throws_message(const Saturation::Params& p) {
-  try {
-    Saturation s(p);
-  } catch (const std::invalid_argument& e) {
-    return e.what();
-  }
-  return "no exception";
-}
+std::string throws_message(const Saturation::Params& p) { return pdr::test::construction_error<Saturation>(p); }
 
 TEST(SaturationTest, InitialOutputIsZero) {
   Saturation s(Saturation::Params{-10.0, 10.0, 50.0, kTs});

@@ -14,6 +14,7 @@
 #include <vector>
 
 #include "control/tuning.hpp"
+#include "support/construction_error.hpp"
 #include "support/alloc_counter.hpp"
 #include "support/frequency_probe.hpp"
 #include "support/reference_models.hpp"
@@ -94,14 +95,7 @@ cd exact_image(const TransferFunction& r_tf, double l, double beta, double w) {
   return r_tf((2.0 / kTs) * (z - 1.0) / (z + 1.0)) / (beta + kTs * zd);
 }
 
-std::string throws_message(const Stabilizer::Params& p) {
-  try {
-    Stabilizer m(p);
-  } catch (const std::invalid_argument& e) {
-    return e.what();
-  }
-  return "no exception";
-}
+std::string throws_message(const Stabilizer::Params& p) { return pdr::test::construction_error<Stabilizer>(p); }
 
 TEST(StabilizerTest, InitialOutputIsZero) {
   Stabilizer m(params(kRc, kLc));
