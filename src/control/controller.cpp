@@ -168,7 +168,8 @@ Controller::Controller(const Design& design) : design_(design), kind_(design.kin
 
   // M.
   if (with_m) {
-    const TransferFunction r_tf = stabilizer_rational(pm, design.phi_s, gamma_s_ > 0.0 ? gamma_s_ : 0.1 * design.lambda_s);
+    m_tf_ = stabilizer_rational(pm, design.phi_s, gamma_s_ > 0.0 ? gamma_s_ : 0.1 * design.lambda_s);
+    const TransferFunction& r_tf = m_tf_;
     m_ = Stabilizer(Stabilizer::Params{design.beta_s, l, IntegralFilter::design(r_tf, ts, 0.0), ts});
     summary_.m = r_tf.to_string() + " / (beta + (1 - e^{-Ls})/s)";
   } else {
@@ -184,15 +185,15 @@ Controller::Controller(const Design& design) : design_(design), kind_(design.kin
   const double sigma = design.sigma_or_default();
   const bool proposed = kind_ == ControllerKind::Proposed || kind_ == ControllerKind::ProposedLag;
   // Built with a placeholder σ; the real one is checked by validate_tuning() below, which names τ.
+  const LinearFilter::Params inverse_params = [&] {
+    if (!uses_model_inverse()) return LinearFilter::gain(0.0, ts);
+    const TransferFunction inv = inverse_path(pm, design.lowpass_time_constant_s, gamma_s_ > 0.0 ? gamma_s_ : 2.0 * ts);
+    summary_.inverse = inv.to_string();
+    return LinearFilter::tustin(inv, ts);
+  }();
   for (Branch& b : branch_) {
     b.q = CombFilter(CombFilter::Params{0.25, 0.5, max_sigma, max_sigma, ts});
-    if (uses_model_inverse()) {
-      const TransferFunction inv = inverse_path(pm, design.lowpass_time_constant_s, gamma_s_ > 0.0 ? gamma_s_ : 2.0 * ts);
-      b.inverse = LinearFilter(LinearFilter::tustin(inv, ts));
-      summary_.inverse = inv.to_string();
-    } else {
-      b.inverse = LinearFilter(LinearFilter::gain(0.0, ts));
-    }
+    b.inverse = LinearFilter(inverse_params);
   }
   sat_ = Saturation(Saturation::Params{design.limits.u_min, design.limits.u_max, design.limits.rate_max_per_s, ts});
 
@@ -308,8 +309,7 @@ void Controller::check_internal_stability() {
   if (kind_ == ControllerKind::Astrom || kind_ == ControllerKind::Proposed || kind_ == ControllerKind::ProposedLag) {
     // 1 + M Pm e^{-Ls}: with M = R/(β + Z), R s Pm = G = n_G/d_G,
     // (1 + βs - e^{-Ls}) d_G + n_G e^{-Ls} = p + q e^{-Ls}, p = (1 + βs) d_G, q = n_G - d_G.
-    const TransferFunction r_tf =
-        stabilizer_rational(pm, design_.phi_s, gamma_s_ > 0.0 ? gamma_s_ : 0.1 * design_.lambda_s);
+    const TransferFunction& r_tf = m_tf_;
     const TransferFunction g =
         TransferFunction{multiply(multiply(r_tf.num, {1.0, 0.0}), pm.num), multiply(r_tf.den, pm.den)}.cancel_origin();
     const Polynomial p = multiply({design_.beta_s, 1.0}, g.den);

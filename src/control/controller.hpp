@@ -179,7 +179,8 @@ class Controller {
   double fade_alpha_ = 0.0;   ///< 0 = old branch, 1 = new
   double fade_step_ = 0.0;    ///< α increment per sample
   bool with_m_ = false;
-  TransferFunction c_tf_;
+  TransferFunction c_tf_;   ///< C(s) as designed (for the pi loop's stability check)
+  TransferFunction m_tf_;   ///< M's rational part R(s) as designed (for the M loop's check)
 
   PlantModel y_m_;       ///< Pm
   PlantModel y_1_;       ///< Pm e^{-Ls}
