@@ -10,6 +10,7 @@
 #include <vector>
 
 #include "config/scenario_loader.hpp"
+#include "scenario_files.hpp"
 #include "offline_sim/simulation.hpp"
 
 namespace {
@@ -20,10 +21,7 @@ using pdr::sim::RunOptions;
 using pdr::sim::RunResult;
 using pdr::sim::simulate;
 
-pdr::config::Scenario scenario(const std::string& name, const std::vector<std::string>& overrides = {}) {
-  return pdr::config::load_scenario(
-      (std::filesystem::path(PDR_SOURCE_DIR) / "config" / "scenarios" / (name + ".yaml")).string(), overrides);
-}
+using pdr::test::scenario;
 
 RunOptions options(bool trace = false) {
   RunOptions o;

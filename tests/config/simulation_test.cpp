@@ -9,6 +9,7 @@
 #include <string>
 
 #include "config/scenario_loader.hpp"
+#include "scenario_files.hpp"
 
 namespace {
 
@@ -17,10 +18,7 @@ using pdr::sim::RunOptions;
 using pdr::sim::RunResult;
 using pdr::sim::simulate;
 
-pdr::config::Scenario scenario(const std::string& name, const std::vector<std::string>& overrides = {}) {
-  return pdr::config::load_scenario(
-      (std::filesystem::path(PDR_SOURCE_DIR) / "config" / "scenarios" / (name + ".yaml")).string(), overrides);
-}
+using pdr::test::scenario;
 
 RunOptions fast() {
   RunOptions o;
