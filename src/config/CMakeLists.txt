@@ -1,5 +1,5 @@
 # pdr::config: YAML -> validated plain structs. The only code that includes yaml-cpp.
-add_library(pdr_config scenario.cpp scenario_loader.cpp)
+add_library(pdr_config config_error.cpp scenario.cpp scenario_loader.cpp detail/yaml_reader.cpp detail/sections.cpp)
 add_library(pdr::config ALIAS pdr_config)
 target_include_directories(pdr_config PUBLIC ${PROJECT_SOURCE_DIR}/src)
 target_link_libraries(pdr_config PUBLIC pdr::control pdr::plant PRIVATE yaml-cpp)

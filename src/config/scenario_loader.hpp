@@ -38,36 +38,14 @@
 ///     pi: {kp, ti_s, td_s, tau_c_s}        the pi baseline; default SIMC from the model
 ///   metrics: {from_s: 0, to_s: 25, steady_from_s: 60}   defaults 0, duration, duration/2
 
-#include <stdexcept>
 #include <string>
 #include <vector>
 
+#include "config/config_error.hpp"
 #include "config/scenario.hpp"
 
 namespace pdr::config {
 
-/// A configuration error: what(), plus its parts for tests and tools.
-class ConfigError : public std::runtime_error {
- public:
-  /// @param where  "file:line" or "--set key=value"
-  /// @param key    key path, e.g. "controller.lambda"
-  /// @param value  the offending value as written ("" when missing)
-  /// @param problem what is wrong
-  /// @param allowed the allowed range or values
-  ConfigError(std::string where, std::string key, std::string value, std::string problem, std::string allowed);
-
-  /// "file:line", "--set key=value", or "file:line, after --set key=value".
-  const std::string& where() const noexcept { return where_; }
-  /// Dotted key path ("controller.q.a", list items by index: "disturbance.harmonics.0.amplitude").
-  const std::string& key() const noexcept { return key_; }
-  /// The offending value as written ("" when the key is missing).
-  const std::string& value() const noexcept { return value_; }
-  /// The allowed range or values.
-  const std::string& allowed() const noexcept { return allowed_; }
-
- private:
-  std::string where_, key_, value_, allowed_;
-};
 
 /// Loads, overrides and validates a scenario. Non-RT.
 /// @param path       YAML file

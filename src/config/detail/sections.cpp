@@ -1,0 +1,218 @@
+#include "config/detail/sections.hpp"
+
+#include "control/discretize.hpp"
+#include "control/plant_model.hpp"
+
+namespace pdr::config::detail {
+
+control::ModelSpec parse_model(const Loader& ld, const Field& f, double ts_s) {
+  const std::string kinds = "fopdt, ipdt, tf";
+  if (!f.node.IsMap()) ld.fail(f, "expected a map", "{kind: fopdt|ipdt|tf, ...}");
+  const Field kind_f = ld.require(f, "kind", kinds);
+  const std::string kind = ld.string(kind_f, kinds);
+  control::ModelSpec m;
+  const Range dead_time = at_least(0.0);
+  if (kind == "fopdt" || kind == "ipdt") {
+    ld.expect_map(f, {"kind", "gain", "time_constant_s", "dead_time_s"});
+    m.kind = kind == "fopdt" ? control::ModelSpec::Kind::Fopdt : control::ModelSpec::Kind::Ipdt;
+    const Field gain = ld.require(f, "gain", "a finite non-zero number");
+    m.gain = ld.number(gain, any());
+    if (m.gain == 0.0) ld.fail(gain, "out of range", "a finite non-zero number");
+    m.time_constant_s = ld.number(f, "time_constant_s", greater(0.0));
+    m.dead_time_s = ld.number(f, "dead_time_s", dead_time);
+  } else if (kind == "tf") {
+    ld.expect_map(f, {"kind", "num", "den", "dead_time_s"});
+    m.kind = control::ModelSpec::Kind::Tf;
+    const std::string poly = "a list of numbers, descending powers of s, leading coefficient non-zero";
+    const Field num = ld.require(f, "num", poly);
+    const Field den = ld.require(f, "den", poly);
+    m.num = ld.numbers(num, poly);
+    m.den = ld.numbers(den, poly);
+    if (m.num.empty() || (m.num.size() > 1 && m.num.front() == 0.0) ||
+        std::all_of(m.num.begin(), m.num.end(), [](double v) { return v == 0.0; }))
+      ld.fail(num, "invalid numerator", poly + ", not all zero");
+    if (m.den.empty() || m.den.front() == 0.0) ld.fail(den, "invalid denominator", poly);
+    if (m.den.size() > static_cast<std::size_t>(control::kMaxOrder) + 1)
+      ld.fail(den, "order " + std::to_string(m.den.size() - 1) + " is too high",
+              "order <= " + std::to_string(control::kMaxOrder));
+    if (m.num.size() >= m.den.size())
+      ld.fail(num, "G(s) must be strictly proper", "deg num < deg den = " + std::to_string(m.den.size() - 1));
+    m.dead_time_s = ld.number(f, "dead_time_s", dead_time);
+  } else {
+    ld.fail(kind_f, "unknown model kind", kinds);
+  }
+  // The same check the simulator's ZOH discretization makes, reported against this key.
+  try {
+    (void)control::PlantModel::zoh(m.rational(), m.dead_time_s, ts_s);
+  } catch (const std::invalid_argument& ex) {
+    ld.fail(f, std::string("not a valid model: ") + ex.what(), "a stable-or-integrating strictly proper G(s)");
+  }
+  return m;
+}
+
+std::vector<ReferenceStep> parse_reference(const Loader& ld, const Field& f, double duration_s) {
+  ld.expect_map(f, {"value", "at_s", "steps"});
+  const Range at = Range{0.0, duration_s, false, true, "s, within the simulation"};
+  std::vector<ReferenceStep> out;
+  if (auto steps = Loader::child(f, "steps")) {
+    if (Loader::child(f, "value") || Loader::child(f, "at_s"))
+      ld.fail(f, "give either value/at_s or steps, not both", "{value, at_s} or {steps: [{at_s, value}, ...]}");
+    const auto items = ld.sequence(*steps, "a non-empty list of {at_s, value}");
+    if (items.empty()) ld.fail(*steps, "empty list", "a non-empty list of {at_s, value}");
+    for (const Field& item : items) {
+      ld.expect_map(item, {"at_s", "value"});
+      ReferenceStep s{ld.number(item, "at_s", at), ld.number(item, "value", any())};
+      if (!out.empty() && !(s.at_s > out.back().at_s))
+        ld.fail(*Loader::child(item, "at_s"), "not after the previous step's " + fmt(out.back().at_s) + " s",
+                "strictly increasing at_s");
+      out.push_back(s);
+    }
+  } else {
+    out.push_back(ReferenceStep{ld.number_or(f, "at_s", at, 0.0), ld.number(f, "value", any())});
+  }
+  return out;
+}
+
+plant::Disturbance::Params parse_disturbance(const Loader& ld, const Field& f, double ts_s, double duration_s) {
+  plant::Disturbance::Params d;
+  d.ts_s = ts_s;
+  if (f.node.IsNull()) return d;
+  ld.expect_map(f, {"harmonics", "steps", "noise"});
+  const double nyquist = 0.5 / ts_s;
+  if (auto h = Loader::child(f, "harmonics")) {
+    for (const Field& item : ld.sequence(*h, "a list of {amplitude, frequency_hz, phase_rad, from_s, to_s}")) {
+      ld.expect_map(item, {"amplitude", "frequency_hz", "phase_rad", "from_s", "to_s"});
+      plant::Disturbance::Harmonic x;
+      x.amplitude = ld.number(item, "amplitude", Range{0.0, kInf, false, false, "plant-input units; phase_rad: 3.14159 flips the sign"});
+      x.frequency_hz = ld.number(item, "frequency_hz", Range{0.0, nyquist, true, true, "Hz, below Nyquist"});
+      x.phase_rad = ld.number_or(item, "phase_rad", any("rad"), 0.0);
+      x.from_s = ld.number_or(item, "from_s", Range{0.0, duration_s, false, false, "s, start of the active window"}, 0.0);
+      x.to_s = ld.number_or(item, "to_s", Range{x.from_s, kInf, true, false, "s, after from_s"}, kInf);
+      d.harmonics.push_back(x);
+    }
+  }
+  if (auto s = Loader::child(f, "steps")) {
+    for (const Field& item : ld.sequence(*s, "a list of {at_s, value}")) {
+      ld.expect_map(item, {"at_s", "value"});
+      plant::Disturbance::Step x;
+      x.at_s = ld.number(item, "at_s", Range{0.0, duration_s, false, false, "s, within the simulation"});
+      x.value = ld.number(item, "value", any("plant-input units"));
+      d.steps.push_back(x);
+    }
+  }
+  if (auto n = Loader::child(f, "noise")) {
+    ld.expect_map(*n, {"rms", "bandwidth_hz", "seed"});
+    d.noise.rms = ld.number(*n, "rms", at_least(0.0, "plant-input units"));
+    d.noise.bandwidth_hz = ld.number(*n, "bandwidth_hz", Range{0.0, nyquist, true, false, "Hz, up to Nyquist"});
+    if (auto seed = Loader::child(*n, "seed")) d.noise.seed = ld.unsigned_integer(*seed);
+  }
+  return d;
+}
+
+RetunerSettings parse_retuner(const Loader& ld, const Field& f, double ts_s) {
+  ld.expect_map(f, {"decimation", "window_s", "min_window_s", "segment_s", "update_period_s", "settle_s", "fade_s",
+                    "min_frequency_hz", "max_frequency_hz", "line_threshold", "min_confidence", "residual_target",
+                    "confirmations"});
+  RetunerSettings r;
+  r.enabled = true;
+  if (auto d = Loader::child(f, "decimation")) {
+    const std::uint64_t v = ld.unsigned_integer(*d);
+    if (v < 1 || v > 100000) ld.fail(*d, "out of range", "an integer from 1 to 100000");
+    r.decimation = static_cast<int>(v);
+  }
+  r.segment_s = ld.number_or(f, "segment_s", greater(0.0, "s"), r.segment_s);
+  r.min_window_s = ld.number_or(f, "min_window_s", at_least(r.segment_s, "s, >= segment_s"), r.min_window_s);
+  r.window_s = ld.number_or(f, "window_s", at_least(r.min_window_s, "s, >= min_window_s"), r.window_s);
+  r.update_period_s = ld.number_or(f, "update_period_s", at_least(ts_s, "s"), r.update_period_s);
+  r.settle_s = ld.number_or(f, "settle_s", at_least(0.0, "s"), r.settle_s);
+  r.fade_s = ld.number_or(f, "fade_s", at_least(ts_s, "s"), r.fade_s);
+  r.min_frequency_hz = ld.number_or(f, "min_frequency_hz", greater(0.0, "Hz"), r.min_frequency_hz);
+  r.max_frequency_hz = ld.number_or(f, "max_frequency_hz", greater(r.min_frequency_hz, "Hz, > min_frequency_hz"), 0.0);
+  r.line_threshold = ld.number_or(f, "line_threshold", greater(1.0, "x the local noise floor"), r.line_threshold);
+  r.min_confidence = ld.number_or(f, "min_confidence", Range{0.0, 1.0, true, false, ""}, r.min_confidence);
+  r.residual_target = ld.number_or(f, "residual_target", Range{0.0, 1.0, true, false, ""}, r.residual_target);
+  if (auto c = Loader::child(f, "confirmations")) {
+    const std::uint64_t v = ld.unsigned_integer(*c);
+    if (v < 1 || v > 100) ld.fail(*c, "out of range", "an integer from 1 to 100");
+    r.confirmations = static_cast<int>(v);
+  }
+  return r;
+}
+
+control::Design parse_controller(const Loader& ld, const Field& f, double ts_s, const control::ModelSpec& model,
+                                 RetunerSettings& retuner) {
+  ld.expect_map(f, {"kind", "lambda", "beta", "phi", "tau_s", "q", "lowpass_time_constant_s", "output_limits",
+                    "rate_limit_per_s", "derivative_filter_s", "max_tau_s", "pi", "retuner"});
+  control::Design d;
+  d.ts_s = ts_s;
+  d.model = model;
+  const std::string kinds = "pi, smith, astrom, proposed, proposed-lag";
+  if (auto k = Loader::child(f, "kind")) {
+    const auto kind = control::parse_controller_kind(ld.string(*k, kinds));
+    if (!kind) ld.fail(*k, "unknown controller kind", kinds);
+    d.kind = *kind;
+  }
+  d.lambda_s = ld.number(f, "lambda", greater(0.0, "s, C = Pm^-1/(lambda s), eq. 9"));
+  d.beta_s = ld.number_or(f, "beta", greater(0.5 * ts_s, "s, > Ts/2, eq. 14"), 1.0);
+  d.phi_s = ld.number_or(f, "phi", at_least(0.0, "s, eq. 16"), 0.5);
+
+  const Range tau_range = at_least(ts_s, "s, >= Ts; eq. 26: k/f0 - L");
+  const Field tau = ld.require(f, "tau_s", tau_range.text());
+  const bool automatic = tau.node.IsScalar() && tau.node.Scalar() == "auto";
+  if (automatic) {
+    d.tau_s = std::numeric_limits<double>::quiet_NaN();  // found online (issue 3)
+    retuner.enabled = true;
+  } else {
+    d.tau_s = ld.number(tau, tau_range);
+  }
+  if (auto rt = Loader::child(f, "retuner")) {
+    if (!automatic) ld.fail(*rt, "retuner settings need tau_s: auto", "omit retuner, or set tau_s: auto");
+    retuner = parse_retuner(ld, *rt, ts_s);
+  }
+
+  if (auto q = Loader::child(f, "q")) {
+    ld.expect_map(*q, {"a", "b", "sigma_s"});
+    d.q_a = ld.number_or(*q, "a", greater(0.0, "eq. 29, 2a + b = 1"), 0.25);
+    d.q_b = ld.number_or(*q, "b", Range{0.0, 1.0, false, true, "eq. 29, 2a + b = 1"}, 0.5);
+    if (std::abs(2.0 * d.q_a + d.q_b - 1.0) > 1e-9)
+      ld.fail(*q, "2a + b = " + fmt(2.0 * d.q_a + d.q_b) + ", must be 1 (eq. 31)",
+              "a and b with 2a + b = 1, e.g. {a: 0.25, b: 0.5}");
+    if (auto sigma = Loader::child(*q, "sigma_s")) {
+      if (automatic) ld.fail(*sigma, "sigma_s is found online with tau_s: auto", "omit sigma_s");
+      const double want = 0.5 * (model.dead_time_s + d.tau_s);
+      d.sigma_s = ld.number(*sigma, greater(0.0));
+      if (std::abs(2.0 * d.sigma_s - (model.dead_time_s + d.tau_s)) > ts_s + 1e-12)
+        ld.fail(*sigma, "must equal (L + tau_s)/2 = " + fmt(want) + " s (eq. 32), within Ts/2",
+                "[" + fmt(want - 0.5 * ts_s) + ", " + fmt(want + 0.5 * ts_s) + "] s, or omit it");
+    }
+  }
+  d.lowpass_time_constant_s = ld.number_or(f, "lowpass_time_constant_s", at_least(0.0, "s, 0 = no F_LP"), 0.2);
+  if (auto lim = Loader::child(f, "output_limits")) {
+    const std::string allowed = "[lo, hi] with finite lo < hi";
+    const auto v = ld.numbers(*lim, allowed);
+    if (v.size() != 2 || !(v[0] < v[1])) ld.fail(*lim, "invalid limits", allowed);
+    d.limits.u_min = v[0];
+    d.limits.u_max = v[1];
+  }
+  if (auto r = Loader::child(f, "rate_limit_per_s")) d.limits.rate_max_per_s = ld.number(*r, greater(0.0, "units/s"));
+  if (auto g = Loader::child(f, "derivative_filter_s")) d.derivative_filter_s = ld.number(*g, greater(0.0));
+
+  const double history_max_s = kMaxHistorySamples * ts_s;
+  if (auto mt = Loader::child(f, "max_tau_s")) {
+    d.max_tau_s = ld.number(*mt, Range{automatic ? ts_s : d.tau_s, history_max_s, false, false,
+                                       "s, >= tau_s, <= 1e7 samples"});
+  } else if (d.max_tau_or_default() > history_max_s) {
+    ld.fail(tau, "needs an e history of " + fmt(d.max_tau_or_default()) + " s, more than 1e7 samples",
+            "tau_s <= " + fmt(0.5 * history_max_s - model.dead_time_s) + " s");
+  }
+  if (auto pi = Loader::child(f, "pi")) {
+    ld.expect_map(*pi, {"kp", "ti_s", "td_s", "tau_c_s"});
+    d.pi.kp = ld.number_or(*pi, "kp", greater(0.0, ""), d.pi.kp);
+    d.pi.ti_s = ld.number_or(*pi, "ti_s", greater(0.0), d.pi.ti_s);
+    d.pi.td_s = ld.number_or(*pi, "td_s", at_least(0.0), d.pi.td_s);
+    d.pi.tau_c_s = ld.number_or(*pi, "tau_c_s", greater(0.0), d.pi.tau_c_s);
+  }
+  return d;
+}
+
+}  // namespace pdr::config::detail
