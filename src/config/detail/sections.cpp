@@ -1,5 +1,8 @@
 #include "config/detail/sections.hpp"
 
+#include <arpa/inet.h>
+#include <net/if.h>
+
 #include "control/discretize.hpp"
 #include "control/plant_model.hpp"
 
@@ -213,6 +216,172 @@ control::Design parse_controller(const Loader& ld, const Field& f, double ts_s, 
     d.pi.tau_c_s = ld.number_or(*pi, "tau_c_s", greater(0.0), d.pi.tau_c_s);
   }
   return d;
+}
+
+std::uint64_t parse_integer(const Loader& ld, const Field& f, std::uint64_t lo, std::uint64_t hi) {
+  const std::string allowed = "an integer in [" + std::to_string(lo) + ", " + std::to_string(hi) + "] (decimal or 0x hex)";
+  if (!f.node.IsScalar() || f.node.Tag() == "!") ld.fail(f, "expected an integer", allowed);
+  std::string_view s = f.node.Scalar();
+  int base = 10;
+  if (s.size() > 2 && s[0] == '0' && (s[1] == 'x' || s[1] == 'X')) {
+    s.remove_prefix(2);
+    base = 16;
+  }
+  std::uint64_t v = 0;
+  const auto [ptr, ec] = std::from_chars(s.data(), s.data() + s.size(), v, base);
+  if (s.empty() || ec != std::errc() || ptr != s.data() + s.size()) ld.fail(f, "expected an integer", allowed);
+  if (v < lo || v > hi) ld.fail(f, "out of range", allowed);
+  return v;
+}
+
+bool parse_bool(const Loader& ld, const Field& f) {
+  if (f.node.IsScalar() && f.node.Tag() != "!") {
+    const std::string& s = f.node.Scalar();
+    if (s == "true") return true;
+    if (s == "false") return false;
+  }
+  ld.fail(f, "expected a boolean", "true or false");
+}
+
+namespace {
+
+// "a.b.c.d:port" or "a.b.c.d" (port from the default).
+void parse_endpoint(const Loader& ld, const Field& f, std::string& address, std::uint16_t& port,
+                    std::uint16_t default_port) {
+  const std::string allowed = "\"a.b.c.d:port\" (IPv4, port 1..65535)";
+  const std::string text = ld.string(f, allowed);
+  const std::size_t colon = text.rfind(':');
+  address = text.substr(0, colon);
+  in_addr probe{};
+  if (address.empty() || ::inet_pton(AF_INET, address.c_str(), &probe) != 1) ld.fail(f, "not an IPv4 address", allowed);
+  if (colon == std::string::npos) {
+    port = default_port;
+    return;
+  }
+  const std::string p = text.substr(colon + 1);
+  unsigned v = 0;
+  const auto [ptr, ec] = std::from_chars(p.data(), p.data() + p.size(), v);
+  if (p.empty() || ec != std::errc() || ptr != p.data() + p.size() || v < 1 || v > 65535)
+    ld.fail(f, "invalid port", allowed);
+  port = static_cast<std::uint16_t>(v);
+}
+
+// One signal's placement inside a frame whose id the caller sets.
+void parse_signal(const Loader& ld, const Field& f, can::SignalSpec& s, bool physical) {
+  std::vector<std::string> keys = {"byte_offset", "length_bytes", "byte_order", "signed"};
+  if (physical) keys.insert(keys.end(), {"scale", "offset", "min", "max"});
+  ld.expect_map(f, keys);
+  if (auto v = Loader::child(f, "byte_offset")) s.byte_offset = static_cast<std::uint8_t>(parse_integer(ld, *v, 0, 7));
+  if (auto v = Loader::child(f, "length_bytes")) {
+    const std::uint64_t n = parse_integer(ld, *v, 1, 4);
+    if (n == 3) ld.fail(*v, "out of range", "1, 2 or 4");
+    s.length_bytes = static_cast<std::uint8_t>(n);
+  }
+  if (auto v = Loader::child(f, "byte_order")) {
+    const std::string o = ld.string(*v, "little or big");
+    if (o == "little") s.byte_order = can::ByteOrder::Little;
+    else if (o == "big") s.byte_order = can::ByteOrder::Big;
+    else ld.fail(*v, "unknown byte order", "little or big");
+  }
+  if (auto v = Loader::child(f, "signed")) s.is_signed = parse_bool(ld, *v);
+  if (!physical) return;
+  if (auto v = Loader::child(f, "scale")) {
+    s.scale = ld.number(*v, any("physical units per count"));
+    if (s.scale == 0.0) ld.fail(*v, "out of range", "a finite non-zero number (physical units per count)");
+  }
+  s.offset = ld.number_or(f, "offset", any(), s.offset);
+  s.min = ld.number_or(f, "min", any(), s.min);
+  s.max = ld.number_or(f, "max", Range{s.min, kInf, false, false, ">= min"}, s.max);
+  if (can::validate(s) != can::CodecStatus::Ok)
+    ld.fail(f, "the field cannot hold [min, max] with this scale and offset, or does not fit in 8 bytes",
+            "byte_offset + length_bytes <= 8, and min/max encodable in the field");
+}
+
+// id/extended of one message; returns the CanId.
+can::CanId parse_id(const Loader& ld, const Field& f, can::CanId fallback) {
+  can::CanId id = fallback;
+  if (auto e = Loader::child(f, "extended")) id.extended = parse_bool(ld, *e);
+  if (auto v = Loader::child(f, "id")) id.id = static_cast<std::uint32_t>(parse_integer(ld, *v, 0, id.extended ? 0x1FFFFFFF : 0x7FF));
+  else if (!can::is_valid(id)) ld.fail_missing(f, "id", "an 11-bit id (or 29-bit with extended: true)");
+  return id;
+}
+
+void set_id(can::SignalSpec& s, can::CanId id) {
+  s.id = id.id;
+  s.extended = id.extended;
+}
+
+}  // namespace
+
+can::BusSettings parse_bus(const Loader& ld, const Field& f, std::uint16_t default_local_port,
+                           std::uint16_t default_peer_port) {
+  ld.expect_map(f, {"transport", "interface", "sndbuf_bytes", "rcvbuf_bytes", "require_link_up", "udp"});
+  can::BusSettings b;
+  const std::string kinds = "socketcan, udp";
+  const Field t = ld.require(f, "transport", kinds);
+  const std::string transport = ld.string(t, kinds);
+  if (transport == "socketcan") b.transport = can::Transport::SocketCan;
+  else if (transport == "udp") b.transport = can::Transport::Udp;
+  else ld.fail(t, "unknown transport", kinds);
+  if (b.transport == can::Transport::SocketCan) {
+    if (Loader::child(f, "udp")) ld.fail(*Loader::child(f, "udp"), "udp settings with transport: socketcan", "omit udp");
+    const Field i = ld.require(f, "interface", "a CAN interface name, e.g. can0 or vcan0");
+    b.socketcan.interface = ld.string(i, "a CAN interface name, 1 to 15 characters");
+    if (b.socketcan.interface.empty() || b.socketcan.interface.size() >= IFNAMSIZ ||
+        b.socketcan.interface.find_first_of("/ \t") != std::string::npos)
+      ld.fail(i, "not an interface name", "1 to 15 characters, no '/' or spaces");
+    if (auto v = Loader::child(f, "sndbuf_bytes")) b.socketcan.sndbuf_bytes = static_cast<int>(parse_integer(ld, *v, 0, 1 << 24));
+    if (auto v = Loader::child(f, "rcvbuf_bytes")) b.socketcan.rcvbuf_bytes = static_cast<int>(parse_integer(ld, *v, 0, 1 << 24));
+    if (auto v = Loader::child(f, "require_link_up")) b.socketcan.require_link_up = parse_bool(ld, *v);
+  } else {
+    for (const char* k : {"interface", "sndbuf_bytes", "require_link_up"})
+      if (auto v = Loader::child(f, k)) ld.fail(*v, std::string(k) + " with transport: udp", "omit it, or transport: socketcan");
+    const Field u = ld.require(f, "udp", "{local: \"addr:port\", peer: \"addr:port\"}");
+    ld.expect_map(u, {"local", "peer", "accept_any_sender"});
+    b.udp.local_port = default_local_port;
+    b.udp.peer_port = default_peer_port;
+    if (auto v = Loader::child(u, "local")) parse_endpoint(ld, *v, b.udp.local_address, b.udp.local_port, default_local_port);
+    if (auto v = Loader::child(u, "peer")) parse_endpoint(ld, *v, b.udp.peer_address, b.udp.peer_port, default_peer_port);
+    if (auto v = Loader::child(u, "accept_any_sender")) b.udp.accept_any_sender = parse_bool(ld, *v);
+    if (auto v = Loader::child(f, "rcvbuf_bytes")) b.udp.rcvbuf_bytes = static_cast<int>(parse_integer(ld, *v, 0, 1 << 24));
+  }
+  return b;
+}
+
+can::FrameLayout parse_frames(const Loader& ld, const Field& f) {
+  ld.expect_map(f, {"sync", "encoder", "valve"});
+  can::FrameLayout l;
+  if (auto s = Loader::child(f, "sync")) {
+    ld.expect_map(*s, {"id", "extended", "dlc"});
+    const can::CanId id = parse_id(ld, *s, l.sync.can_id());
+    l.sync.id = id.id;
+    l.sync.extended = id.extended;
+    if (auto d = Loader::child(*s, "dlc")) l.sync.dlc = static_cast<std::uint8_t>(parse_integer(ld, *d, 0, 8));
+  }
+  if (auto e = Loader::child(f, "encoder")) {
+    ld.expect_map(*e, {"id", "extended", "dlc", "position", "velocity"});
+    const can::CanId id = parse_id(ld, *e, l.encoder.velocity.can_id());
+    set_id(l.encoder.position, id);
+    set_id(l.encoder.velocity, id);
+    if (auto d = Loader::child(*e, "dlc")) l.encoder.dlc = static_cast<std::uint8_t>(parse_integer(ld, *d, 1, 8));
+    if (auto p = Loader::child(*e, "position")) parse_signal(ld, *p, l.encoder.position, false);
+    if (auto v = Loader::child(*e, "velocity")) parse_signal(ld, *v, l.encoder.velocity, true);
+    if (can::validate(l.encoder) != can::CodecStatus::Ok)
+      ld.fail(*e, "invalid encoder layout", "position and velocity in distinct bytes, both within dlc");
+  }
+  if (auto v = Loader::child(f, "valve")) {
+    ld.expect_map(*v, {"id", "extended", "dlc", "control_word", "spool"});
+    const can::CanId id = parse_id(ld, *v, l.valve.spool.can_id());
+    set_id(l.valve.control_word, id);
+    set_id(l.valve.spool, id);
+    if (auto d = Loader::child(*v, "dlc")) l.valve.dlc = static_cast<std::uint8_t>(parse_integer(ld, *d, 1, 8));
+    if (auto c = Loader::child(*v, "control_word")) parse_signal(ld, *c, l.valve.control_word, false);
+    if (auto s = Loader::child(*v, "spool")) parse_signal(ld, *s, l.valve.spool, true);
+    if (can::validate(l.valve) != can::CodecStatus::Ok)
+      ld.fail(*v, "invalid valve layout", "control word and spool in distinct bytes, both within dlc");
+  }
+  if (const char* why = can::check(l)) ld.fail(f, why, "valid layouts with distinct ids");
+  return l;
 }
 
 }  // namespace pdr::config::detail

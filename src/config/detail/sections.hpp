@@ -5,6 +5,7 @@
 /// Each throws ConfigError (see yaml_reader.hpp).
 
 #include "config/detail/yaml_reader.hpp"
+#include "can/bus_settings.hpp"
 #include "config/scenario.hpp"
 #include "control/design.hpp"
 #include "plant/disturbance.hpp"
@@ -25,5 +26,19 @@ RetunerSettings parse_retuner(const Loader& ld, const Field& f, double ts_s);
 /// controller: kind, lambda, beta, phi, tau_s (or auto), q, T_F, limits, pi, retuner.
 control::Design parse_controller(const Loader& ld, const Field& f, double ts_s, const control::ModelSpec& model,
                                  RetunerSettings& retuner);
+
+/// An integer written in decimal or as 0x… hex, within [lo, hi]. @throws ConfigError.
+std::uint64_t parse_integer(const Loader& ld, const Field& f, std::uint64_t lo, std::uint64_t hi);
+/// A boolean (true/false). @throws ConfigError.
+bool parse_bool(const Loader& ld, const Field& f);
+/// bus: {transport: socketcan|udp, interface, sndbuf_bytes, rcvbuf_bytes, require_link_up,
+///       udp: {local: "addr:port", peer: "addr:port", accept_any_sender}}.
+/// `default_local_port`/`default_peer_port` fill a udp address given without a port.
+can::BusSettings parse_bus(const Loader& ld, const Field& f, std::uint16_t default_local_port,
+                           std::uint16_t default_peer_port);
+/// frames: {sync: {id, extended, dlc}, encoder: {id, extended, dlc, position: {...}, velocity: {...}},
+///          valve: {id, extended, dlc, control_word: {...}, spool: {...}}}; every part optional
+/// (defaults: the CANopen-style layout of can/bus_settings.hpp).
+can::FrameLayout parse_frames(const Loader& ld, const Field& f);
 
 }  // namespace pdr::config::detail

@@ -1,0 +1,32 @@
+#include "can/bus_settings.hpp"
+
+namespace pdr::can {
+
+const char* check(const FrameLayout& layout) noexcept {
+  if (validate(layout.sync) != CodecStatus::Ok) return "sync: invalid id or DLC";
+  if (validate(layout.encoder) != CodecStatus::Ok) return "encoder: invalid layout";
+  if (validate(layout.valve) != CodecStatus::Ok) return "valve: invalid layout";
+  const CanId sync = layout.sync.can_id();
+  const CanId encoder = layout.encoder.velocity.can_id();
+  const CanId valve = layout.valve.spool.can_id();
+  if (sync == encoder || sync == valve || encoder == valve) return "sync, encoder and valve need distinct ids";
+  return nullptr;
+}
+
+std::string describe(const BusSettings& settings) {
+  if (settings.transport == Transport::SocketCan) return "socketcan " + settings.socketcan.interface;
+  return "udp " + settings.udp.local_address + ":" + std::to_string(settings.udp.local_port) + " -> " +
+         (settings.udp.peer_address.empty() ? std::string("(first sender)")
+                                            : settings.udp.peer_address + ":" + std::to_string(settings.udp.peer_port));
+}
+
+std::unique_ptr<Bus> make_bus(const BusSettings& settings, std::span<const CanId> rx_ids) {
+  if (settings.transport == Transport::SocketCan) {
+    SocketCanBus::Config c = settings.socketcan;
+    c.rx_ids.assign(rx_ids.begin(), rx_ids.end());
+    return std::make_unique<SocketCanBus>(std::move(c));
+  }
+  return std::make_unique<UdpBus>(settings.udp);
+}
+
+}  // namespace pdr::can
