@@ -345,6 +345,25 @@ void Controller::reset() noexcept {
   phase_ = Phase::Steady;
   sat_.reset(std::clamp(0.0, design_.limits.u_min, design_.limits.u_max));
   sig_ = Signals{};
+  resume_pending_ = false;
+}
+
+void Controller::hold(double u_applied) noexcept {
+  Signals& s = sig_;
+  if (!std::isfinite(u_applied)) u_applied = sat_.last();
+  s.input_rejected = true;
+  s.u_1 = u_applied;
+  s.u_m = 0.0;
+  s.q = 0.0;
+  s.u_2 = 0.0;
+  s.u_requested = u_applied;
+  s.u = u_applied;
+  s.saturated = false;
+  sat_.reset(u_applied);
+  y_m_.update(u_applied);
+  y_1_.update(u_applied);
+  e_history_.push(s.e);
+  resume_pending_ = true;
 }
 
 const Controller::Signals& Controller::step(double r, double y) noexcept {
@@ -412,8 +431,13 @@ const Controller::Signals& Controller::step(double r, double y) noexcept {
     case ControllerKind::Proposed:
     case ControllerKind::ProposedLag: v_c = r - s.y_m + s.y_3; break;
   }
-  s.u_1 = c_.output(v_c);
   s.u_m = with_m_ ? m_.output(s.e) : 0.0;
+  if (resume_pending_) [[unlikely]] {
+    // Bumpless resume after hold(): C continues from what the plant was getting.
+    c_.align_output(v_c, sat_.last() - s.u_m - u_2);
+    resume_pending_ = false;
+  }
+  s.u_1 = c_.output(v_c);
   s.q = q;
   s.u_2 = u_2;
   s.u_requested = s.u_1 + s.u_m + s.u_2;

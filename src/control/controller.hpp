@@ -105,6 +105,12 @@ class Controller {
 
   /// Zero state (plant at rest). RT-safe: wait-free.
   void reset() noexcept;
+  /// One sample in which y is unavailable and the plant is getting `u_applied` from outside (the
+  /// daemon's safe valve command while the encoder is stale): the models run on u_applied, e's
+  /// history repeats its last value, C and M do not integrate, and Signals::u = u_applied. The
+  /// next step() resumes bumplessly: C's integrator is moved so that the first u equals
+  /// u_applied, and the rate limit starts from it. RT-safe: wait-free.
+  void hold(double u_applied) noexcept;
 
   /// Checks a tuning against this controller's buffers. Non-RT.
   /// @throws std::invalid_argument naming the parameter.
@@ -188,6 +194,7 @@ class Controller {
   IntegralFilter c_;     ///< C
   Stabilizer m_;         ///< M
   Saturation sat_;
+  bool resume_pending_ = false;  ///< hold() ran: the next step() aligns C's output with the held u
 };
 
 }  // namespace pdr::control

@@ -62,6 +62,9 @@ class IntegralFilter {
   const State& state() const noexcept { return s_; }
   /// Sets the integrator so that the output for a constant input v equals y (bumpless start). Non-RT.
   void preset(double v, double y);
+  /// Moves the integrator so that output(v) equals y now, the rest's state untouched (bumpless
+  /// resume from a command that was applied from outside). RT-safe: wait-free.
+  void align_output(double v, double y) noexcept { s_.iota += y - output(v); }
 
   /// H(e^{jωTs}) = k_i (Ts/2)(z+1)/(z-1) + H_rest. Non-RT.
   std::complex<double> frequency_response(double omega_rad_s) const;

@@ -461,6 +461,45 @@ TEST(ControllerTest, NonFiniteMeasurementIsRejectedWithoutPoisoningTheState) {
   }
 }
 
+TEST(ControllerTest, HoldThenResumeIsBumplessAndReturnsToTheSetPoint) {
+  // The daemon's staleness path: 1.5 s (> L) without y while the valve gets a safe 0, then y is back.
+  // The first command after the hold equals the held one (C's integrator is aligned), the command
+  // then moves at most as fast as the loop's own step response does, and the loop settles on r.
+  for (ControllerKind kind : kAllControllerKinds) {
+    const Design d = example_c(kind);
+    Controller c(d);
+    PlantModel plant(PlantModel::zoh(d.model.rational(), d.model.dead_time_s, d.ts_s));
+    for (int k = 0; k < 20000; ++k) plant.update(c.step(0.8, plant.output()).u);
+    const double steady_u = c.signals().u;
+    ASSERT_NEAR(steady_u, 0.8 / 0.3103, 0.05);
+    constexpr double kSafe = 0.0;
+    for (int k = 0; k < 1500; ++k) {
+      c.hold(kSafe);
+      const auto& t = c.signals();
+      ASSERT_EQ(t.u, kSafe) << to_string(kind);
+      ASSERT_TRUE(t.input_rejected);
+      plant.update(kSafe);
+    }
+    const double y_dip = plant.output();
+    ASSERT_LT(y_dip, 0.75) << to_string(kind) << ": the safe command must have moved the plant";
+    double prev_u = kSafe, max_jump_after = 0.0;
+    for (int k = 0; k < 30000; ++k) {
+      const auto& s = c.step(0.8, plant.output());
+      ASSERT_FALSE(s.input_rejected);
+      if (k == 0) {
+        EXPECT_NEAR(s.u, kSafe, 1e-12) << to_string(kind) << ": no bump at resume";
+      }
+      max_jump_after = std::max(max_jump_after, std::abs(s.u - prev_u));
+      prev_u = s.u;
+      plant.update(s.u);
+    }
+    // Without the alignment the first command would jump from 0 back to about the steady u of
+    // r/K = 2.58 at once; aligned, no sample moves it by more than 2 % of that.
+    EXPECT_LT(max_jump_after, 0.02 * steady_u) << to_string(kind);
+    EXPECT_NEAR(plant.output(), 0.8, 2e-3) << to_string(kind);
+  }
+}
+
 TEST(ControllerTest, RequestTuningIsRefusedWhileASwitchRuns) {
   Controller c(example_c(ControllerKind::Proposed));
   const Controller::Tuning t = c.tuning();
