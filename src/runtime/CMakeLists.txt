@@ -1,8 +1,9 @@
-# pdr::runtime: the real-time primitives of the daemon (queues, mailbox, cycle clock, histogram, faults).
-# std + POSIX only for now; spdlog joins when the logger thread lands (STYLE §1).
+# pdr::runtime: the daemon's real-time layer: queues, mailbox, cycle clock, histogram, faults,
+# rt_setup, telemetry records and the control loop. No spdlog here: nothing in runtime logs;
+# the supervisor in src/app formats the telemetry (STYLE §4.5).
 find_package(Threads REQUIRED)
-add_library(pdr_runtime cycle_clock.cpp)
+add_library(pdr_runtime cycle_clock.cpp rt_setup.cpp control_loop.cpp)
 add_library(pdr::runtime ALIAS pdr_runtime)
 target_include_directories(pdr_runtime PUBLIC ${PROJECT_SOURCE_DIR}/src)
-target_link_libraries(pdr_runtime PUBLIC Threads::Threads)
+target_link_libraries(pdr_runtime PUBLIC pdr::control pdr::can Threads::Threads)
 pdr_target_defaults(pdr_runtime)

@@ -10,6 +10,7 @@
 #include <stdexcept>
 #include <thread>
 
+#include "config/retuner_params.hpp"
 #include "control/plant_model.hpp"
 #include "plant/disturbance.hpp"
 
@@ -35,34 +36,6 @@ void size_trace(Trace& tr, std::size_t n) {
   tr.saturated.assign(n, 0);
 }
 
-analysis::Retuner::Params retuner_params(const config::Scenario& sc, const control::Design& design) {
-  const config::RetunerSettings& rs = sc.retuner;
-  analysis::Retuner::Params p;
-  p.ts_s = sc.ts_s();
-  p.decimation = rs.decimation > 0 ? rs.decimation
-                                   : std::max(1, static_cast<int>(std::lround(sc.sample_rate_hz / 25.0)));
-  const double rate = sc.sample_rate_hz / p.decimation;
-  p.window_s = rs.window_s;
-  p.min_window_s = rs.min_window_s;
-  p.update_period_s = rs.update_period_s;
-  p.settle_s = rs.settle_s;
-  p.confirmations = rs.confirmations;
-  p.min_confidence = rs.min_confidence;
-  p.fade_s = rs.fade_s;
-  p.q_a = design.q_a;
-  p.q_b = design.q_b;
-  p.estimator.segment_s = rs.segment_s;
-  p.estimator.min_frequency_hz = rs.min_frequency_hz;
-  p.estimator.max_frequency_hz = rs.max_frequency_hz > 0.0 ? rs.max_frequency_hz : 0.4 * rate;
-  p.estimator.line_threshold = rs.line_threshold;
-  p.estimator.residual_target = rs.residual_target;
-  p.estimator.dead_time_s = design.model.dead_time_s;
-  p.estimator.tau_min_s = std::max(p.ts_s, design.kind == control::ControllerKind::ProposedLag
-                                               ? design.lowpass_time_constant_s + p.ts_s
-                                               : p.ts_s);
-  p.estimator.tau_max_s = design.max_tau_or_default();
-  return p;
-}
 
 }  // namespace
 
@@ -90,7 +63,7 @@ RunResult simulate(const config::Scenario& sc, control::ControllerKind kind, con
   std::optional<analysis::Retuner> retuner;
   if (delayed && std::isnan(design.tau_s)) {
     try {
-      retuner.emplace(retuner_params(sc, design));
+      retuner.emplace(config::retuner_params(sc.retuner, design));
     } catch (const std::invalid_argument& ex) {
       res.refused = true;
       res.refusal = std::string("retuner: ") + ex.what();

@@ -1,0 +1,156 @@
+#include "config/daemon_config.hpp"
+
+#include <cmath>
+#include <limits>
+
+#include "config/detail/sections.hpp"
+#include "config/detail/yaml_reader.hpp"
+
+namespace pdr::config {
+
+using namespace detail;
+
+namespace {
+
+const std::vector<std::string> kTopKeys = {"description", "loop", "realtime", "bus", "frames", "model",
+                                           "reference", "controller", "valve", "safety", "telemetry"};
+
+std::string canonical_text(const YAML::Node& n) {
+  YAML::Emitter out;
+  out << YAML::Flow << n;
+  return out.c_str();
+}
+
+runtime::RtSettings parse_realtime(const Loader& ld, const Field& f) {
+  ld.expect_map(f, {"enabled", "priority", "cpus", "lock_memory", "require_realtime", "prefault_stack_kib"});
+  runtime::RtSettings r;
+  if (auto v = Loader::child(f, "enabled")) r.enabled = parse_bool(ld, *v);
+  if (auto v = Loader::child(f, "priority")) r.priority = static_cast<int>(parse_integer(ld, *v, 1, 99));
+  if (auto v = Loader::child(f, "cpus")) {
+    for (const Field& c : ld.sequence(*v, "a list of CPU numbers, e.g. [1]")) {
+      const int cpu = static_cast<int>(parse_integer(ld, c, 0, 1023));
+      r.cpus.push_back(cpu);
+    }
+    runtime::RtSettings probe = r;
+    probe.enabled = true;
+    probe.priority = 1;
+    if (const std::string why = runtime::check(probe); !why.empty()) ld.fail(*v, why, "CPUs of this machine");
+  }
+  if (auto v = Loader::child(f, "lock_memory")) r.lock_memory = parse_bool(ld, *v);
+  if (auto v = Loader::child(f, "require_realtime")) r.require_realtime = parse_bool(ld, *v);
+  if (auto v = Loader::child(f, "prefault_stack_kib"))
+    r.prefault_stack_bytes = static_cast<std::size_t>(parse_integer(ld, *v, 0, 65536)) * 1024;
+  return r;
+}
+
+DaemonConfig build(const YAML::Node& root_node, const Loader& ld) {
+  const Field root{root_node, ""};
+  if (!root.node.IsMap())
+    throw ConfigError(ld.source(), "(top level)", Loader::text_of(root.node), "expected a map of pdrd keys",
+                      join(kTopKeys, ", "));
+  ld.expect_map(root, kTopKeys);
+  DaemonConfig c;
+  for (const std::string& k : kTopKeys)
+    if (auto f = Loader::child(root, k)) c.canonical[k] = canonical_text(f->node);
+  if (auto d = Loader::child(root, "description")) c.description = ld.string(*d, "text");
+
+  const Field loop = ld.require(root, "loop", "{rate_hz: 1000}");
+  ld.expect_map(loop, {"rate_hz", "max_rx_per_cycle"});
+  const Field rate = ld.require(loop, "rate_hz", "(0, 20000] Hz");
+  c.rate_hz = ld.number(rate, Range{0.0, 20000.0, true, false, "Hz"});
+  const double period_ns = 1e9 / c.rate_hz;
+  if (std::abs(period_ns - std::round(period_ns)) > 1e-6)
+    ld.fail(rate, "the period 1/rate_hz is not a whole number of nanoseconds", "e.g. 1000, 500, 250, 200, 100 Hz");
+  c.loop.period = std::chrono::nanoseconds(static_cast<std::int64_t>(std::llround(period_ns)));
+  const double ts = 1.0 / c.rate_hz;
+  if (auto v = Loader::child(loop, "max_rx_per_cycle"))
+    c.loop.max_rx_per_cycle = static_cast<int>(parse_integer(ld, *v, 1, 4096));
+
+  if (auto r = Loader::child(root, "realtime")) c.realtime = parse_realtime(ld, *r);
+  c.bus = parse_bus(ld, ld.require(root, "bus", "{transport: socketcan, interface: can0}"), 20000, 20001);
+  if (auto f = Loader::child(root, "frames")) c.loop.frames = parse_frames(ld, *f);
+
+  const control::ModelSpec model = parse_model(ld, ld.require(root, "model", "{kind: fopdt|ipdt|tf, ...}"), ts);
+  const auto steps = parse_reference(ld, ld.require(root, "reference", "{value} or {steps: [...]}"),
+                                     std::numeric_limits<double>::infinity());
+  c.loop.reference.clear();
+  for (const ReferenceStep& s : steps) c.loop.reference.push_back({s.at_s, s.value});
+  const Field ctl = ld.require(root, "controller", "a map with at least lambda and tau_s");
+  c.controller = parse_controller(ld, ctl, ts, model, c.retuner);
+  if (auto q = Loader::child(ctl, "q")) c.canonical["controller.q"] = canonical_text(q->node);
+  for (auto it = ctl.node.begin(); it != ctl.node.end(); ++it)
+    c.canonical["controller." + it->first.Scalar()] = canonical_text(it->second);
+  c.canonical.erase("controller");
+  c.loop.fade_s = c.retuner.fade_s;
+
+  if (auto v = Loader::child(root, "valve")) {
+    ld.expect_map(*v, {"full_scale_units", "safe_percent", "control_word_enable", "control_word_safe"});
+    c.loop.valve_full_scale_units =
+        ld.number_or(*v, "full_scale_units", greater(0.0, "controller units at 100 % spool"), c.loop.valve_full_scale_units);
+    c.loop.safe_spool_percent = ld.number_or(*v, "safe_percent", Range{-100.0, 100.0, false, false, "% spool"}, 0.0);
+    if (auto w = Loader::child(*v, "control_word_enable")) c.loop.control_word_enable = static_cast<std::uint16_t>(parse_integer(ld, *w, 0, 0xFFFF));
+    if (auto w = Loader::child(*v, "control_word_safe")) c.loop.control_word_safe = static_cast<std::uint16_t>(parse_integer(ld, *w, 0, 0xFFFF));
+  }
+  const double fs = c.loop.valve_full_scale_units;
+  if (!(c.controller.limits.u_min >= -fs && c.controller.limits.u_max <= fs)) {
+    const auto lim = Loader::child(ctl, "output_limits");
+    const std::string allowed = "within ±valve.full_scale_units = ±" + fmt(fs) + " (every command must be encodable)";
+    if (lim) ld.fail(*lim, "beyond the valve's full scale", allowed);
+    ld.fail_missing(ctl, "output_limits", allowed);
+  }
+  if (auto s = Loader::child(root, "safety")) {
+    ld.expect_map(*s, {"encoder_timeout_ms", "recovery_cycles", "diagnostic_hold_ms"});
+    const double timeout_ms = ld.number_or(*s, "encoder_timeout_ms", Range{1e3 * ts, 60000.0, false, false, "ms, >= one period"}, 50.0);
+    c.loop.encoder_timeout = std::chrono::nanoseconds(static_cast<std::int64_t>(std::llround(timeout_ms * 1e6)));
+    if (auto v = Loader::child(*s, "recovery_cycles")) c.loop.recovery_cycles = static_cast<int>(parse_integer(ld, *v, 1, 1000000));
+    const double hold_ms = ld.number_or(*s, "diagnostic_hold_ms", Range{0.0, 3.6e6, false, false, "ms"}, 1000.0);
+    c.loop.diagnostic_hold = std::chrono::nanoseconds(static_cast<std::int64_t>(std::llround(hold_ms * 1e6)));
+  }
+  if (auto t = Loader::child(root, "telemetry")) {
+    ld.expect_map(*t, {"status_period_s", "cycle_ring", "event_ring"});
+    c.telemetry.status_period_s = ld.number_or(*t, "status_period_s", Range{0.05, 3600.0, false, false, "s"}, 1.0);
+    if (auto v = Loader::child(*t, "cycle_ring")) c.telemetry.cycle_ring = parse_integer(ld, *v, 16, 1 << 24);
+    if (auto v = Loader::child(*t, "event_ring")) c.telemetry.event_ring = parse_integer(ld, *v, 16, 1 << 20);
+  }
+  return c;
+}
+
+}  // namespace
+
+control::Controller::Tuning DaemonConfig::tuning() const {
+  control::Controller::Tuning t;
+  t.compensation = !std::isnan(controller.tau_s);
+  t.tau_s = t.compensation ? controller.tau_s : 0.0;
+  t.sigma_s = t.compensation ? controller.sigma_or_default() : 0.0;
+  t.q_a = controller.q_a;
+  t.q_b = controller.q_b;
+  return t;
+}
+
+DaemonConfig parse_daemon_config(const std::string& yaml_text, const std::string& source_name,
+                                 const std::vector<std::string>& overrides) {
+  const Document doc = parse_document(yaml_text, source_name, overrides);
+  DaemonConfig c = build(doc.root, doc.loader);
+  c.path = source_name;
+  return c;
+}
+
+DaemonConfig load_daemon_config(const std::string& path, const std::vector<std::string>& overrides) {
+  return parse_daemon_config(read_file(path, "pdrd config file"), path, overrides);
+}
+
+std::vector<std::string> restart_required(const DaemonConfig& running, const DaemonConfig& reloaded) {
+  const bool fixed = !std::isnan(running.controller.tau_s) && !std::isnan(reloaded.controller.tau_s);
+  std::vector<std::string> keys;
+  auto reloadable = [&](const std::string& k) { return fixed && (k == "controller.tau_s" || k == "controller.q"); };
+  for (const auto& [k, v] : running.canonical) {
+    if (reloadable(k) || k == "description") continue;
+    const auto it = reloaded.canonical.find(k);
+    if (it == reloaded.canonical.end() || it->second != v) keys.push_back(k);
+  }
+  for (const auto& [k, v] : reloaded.canonical)
+    if (!reloadable(k) && k != "description" && !running.canonical.count(k)) keys.push_back(k);
+  return keys;
+}
+
+}  // namespace pdr::config

@@ -1,0 +1,76 @@
+#pragma once
+/// @file
+/// pdrd's configuration (config/pdrd.yaml): YAML -> validated DaemonConfig. Non-RT.
+///
+/// Every key is checked for type, range (nothing is clamped) and that it is known; errors throw
+/// ConfigError naming the key path, the value, the allowed range and file:line (config_error.hpp).
+///
+///   description: text
+///   loop:      {rate_hz: 1000, max_rx_per_cycle: 32}
+///   realtime:  {enabled: true, priority: 80, cpus: [1], lock_memory: true, require_realtime: false,
+///               prefault_stack_kib: 256}
+///   bus:       {transport: socketcan, interface: can0, sndbuf_bytes: 0, rcvbuf_bytes: 0, require_link_up: true}
+///              {transport: udp, udp: {local: "127.0.0.1:20000", peer: "127.0.0.1:20001"}}
+///   frames:    {sync: {id: 0x080}, encoder: {id: 0x190, velocity: {scale: 1e-4, ...}}, valve: {id: 0x220, ...}}
+///   model:     {kind: fopdt, gain: K, time_constant_s: T, dead_time_s: L}     (or ipdt, tf)
+///   reference: {value: 0.8} or {steps: [{at_s, value}, ...]}   t from the loop's start, rad/s
+///   controller: as in the scenarios (kind, lambda, beta, phi, tau_s | auto, q, lowpass_time_constant_s,
+///               output_limits, rate_limit_per_s, max_tau_s, retuner: {...}); Ts = 1/loop.rate_hz
+///   valve:     {full_scale_units: 10, safe_percent: 0, control_word_enable: 0x000F, control_word_safe: 0x0000}
+///   safety:    {encoder_timeout_ms: 50, recovery_cycles: 20, diagnostic_hold_ms: 1000}
+///   telemetry: {status_period_s: 1, cycle_ring: 16384, event_ring: 1024}
+///
+/// On SIGHUP the daemon reloads the file; only the tuning (controller.tau_s and controller.q, with a
+/// fixed tau_s) may change while running — restart_required() lists any other key that changed.
+
+#include <map>
+#include <string>
+#include <vector>
+
+#include "can/bus_settings.hpp"
+#include "config/config_error.hpp"
+#include "config/scenario.hpp"
+#include "control/controller.hpp"
+#include "control/design.hpp"
+#include "runtime/control_loop.hpp"
+#include "runtime/rt_setup.hpp"
+
+namespace pdr::config {
+
+/// The supervisor's settings.
+struct TelemetrySettings {
+  double status_period_s = 1.0;       ///< STATUS= and the log's status line this often
+  std::size_t cycle_ring = 16384;     ///< cycle records in flight (RT -> supervisor)
+  std::size_t event_ring = 1024;      ///< events in flight
+};
+
+/// A validated pdrd.yaml.
+struct DaemonConfig {
+  std::string path;                   ///< file it was loaded from
+  std::string description;
+  double rate_hz = 1000.0;            ///< loop rate = 1/Ts
+  runtime::RtSettings realtime;
+  can::BusSettings bus;
+  runtime::LoopSettings loop;         ///< period, frames, reference, valve, safety
+  control::Design controller;         ///< kind, model, Ts, tuning, limits (tau_s NaN: auto)
+  RetunerSettings retuner;            ///< enabled with controller.tau_s: auto
+  TelemetrySettings telemetry;
+  /// Each top-level key (and each controller key as "controller.<key>") in canonical YAML form,
+  /// for restart_required().
+  std::map<std::string, std::string> canonical;
+
+  /// The tuning a fixed tau_s gives (compensation off with tau_s: auto until the retuner engages).
+  control::Controller::Tuning tuning() const;
+};
+
+/// Loads and validates a daemon config. @throws ConfigError.
+DaemonConfig load_daemon_config(const std::string& path, const std::vector<std::string>& overrides = {});
+/// The same from text (tests). @throws ConfigError.
+DaemonConfig parse_daemon_config(const std::string& yaml_text, const std::string& source_name,
+                                 const std::vector<std::string>& overrides = {});
+
+/// Keys whose values differ between the running and a reloaded config and that cannot change
+/// without a restart (everything but controller.tau_s and controller.q with a fixed tau_s).
+std::vector<std::string> restart_required(const DaemonConfig& running, const DaemonConfig& reloaded);
+
+}  // namespace pdr::config

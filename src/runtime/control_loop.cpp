@@ -1,0 +1,346 @@
+#include "runtime/control_loop.hpp"
+
+#include <linux/can/error.h>
+
+#include <cmath>
+#include <stdexcept>
+#include <string>
+
+#include "can/encoder_codec.hpp"
+#include "can/sync_codec.hpp"
+#include "can/valve_codec.hpp"
+
+namespace pdr::runtime {
+
+const char* to_string(EventCode c) noexcept {
+  switch (c) {
+    case EventCode::LoopStarted: return "loop started";
+    case EventCode::EncoderOnline: return "encoder online";
+    case EventCode::FaultRaised: return "fault raised";
+    case EventCode::FaultCleared: return "fault cleared";
+    case EventCode::EncoderRejected: return "encoder frame rejected";
+    case EventCode::RxFault: return "receive fault";
+    case EventCode::TxFault: return "send fault";
+    case EventCode::ErrorFrame: return "CAN error frame";
+    case EventCode::KernelDrops: return "kernel dropped frames";
+    case EventCode::Overrun: return "overrun";
+    case EventCode::TuningStarted: return "tuning switch started";
+    case EventCode::TuningRefused: return "tuning waits for the running switch";
+    case EventCode::BusReopened: return "bus reopened";
+    case EventCode::ExecOverBudget: return "cycle work exceeded the period";
+    case EventCode::LoopStopped: return "loop stopped";
+  }
+  return "unknown event";
+}
+
+namespace {
+
+constexpr bool safe_state_fault(Fault f) { return f == Fault::EncoderStale || f == Fault::Exception; }
+
+void check_settings(const LoopSettings& s, const control::Design& d) {
+  using namespace std::chrono;
+  if (s.period <= nanoseconds::zero()) throw std::invalid_argument("loop period must be > 0");
+  const double ts = duration<double>(s.period).count();
+  if (std::abs(ts - d.ts_s) > 1e-12 * std::max(1.0, ts))
+    throw std::invalid_argument("controller Ts " + std::to_string(d.ts_s) + " s differs from the loop period " +
+                                std::to_string(ts) + " s");
+  if (const char* why = can::check(s.frames)) throw std::invalid_argument(std::string("frames: ") + why);
+  if (!(s.valve_full_scale_units > 0.0) || !std::isfinite(s.valve_full_scale_units))
+    throw std::invalid_argument("valve full scale must be a finite number > 0");
+  if (!(std::abs(s.safe_spool_percent) <= 100.0)) throw std::invalid_argument("safe spool set-point outside ±100 %");
+  const double fs = s.valve_full_scale_units;
+  if (!(d.limits.u_min >= -fs && d.limits.u_max <= fs))
+    throw std::invalid_argument("controller output limits [" + std::to_string(d.limits.u_min) + ", " +
+                                std::to_string(d.limits.u_max) + "] exceed the valve's full scale ±" + std::to_string(fs) +
+                                ": every command must be encodable, nothing is clamped silently");
+  if (s.encoder_timeout < s.period) throw std::invalid_argument("encoder timeout shorter than one period");
+  if (s.recovery_cycles < 1) throw std::invalid_argument("recovery_cycles must be >= 1");
+  if (s.max_rx_per_cycle < 1) throw std::invalid_argument("max_rx_per_cycle must be >= 1");
+  if (s.reference.empty()) throw std::invalid_argument("reference needs at least one point");
+  for (std::size_t i = 0; i < s.reference.size(); ++i) {
+    if (!std::isfinite(s.reference[i].value) || !std::isfinite(s.reference[i].at_s))
+      throw std::invalid_argument("reference point " + std::to_string(i) + " not finite");
+    if (i > 0 && !(s.reference[i].at_s > s.reference[i - 1].at_s))
+      throw std::invalid_argument("reference at_s must increase");
+  }
+  if (!(s.fade_s > 0.0)) throw std::invalid_argument("fade_s must be > 0");
+}
+
+const control::Design& checked(const LoopSettings& s, const control::Design& d) {
+  check_settings(s, d);
+  return d;
+}
+
+}  // namespace
+
+ControlLoop::ControlLoop(const LoopSettings& settings, const control::Design& design, can::Bus& bus,
+                         Telemetry& telemetry, ParamMailbox<TuningRequest>& tunings)
+    : settings_(settings),
+      controller_(checked(settings, design)),
+      bus_(bus),
+      telemetry_(telemetry),
+      tunings_(tunings) {
+  settings_.reference.shrink_to_fit();
+  r_ = 0.0;
+}
+
+void ControlLoop::emit(EventCode code, std::uint32_t a, std::uint32_t b, double x) noexcept {
+  if (!telemetry_.events.try_push(EventRecord{cycle_, code, a, b, x})) ++stats_.events_dropped;
+}
+
+void ControlLoop::raise(Fault f) noexcept {
+  last_seen_ns_[static_cast<std::size_t>(f)] = now_ns_;
+  if (faults_.raise(f)) {
+    ++stats_.fault_raised[static_cast<std::size_t>(f)];
+    emit(EventCode::FaultRaised, static_cast<std::uint32_t>(f));
+  }
+}
+
+void ControlLoop::clear(Fault f) noexcept {
+  if (faults_.clear_if(f, true)) emit(EventCode::FaultCleared, static_cast<std::uint32_t>(f));
+}
+
+double ControlLoop::reference_at(double t_s) noexcept {
+  const auto& ref = settings_.reference;
+  while (next_ref_ < ref.size() && ref[next_ref_].at_s <= t_s) r_ = ref[next_ref_++].value;
+  return r_;
+}
+
+void ControlLoop::receive_frames() noexcept {
+  const can::CanId encoder_id = settings_.frames.encoder.velocity.can_id();
+  can_frame frame{};
+  can::RxInfo info{};
+  for (int i = 0; i < settings_.max_rx_per_cycle; ++i) {
+    const can::RxStatus st = bus_.receive(frame, info);
+    if (st == can::RxStatus::Empty) break;
+    if (info.dropped_before > 0) {
+      stats_.kernel_dropped += info.dropped_before;
+      raise(Fault::RxOverflow);
+      emit(EventCode::KernelDrops, info.dropped_before);
+    }
+    switch (st) {
+      case can::RxStatus::Frame: {
+        frame_since_link_fault_ = true;
+        const bool ours = (frame.can_id & (CAN_EFF_FLAG | CAN_EFF_MASK)) == can::to_canid(encoder_id);
+        if (!ours) {
+          ++stats_.foreign_frames;
+          break;
+        }
+        const can::EncoderReading reading = can::decode_encoder(frame, settings_.frames.encoder);
+        if (reading.status == can::CodecStatus::Ok) {
+          ++stats_.encoder_frames;
+          y_ = reading.velocity_rad_s;
+          fresh_ = true;
+        } else {
+          ++stats_.encoder_rejected;
+          ++stats_.rejected_by_status[static_cast<std::size_t>(reading.status) % stats_.rejected_by_status.size()];
+          raise(Fault::EncoderRejected);
+          emit(EventCode::EncoderRejected, static_cast<std::uint32_t>(reading.status), frame.can_id);
+        }
+        break;
+      }
+      case can::RxStatus::ErrorFrame: {
+        ++stats_.error_frames;
+        const std::uint32_t classes = frame.can_id & CAN_ERR_MASK;
+        emit(EventCode::ErrorFrame, classes, frame.len > 1 ? frame.data[1] : 0);
+        if ((classes & CAN_ERR_BUSOFF) != 0) {
+          frame_since_link_fault_ = false;
+          raise(Fault::BusOff);
+        }
+        break;
+      }
+      case can::RxStatus::Discarded: ++stats_.rx_discarded; break;
+      case can::RxStatus::Empty: break;
+      case can::RxStatus::LinkDown:
+      case can::RxStatus::NoDevice:
+      case can::RxStatus::IoError:
+        ++stats_.rx_faults;
+        frame_since_link_fault_ = false;
+        raise(Fault::LinkDown);
+        emit(EventCode::RxFault, static_cast<std::uint32_t>(st), static_cast<std::uint32_t>(info.error));
+        return;  // nothing more to read this cycle
+    }
+  }
+}
+
+void ControlLoop::update_diagnostics() noexcept {
+  const std::int64_t hold = settings_.diagnostic_hold.count();
+  for (Fault f : {Fault::EncoderRejected, Fault::TxOverflow, Fault::RxOverflow, Fault::Overrun, Fault::LinkDown,
+                  Fault::BusOff}) {
+    if (!faults_.is_raised(f)) continue;
+    const bool needs_traffic = f == Fault::LinkDown || f == Fault::BusOff;
+    if (needs_traffic && !frame_since_link_fault_) continue;
+    if (now_ns_ - last_seen_ns_[static_cast<std::size_t>(f)] >= hold) clear(f);
+  }
+}
+
+void ControlLoop::send_valve(double spool_percent, std::uint16_t control_word) noexcept {
+  can_frame frame{};
+  if (can::encode_valve(spool_percent, control_word, settings_.frames.valve, frame) != can::CodecStatus::Ok) {
+    // Cannot happen for a command within the checked limits; never send an unencodable one.
+    (void)can::encode_valve(settings_.safe_spool_percent, settings_.control_word_safe, settings_.frames.valve, frame);
+  }
+  const can::TxStatus st = bus_.send(frame);
+  if (st == can::TxStatus::Sent) {
+    ++stats_.valve_sent;
+  } else {
+    ++stats_.tx_faults;
+    raise(st == can::TxStatus::QueueFull ? Fault::TxOverflow : Fault::LinkDown);
+    if (st != can::TxStatus::QueueFull) frame_since_link_fault_ = false;
+    emit(EventCode::TxFault, static_cast<std::uint32_t>(st), 0);
+  }
+}
+
+void ControlLoop::send_safe_command() noexcept {
+  send_valve(settings_.safe_spool_percent, settings_.control_word_safe);
+}
+
+void ControlLoop::run_cycle(std::chrono::nanoseconds t, std::chrono::nanoseconds wake_latency) noexcept {
+  now_ns_ = t.count();
+  fresh_ = false;
+  bus_.begin_cycle();
+  if (bus_.stats().reopens != reopens_seen_) {
+    reopens_seen_ = bus_.stats().reopens;
+    emit(EventCode::BusReopened, static_cast<std::uint32_t>(reopens_seen_));
+  }
+
+  // 1. A published tuning, when no switch is running (take() only then: the pointer it returns
+  //    stays valid until the next take()).
+  if (!controller_.transition_active()) {
+    if (const TuningRequest* req = tunings_.take()) {
+      if (controller_.request_tuning(req->tuning, req->fade_s)) {
+        ++stats_.tunings_started;
+        emit(EventCode::TuningStarted, static_cast<std::uint32_t>(req->serial), req->tuning.compensation ? 1 : 0,
+             req->tuning.tau_s);
+      } else {
+        emit(EventCode::TuningRefused, static_cast<std::uint32_t>(req->serial));
+      }
+    }
+  }
+
+  // 2. Frames.
+  receive_frames();
+
+  // 3. Staleness and recovery.
+  const std::int64_t timeout = settings_.encoder_timeout.count();
+  if (fresh_) {
+    last_fresh_ns_ = now_ns_;
+    ++fresh_run_;
+  } else {
+    fresh_run_ = 0;
+  }
+  if (!faults_.is_raised(Fault::EncoderStale) && now_ns_ - last_fresh_ns_ > timeout) {
+    ++stats_.stale_events;
+    raise(Fault::EncoderStale);
+  }
+  if (fresh_run_ >= settings_.recovery_cycles) {
+    if (faults_.is_raised(Fault::EncoderStale)) {
+      ++stats_.recoveries;
+      clear(Fault::EncoderStale);
+    }
+    if (!online_) {
+      online_ = true;
+      emit(EventCode::EncoderOnline, 0, 0, y_);
+    }
+  }
+  update_diagnostics();
+  safe_ = !online_ || faults_.is_raised(Fault::EncoderStale) || faults_.is_raised(Fault::Exception);
+
+  // 4-5. Control and output.
+  const double fs = settings_.valve_full_scale_units;
+  const double r = reference_at(static_cast<double>(now_ns_) * 1e-9);
+  std::uint32_t flags = fresh_ ? kCycleFresh : 0;
+  double u = 0.0;
+  if (safe_) {
+    u = settings_.safe_spool_percent / 100.0 * fs;
+    controller_.hold(u);
+    send_valve(settings_.safe_spool_percent, settings_.control_word_safe);
+    ++stats_.safe_cycles;
+    flags |= kCycleSafe;
+  } else {
+    const control::Controller::Signals& s = controller_.step(r, y_);
+    u = s.u;
+    send_valve(100.0 * u / fs, settings_.control_word_enable);
+    flags |= kCycleControlled | (s.saturated ? kCycleSaturated : 0);
+  }
+  if (controller_.transition_active()) flags |= kCycleSwitching;
+  can_frame sync{};
+  (void)can::make_sync(settings_.frames.sync, sync);  // the layout was checked at construction
+  const can::TxStatus st = bus_.send(sync);
+  if (st == can::TxStatus::Sent) {
+    ++stats_.sync_sent;
+  } else {
+    ++stats_.tx_faults;
+    raise(st == can::TxStatus::QueueFull ? Fault::TxOverflow : Fault::LinkDown);
+    emit(EventCode::TxFault, static_cast<std::uint32_t>(st), 1);
+  }
+
+  // 6. Telemetry.
+  const control::Controller::Signals& s = controller_.signals();
+  const control::Controller::Tuning& tn = controller_.tuning();
+  CycleRecord rec;
+  rec.cycle = cycle_;
+  rec.t_s = static_cast<double>(now_ns_) * 1e-9;
+  rec.r = r;
+  rec.y = y_;
+  rec.u = u;
+  rec.spool_percent = 100.0 * u / fs;
+  rec.e = s.e;
+  rec.y_3 = s.y_3;
+  rec.u_2 = s.u_2;
+  rec.tau_s = tn.compensation ? tn.tau_s : 0.0;
+  rec.faults = faults_.bits();
+  rec.flags = flags;
+  rec.wake_latency_ns = static_cast<std::int32_t>(std::min<std::int64_t>(wake_latency.count(), INT32_MAX));
+  rec.exec_ns = 0;
+  if (!telemetry_.cycles.try_push(rec)) ++stats_.records_dropped;
+  stats_.wake_latency.record(wake_latency);
+  ++stats_.cycles;
+  ++cycle_;
+  heartbeat_.store(cycle_, std::memory_order_release);
+}
+
+void ControlLoop::run(const std::atomic<bool>& stop, std::uint64_t max_cycles) noexcept {
+  try {
+    CycleClock clock(settings_.period);
+    clock.start();
+    const auto start = clock.start_time();
+    emit(EventCode::LoopStarted, static_cast<std::uint32_t>(settings_.period.count() / 1000));
+    PageFaults steady_start{};
+    bool steady = false;
+    while (!stop.load(std::memory_order_acquire) && (max_cycles == 0 || stats_.cycles < max_cycles)) {
+      const CycleWake wake = clock.wait_next();
+      if (wake.skipped > 0) {
+        stats_.skipped += wake.skipped;
+        ++stats_.overruns;
+        raise(Fault::Overrun);
+        emit(EventCode::Overrun, static_cast<std::uint32_t>(wake.skipped));
+      }
+      const auto woke = wake.deadline + wake.latency;
+      run_cycle(wake.deadline - start, wake.latency);
+      const auto exec = MonotonicClock::now() - woke;
+      stats_.exec_time.record(exec);
+      if (exec > settings_.period) {
+        ++stats_.exec_over_period;
+        emit(EventCode::ExecOverBudget, static_cast<std::uint32_t>(exec.count() / 1000));
+      }
+      if (!steady && wake.deadline - start >= settings_.steady_after) {
+        steady = true;
+        steady_start = thread_page_faults();
+      }
+    }
+    if (steady) {
+      const PageFaults end = thread_page_faults();
+      stats_.steady_minor_faults = end.minor - steady_start.minor;
+      stats_.steady_major_faults = end.major - steady_start.major;
+    }
+    send_safe_command();
+    emit(EventCode::LoopStopped, static_cast<std::uint32_t>(stats_.cycles));
+  } catch (...) {
+    raise(Fault::Exception);
+    safe_ = true;
+    send_safe_command();
+  }
+}
+
+}  // namespace pdr::runtime

@@ -1,0 +1,174 @@
+#pragma once
+/// @file
+/// ControlLoop: the daemon's PLC-style cycle (STYLE §4). One object per process, built before the
+/// RT thread starts; afterwards run_cycle() allocates nothing, takes no lock and makes no blocking
+/// call: the only syscalls are the bus's non-blocking recvmsg/write and clock_gettime (run() adds
+/// clock_nanosleep(TIMER_ABSTIME)).
+///
+/// One cycle, in this order:
+///   1. bus.begin_cycle() (adopts a rebound socket); a published tuning is taken from the mailbox
+///      and started as a bumpless switch when none is running.
+///   2. receive() up to max_rx_per_cycle frames: the encoder PDO is decoded (the newest valid one
+///      wins), anything rejected is counted and reported; error frames, kernel drops and link faults
+///      are counted and raise their (diagnostic) faults.
+///   3. safety: no valid encoder frame for encoder_timeout → EncoderStale latches, the valve gets
+///      the safe command (safe spool set-point, safe control word) and the controller holds on it;
+///      the fault clears after recovery_cycles consecutive fresh frames and control resumes
+///      bumplessly (Controller::hold / step). Until the first recovery_cycles fresh frames after
+///      start the valve also gets the safe command (state "waiting for the encoder").
+///   4. u = Controller::step(r(t), y); spool % = 100 u / valve_full_scale_units.
+///   5. send the valve RPDO, then SYNC (the encoder answers it; the answer is read next cycle).
+///   6. one CycleRecord to telemetry; the heartbeat advances.
+/// Faults: EncoderStale and Exception put the valve in its safe state; the others are diagnostic
+/// (counted, latched for at least diagnostic_hold so that STATUS shows them, then cleared).
+
+#include <array>
+#include <atomic>
+#include <chrono>
+#include <cstdint>
+#include <vector>
+
+#include "can/bus.hpp"
+#include "can/bus_settings.hpp"
+#include "control/controller.hpp"
+#include "control/design.hpp"
+#include "runtime/cycle_clock.hpp"
+#include "runtime/fault_latch.hpp"
+#include "runtime/latency_histogram.hpp"
+#include "runtime/param_mailbox.hpp"
+#include "runtime/rt_setup.hpp"
+#include "runtime/telemetry.hpp"
+
+namespace pdr::runtime {
+
+/// r(t) = value of the last step with at_s <= t (0 before the first); t from the loop's start.
+struct ReferencePoint {
+  double at_s = 0.0;
+  double value = 0.0;
+};
+
+/// Everything the loop needs besides the controller's design (the `loop`, `valve`, `safety`,
+/// `frames` and `reference` sections of pdrd.yaml).
+struct LoopSettings {
+  std::chrono::nanoseconds period{std::chrono::milliseconds(1)};  ///< cycle period (= controller Ts)
+  can::FrameLayout frames{};                                       ///< SYNC, encoder and valve messages
+  std::vector<ReferencePoint> reference{{0.0, 0.0}};               ///< ascending at_s
+  double valve_full_scale_units = 10.0;   ///< controller units at ±100 % spool
+  double safe_spool_percent = 0.0;        ///< spool set-point of the safe state
+  std::uint16_t control_word_enable = 0x000F;  ///< control word while controlling
+  std::uint16_t control_word_safe = 0x0000;    ///< control word in the safe state
+  std::chrono::nanoseconds encoder_timeout{std::chrono::milliseconds(50)};  ///< staleness limit
+  int recovery_cycles = 20;               ///< consecutive fresh frames that end the safe state
+  int max_rx_per_cycle = 32;              ///< receive() calls per cycle at most
+  std::chrono::nanoseconds diagnostic_hold{std::chrono::seconds(1)};  ///< diagnostic faults stay latched this long
+  double fade_s = 2.0;                    ///< cross-fade of a bumpless tuning switch
+  std::chrono::nanoseconds steady_after{std::chrono::seconds(1)};  ///< page faults are counted from here on
+};
+
+/// A tuning for the RT thread (published by the supervisor: the retuner's or a SIGHUP reload's).
+struct TuningRequest {
+  control::Controller::Tuning tuning{};
+  double fade_s = 2.0;
+  std::uint64_t serial = 0;  ///< increasing; echoed in the TuningStarted event
+};
+static_assert(std::is_trivially_copyable_v<TuningRequest>);
+
+/// Counters of the loop, written by the RT thread only (read them there or after it stopped).
+struct LoopStats {
+  std::uint64_t cycles = 0;              ///< cycles run
+  std::uint64_t skipped = 0;             ///< grid points skipped by the overrun policy
+  std::uint64_t overruns = 0;            ///< wake-ups that skipped at least one grid point
+  std::uint64_t exec_over_period = 0;    ///< cycles whose work took longer than the period
+  std::uint64_t encoder_frames = 0;      ///< valid encoder frames
+  std::uint64_t encoder_rejected = 0;    ///< encoder-id frames rejected by the codec
+  std::array<std::uint64_t, 16> rejected_by_status{};  ///< by can::CodecStatus
+  std::uint64_t foreign_frames = 0;      ///< frames with another id (UDP carries everything)
+  std::uint64_t error_frames = 0;        ///< CAN error frames
+  std::uint64_t rx_faults = 0;           ///< receive() faults (LinkDown, NoDevice, IoError)
+  std::uint64_t rx_discarded = 0;        ///< receive() Discarded
+  std::uint64_t kernel_dropped = 0;      ///< frames the kernel dropped before ours (SO_RXQ_OVFL)
+  std::uint64_t valve_sent = 0;          ///< valve frames queued
+  std::uint64_t sync_sent = 0;           ///< SYNC frames queued
+  std::uint64_t tx_faults = 0;           ///< send() faults
+  std::uint64_t safe_cycles = 0;         ///< cycles with the safe command
+  std::uint64_t stale_events = 0;        ///< EncoderStale raised
+  std::uint64_t recoveries = 0;          ///< EncoderStale cleared
+  std::uint64_t tunings_started = 0;     ///< bumpless switches started
+  std::uint64_t events_dropped = 0;      ///< events that did not fit the ring
+  std::uint64_t records_dropped = 0;     ///< cycle records that did not fit the ring
+  std::array<std::uint64_t, kFaultCount> fault_raised{};  ///< times each fault was raised
+  long steady_minor_faults = -1;         ///< minor page faults after steady_after (-1: not reached)
+  long steady_major_faults = -1;         ///< major page faults after steady_after
+  LatencyHistogram wake_latency;         ///< wake-up minus deadline
+  LatencyHistogram exec_time;            ///< wake-up to end of work
+};
+
+class ControlLoop {
+ public:
+  /// Builds the controller and sizes everything. Non-RT.
+  /// @throws std::invalid_argument for a design the Controller refuses or inconsistent settings
+  ///         (period ≠ design Ts, output limits beyond the valve's full scale, invalid frames, …).
+  ControlLoop(const LoopSettings& settings, const control::Design& design, can::Bus& bus, Telemetry& telemetry,
+              ParamMailbox<TuningRequest>& tunings);
+
+  /// One cycle at time `t` since the loop's start (see the file comment). `wake_latency` is only
+  /// recorded. RT-safe: wait-free (non-blocking bus I/O only).
+  void run_cycle(std::chrono::nanoseconds t, std::chrono::nanoseconds wake_latency) noexcept;
+
+  /// The fixed-rate loop on the calling thread (which rt_setup has made real-time): absolute
+  /// deadlines, skip-on-grid, until `stop` is set or max_cycles have run (0: no limit); then the
+  /// safe command is sent. One exception firewall: anything that escapes raises Fault::Exception,
+  /// sends the safe command and returns. RT-safe after start (clock_nanosleep is the only wait).
+  void run(const std::atomic<bool>& stop, std::uint64_t max_cycles = 0) noexcept;
+
+  /// Sends the safe valve command once (shutdown, firewall). RT-safe: wait-free.
+  void send_safe_command() noexcept;
+
+  /// Counters (the RT thread, or any thread after run() returned).
+  const LoopStats& stats() const noexcept { return stats_; }
+  /// Cycles completed; any thread. RT-safe: wait-free.
+  std::uint64_t heartbeat() const noexcept { return heartbeat_.load(std::memory_order_acquire); }
+  /// The latched faults; any thread may read, and the supervisor raises ParamRejected here.
+  FaultLatch& faults() noexcept { return faults_; }
+  const FaultLatch& faults() const noexcept { return faults_; }
+  /// The controller (RT thread, or after run() returned).
+  const control::Controller& controller() const noexcept { return controller_; }
+  const LoopSettings& settings() const noexcept { return settings_; }
+  /// True while the valve gets the safe command. RT-safe: wait-free.
+  bool in_safe_state() const noexcept { return safe_; }
+
+ private:
+  void emit(EventCode code, std::uint32_t a = 0, std::uint32_t b = 0, double x = 0.0) noexcept;
+  void raise(Fault f) noexcept;
+  void clear(Fault f) noexcept;
+  void receive_frames() noexcept;
+  void update_diagnostics() noexcept;
+  void send_valve(double spool_percent, std::uint16_t control_word) noexcept;
+  double reference_at(double t_s) noexcept;
+
+  LoopSettings settings_;
+  control::Controller controller_;
+  can::Bus& bus_;
+  Telemetry& telemetry_;
+  ParamMailbox<TuningRequest>& tunings_;
+  FaultLatch faults_;
+  LoopStats stats_;
+  std::atomic<std::uint64_t> heartbeat_{0};
+
+  // Per-cycle state (RT thread).
+  std::uint64_t cycle_ = 0;
+  std::int64_t now_ns_ = 0;
+  double y_ = 0.0;                 ///< last valid encoder velocity
+  bool fresh_ = false;             ///< a valid frame arrived this cycle
+  std::int64_t last_fresh_ns_ = 0; ///< time of the last valid frame
+  int fresh_run_ = 0;              ///< consecutive cycles with a fresh frame
+  bool online_ = false;            ///< the encoder came up once (left "waiting")
+  bool safe_ = true;
+  bool frame_since_link_fault_ = true;
+  std::size_t next_ref_ = 0;
+  double r_ = 0.0;
+  std::array<std::int64_t, kFaultCount> last_seen_ns_{};
+  std::uint64_t reopens_seen_ = 0;
+};
+
+}  // namespace pdr::runtime
