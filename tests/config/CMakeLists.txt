@@ -16,3 +16,6 @@ if(TARGET pdr_offline_sim)
   pdr_add_test(sim_retuning_test retuning_test.cpp LIBS pdr::offline_sim)
   target_compile_definitions(sim_retuning_test PRIVATE PDR_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 endif()
+
+pdr_add_test(config_daemon_config_test daemon_config_test.cpp LIBS pdr::config)
+target_compile_definitions(config_daemon_config_test PRIVATE PDR_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

@@ -1,0 +1,142 @@
+// pdrd.yaml: the shipped configs load to what they say; errors name key, value, allowed range and line;
+// restart_required() tells reloadable tuning from keys that need a restart.
+#include "config/daemon_config.hpp"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <string>
+
+namespace pdr::config {
+namespace {
+
+const std::string kSource = PDR_SOURCE_DIR;
+
+const std::string kMinimal = R"(loop: {rate_hz: 500}
+bus: {transport: socketcan, interface: vcan0}
+model: {kind: fopdt, gain: 0.3103, time_constant_s: 0.8681, dead_time_s: 0.8342}
+reference: {value: 0.8}
+controller:
+  kind: proposed
+  lambda: 0.5
+  tau_s: 3.5136
+  output_limits: [-10, 10]
+)";
+
+ConfigError error_of(const std::string& text, const std::vector<std::string>& overrides = {}) {
+  try {
+    (void)parse_daemon_config(text, "t.yaml", overrides);
+  } catch (const ConfigError& e) {
+    return e;
+  }
+  ADD_FAILURE() << "no ConfigError";
+  return ConfigError("", "", "", "", "");
+}
+
+TEST(DaemonConfigTest, TheShippedConfigLoadsWithTheDefaultFrameLayout) {
+  const DaemonConfig c = load_daemon_config(kSource + "/config/pdrd.yaml");
+  EXPECT_EQ(c.rate_hz, 1000.0);
+  EXPECT_EQ(c.loop.period, std::chrono::milliseconds(1));
+  EXPECT_EQ(c.controller.ts_s, 1e-3);
+  EXPECT_EQ(c.bus.transport, can::Transport::SocketCan);
+  EXPECT_EQ(c.bus.socketcan.interface, "can0");
+  EXPECT_EQ(c.loop.frames.sync.id, 0x080u);
+  EXPECT_EQ(c.loop.frames.encoder.velocity.id, 0x190u);
+  EXPECT_EQ(c.loop.frames.encoder.velocity.scale, 1e-4);
+  EXPECT_EQ(c.loop.frames.valve.spool.id, 0x220u);
+  EXPECT_EQ(c.loop.frames.valve.spool.scale, 100.0 / 16384.0);
+  EXPECT_TRUE(std::isnan(c.controller.tau_s)) << "tau_s: auto";
+  EXPECT_TRUE(c.retuner.enabled);
+  EXPECT_EQ(c.retuner.window_s, 120.0);
+  EXPECT_EQ(c.loop.encoder_timeout, std::chrono::milliseconds(50));
+  EXPECT_TRUE(c.realtime.require_realtime);
+  EXPECT_EQ(c.realtime.priority, 80);
+  EXPECT_FALSE(c.tuning().compensation) << "off until the retuner engages";
+  for (const char* f : {"/config/examples/pdrd_udp.yaml", "/config/examples/pdrd_vcan.yaml"}) {
+    const DaemonConfig e = load_daemon_config(kSource + f);
+    EXPECT_TRUE(e.tuning().compensation) << f;
+    EXPECT_NEAR(e.tuning().sigma_s, 0.5 * (0.8342 + 3.5136), 1e-12) << f << ": eq. (32)";
+  }
+}
+
+TEST(DaemonConfigTest, RateSetsTheControllerSampleTime) {
+  const DaemonConfig c = parse_daemon_config(kMinimal, "t.yaml");
+  EXPECT_EQ(c.loop.period, std::chrono::microseconds(2000));
+  EXPECT_EQ(c.controller.ts_s, 2e-3);
+  EXPECT_FALSE(c.retuner.enabled);
+}
+
+TEST(DaemonConfigTest, ErrorsNameKeyValueAllowedRangeAndLine) {
+  {
+    const ConfigError e = error_of(kMinimal, {"safety.encoder_timeout_ms=0.5"});
+    EXPECT_EQ(e.key(), "safety.encoder_timeout_ms");
+    EXPECT_EQ(e.value(), "0.5");
+    EXPECT_NE(e.allowed().find(">= one period"), std::string::npos) << e.what();
+  }
+  {
+    std::string t = kMinimal;
+    t.replace(t.find("interface: vcan0"), 16, "interface: a/b");
+    const ConfigError e = error_of(t);
+    EXPECT_EQ(e.key(), "bus.interface");
+    EXPECT_EQ(e.where(), "t.yaml:2");
+  }
+  {
+    const ConfigError e = error_of(kMinimal + "valve: {full_scale_units: 5}\n");
+    EXPECT_EQ(e.key(), "controller.output_limits");
+    EXPECT_EQ(e.where(), "t.yaml:9");
+    EXPECT_NE(e.allowed().find("±5"), std::string::npos) << e.what();
+  }
+  {
+    const ConfigError e = error_of(kMinimal + "frames: {encoder: {id: 0x800}}\n");
+    EXPECT_EQ(e.key(), "frames.encoder.id");
+    EXPECT_EQ(e.value(), "0x800");
+    EXPECT_NE(e.allowed().find("2047"), std::string::npos) << e.what();
+  }
+  {
+    const ConfigError e = error_of(kMinimal + "realtime: {priority: 120}\n");
+    EXPECT_EQ(e.key(), "realtime.priority");
+  }
+  {
+    const ConfigError e = error_of(kMinimal + "realtime: {cpus: [4096]}\n");
+    EXPECT_EQ(e.key(), "realtime.cpus.0");
+  }
+  {
+    const ConfigError e = error_of(kMinimal + "safty: {}\n");
+    EXPECT_EQ(e.key(), "safty");
+    EXPECT_NE(std::string(e.what()).find("unknown key"), std::string::npos);
+  }
+  {
+    const ConfigError e = error_of(kMinimal, {"loop.rate_hz=3000"});
+    EXPECT_EQ(e.key(), "loop.rate_hz");
+    EXPECT_NE(std::string(e.what()).find("whole number of nanoseconds"), std::string::npos) << e.what();
+  }
+  {
+    const ConfigError e = error_of(kMinimal, {"bus.transport=udp"});
+    EXPECT_EQ(e.key(), "bus.interface");
+  }
+  {
+    const ConfigError e = error_of(kMinimal + "frames: {valve: {id: 0x190}}\n");
+    EXPECT_EQ(e.key(), "frames");
+    EXPECT_NE(std::string(e.what()).find("distinct ids"), std::string::npos) << e.what();
+  }
+}
+
+TEST(DaemonConfigTest, OnlyTheFixedTuningReloadsWithoutARestart) {
+  const DaemonConfig a = parse_daemon_config(kMinimal, "t.yaml");
+  EXPECT_TRUE(restart_required(a, parse_daemon_config(kMinimal, "t.yaml", {"controller.tau_s=7.8614"})).empty());
+  EXPECT_TRUE(restart_required(a, parse_daemon_config(kMinimal, "t.yaml", {"controller.q={a: 0.3, b: 0.4}"})).empty());
+  const auto model = restart_required(a, parse_daemon_config(kMinimal, "t.yaml", {"model.gain=0.4"}));
+  ASSERT_EQ(model.size(), 1u);
+  EXPECT_EQ(model[0], "model");
+  const auto lambda = restart_required(a, parse_daemon_config(kMinimal, "t.yaml", {"controller.lambda=0.6"}));
+  ASSERT_EQ(lambda.size(), 1u);
+  EXPECT_EQ(lambda[0], "controller.lambda");
+  const auto added = restart_required(a, parse_daemon_config(kMinimal + "safety: {recovery_cycles: 5}\n", "t.yaml"));
+  ASSERT_EQ(added.size(), 1u);
+  EXPECT_EQ(added[0], "safety");
+  // auto <-> fixed is a restart: the retuner thread's life changes with it.
+  EXPECT_FALSE(restart_required(a, parse_daemon_config(kMinimal, "t.yaml", {"controller.tau_s=auto"})).empty());
+}
+
+}  // namespace
+}  // namespace pdr::config
