@@ -273,7 +273,7 @@ int run_daemon(const config::DaemonConfig& cfg, const RunOptions& opt) {
     trace = std::fopen(opt.trace_csv.c_str(), "w");
     if (!trace) throw std::system_error(errno, std::generic_category(), "open trace " + opt.trace_csv);
     std::setvbuf(trace, nullptr, _IOFBF, 1 << 20);
-    std::fprintf(trace, "t_s,r,y,u,spool_percent,e,y_3,u_2,tau_s,faults,flags,wake_latency_us\n");
+    std::fprintf(trace, "t_s,r,y,u,spool_percent,e,y_3,u_2,tau_s,faults,flags,wake_latency_us,exec_us\n");
   }
 
   // The RT thread.
@@ -401,8 +401,9 @@ int run_daemon(const config::DaemonConfig& cfg, const RunOptions& opt) {
         if (auto t = retuner->poll(r->t_s)) pending = *t;
       }
       if (trace && r->cycle % opt.trace_every == 0)
-        std::fprintf(trace, "%.6f,%.6g,%.6g,%.6g,%.4f,%.6g,%.6g,%.6g,%.6g,%u,%u,%.1f\n", r->t_s, r->r, r->y, r->u,
-                     r->spool_percent, r->e, r->y_3, r->u_2, r->tau_s, r->faults, r->flags, r->wake_latency_ns / 1000.0);
+        std::fprintf(trace, "%.6f,%.6g,%.6g,%.6g,%.4f,%.6g,%.6g,%.6g,%.6g,%u,%u,%.1f,%.1f\n", r->t_s, r->r, r->y, r->u,
+                     r->spool_percent, r->e, r->y_3, r->u_2, r->tau_s, r->faults, r->flags, r->wake_latency_ns / 1000.0,
+                     r->exec_ns / 1000.0);
       telemetry.cycles.pop();
     }
     if (retuner) {

@@ -292,7 +292,7 @@ void ControlLoop::run_cycle(std::chrono::nanoseconds t, std::chrono::nanoseconds
   rec.faults = faults_.bits();
   rec.flags = flags;
   rec.wake_latency_ns = static_cast<std::int32_t>(std::min<std::int64_t>(wake_latency.count(), INT32_MAX));
-  rec.exec_ns = 0;
+  rec.exec_ns = last_exec_ns_;
   if (!telemetry_.cycles.try_push(rec)) ++stats_.records_dropped;
   stats_.wake_latency.record(wake_latency);
   ++stats_.cycles;
@@ -320,6 +320,7 @@ void ControlLoop::run(const std::atomic<bool>& stop, std::uint64_t max_cycles) n
       run_cycle(wake.deadline - start, wake.latency);
       const auto exec = MonotonicClock::now() - woke;
       stats_.exec_time.record(exec);
+      last_exec_ns_ = static_cast<std::int32_t>(std::min<std::int64_t>(exec.count(), INT32_MAX));
       if (exec > settings_.period) {
         ++stats_.exec_over_period;
         emit(EventCode::ExecOverBudget, static_cast<std::uint32_t>(exec.count() / 1000));

@@ -169,6 +169,7 @@ class ControlLoop {
   double r_ = 0.0;
   std::array<std::int64_t, kFaultCount> last_seen_ns_{};
   std::uint64_t reopens_seen_ = 0;
+  std::int32_t last_exec_ns_ = 0;  ///< run(): work time of the previous cycle, for its record
 };
 
 }  // namespace pdr::runtime

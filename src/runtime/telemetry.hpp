@@ -27,7 +27,7 @@ struct CycleRecord {
   std::uint32_t faults = 0;    ///< FaultLatch::bits() after the cycle
   std::uint32_t flags = 0;     ///< kCycle* bits
   std::int32_t wake_latency_ns = 0;  ///< wake-up minus deadline
-  std::int32_t exec_ns = 0;          ///< wake-up to the end of the cycle's work
+  std::int32_t exec_ns = 0;          ///< wake-up to the end of the work, of the previous cycle (run() only)
 };
 static_assert(std::is_trivially_copyable_v<CycleRecord>);
 
