@@ -22,6 +22,7 @@
 
 #include "analysis/retuner.hpp"
 #include "app/sd_notify.hpp"
+#include "app/watchdog_gate.hpp"
 #include "can/bus_settings.hpp"
 #include "can/signal_codec.hpp"
 #include "config/retuner_params.hpp"
@@ -300,8 +301,7 @@ int run_daemon(const config::DaemonConfig& cfg, const RunOptions& opt) {
   RunSummary sum;
   const auto t_start = Clock::now();
   bool ready = false;
-  std::uint64_t last_kick_beat = 0, serial = 0;
-  auto next_kick = Clock::now();
+  std::uint64_t serial = 0;
   auto next_status = Clock::now();
   auto last_beat_change = Clock::now();
   std::uint64_t last_beat = 0;
@@ -309,7 +309,7 @@ int run_daemon(const config::DaemonConfig& cfg, const RunOptions& opt) {
   runtime::CycleRecord last{};
   std::optional<control::Controller::Tuning> pending;
   std::size_t retuner_logged = 0;
-  const auto wd = notifier.watchdog_interval();
+  WatchdogGate watchdog(notifier.watchdog_interval());
   int exit_code = 0;
   const config::DaemonConfig* running_cfg = &cfg;
   std::optional<config::DaemonConfig> reloaded_cfg;
@@ -437,13 +437,7 @@ int run_daemon(const config::DaemonConfig& cfg, const RunOptions& opt) {
       notifier.ready("running " + std::string(control::to_string(cfg.controller.kind)) + " at " +
                      std::to_string(static_cast<int>(cfg.rate_hz)) + " Hz on " + can::describe(cfg.bus));
     }
-    if (ready && wd.count() > 0 && now >= next_kick) {
-      if (beat != last_kick_beat) {
-        notifier.watchdog();
-        last_kick_beat = beat;
-      }
-      next_kick = now + wd / 2;
-    }
+    if (ready && watchdog.should_ping(beat, now)) notifier.watchdog();
     if (ready && now >= next_status) {
       next_status = now + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(cfg.telemetry.status_period_s));
       char line[256];
