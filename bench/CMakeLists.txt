@@ -16,3 +16,9 @@ if(TARGET pdr_offline_sim)
   target_compile_definitions(analysis_bench PRIVATE PDR_SCENARIO_DIR="${PROJECT_SOURCE_DIR}/config/scenarios")
   pdr_target_defaults(analysis_bench)
 endif()
+
+# The RT loop over a long run next to cyclictest (issue 4, item 6). Plain program: it prints figures.
+add_executable(loop_bench loop_bench.cpp)
+target_include_directories(loop_bench PRIVATE ${PROJECT_SOURCE_DIR})
+target_link_libraries(loop_bench PRIVATE pdr::runtime pdr::can pdr::control)
+pdr_target_defaults(loop_bench)
