@@ -10,9 +10,12 @@ packages=(
   libeigen3-dev libspdlog-dev libfmt-dev libyaml-cpp-dev
   libgtest-dev libgmock-dev libbenchmark-dev libfftw3-dev
   gnuplot-nox
+  systemd   # systemd-analyze/systemd-sysusers for tests/systemd (offline: no systemd as PID 1 needed)
 )
 if [[ "${1:-}" == "--vcan" ]]; then
-  packages+=(can-utils iproute2 qemu-system-x86 busybox-static cpio)
+  # tools/vcan/run.sh: vcan natively (ip, modprobe), or the qemu guest (busybox-static + cpio for its
+  # initramfs, xz-utils to unpack Debian's kernel image); can-utils is the independent peer in tests.
+  packages+=(can-utils iproute2 kmod qemu-system-x86 busybox-static cpio xz-utils)
 fi
 
 missing=()

@@ -3,7 +3,7 @@
 set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
 build="${PDR_BUILD_DIR:-$root/build}"
-PDR_BUILD_DIR="$build" "$root/tools/build.sh"
+# --vcan: also what the vcan harness needs (the tests labelled vcan run through tools/vcan/run.sh:
+# natively where the kernel has vcan, else in a qemu guest; docs/vcan_harness.md).
+PDR_BUILD_DIR="$build" "$root/tools/build.sh" --vcan
 ctest --test-dir "$build" --output-on-failure -j "$(nproc)"
-echo "test.sh: the SocketCanVcanTest.* tests (label vcan) need kernel CAN and were NOT run here;" \
-     "they are disabled in this suite, not counted as passed, and run where vcan0 exists (issue 5's harness)."

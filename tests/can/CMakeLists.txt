@@ -6,21 +6,26 @@ foreach(_t signal_codec encoder_codec valve_codec sync_codec error_frame_codec c
 endforeach()
 
 # socketcan_vcan_test needs kernel CAN, an up vcan interface (vcan0, or $PDR_VCAN_IF) and root (it runs
-# `ip link` and `tc`). Policy (STYLE §6): it is always built and always registered with the label
-# `vcan`, but registered DISABLED unless -DPDR_VCAN_TESTS=ON. A default `ctest` therefore lists each of
-# its tests as "Not Run (Disabled)" — visibly not run, never counted as passed — instead of failing
-# on hosts without CAN. In the qemu guest: configure with -DPDR_VCAN_TESTS=ON and run `ctest -L vcan`
-# (or run the executable directly). Once enabled, a test that cannot open vcan FAILS; it never skips.
-# It is not built through pdr_add_test only because that helper cannot pass the DISABLED property.
-option(PDR_VCAN_TESTS "Enable the SocketCAN tests that need kernel CAN and vcan0 (label vcan)" OFF)
+# `ip link` and `tc`). ctest runs it through the vcan harness (tools/vcan/run.sh, docs/vcan_harness.md):
+# natively where the host kernel has vcan, else in a qemu guest booting Debian's kernel. It is one ctest
+# test, `vcan.socketcan_bus` (label `vcan`); the gtest cases are listed in its output. When the harness
+# cannot run (no qemu, no kernel package, timeout) the harness exits 125 and the test FAILS: it is never
+# skipped. Direct run on a host with vcan0: `sudo build/tests/can/socketcan_vcan_test`.
+# RESOURCE_LOCK vcan0: natively, the tests take vcan0 down and delete it; every other ctest test that
+# uses the harness must take the same lock.
+set(PDR_VCAN_MODE "auto" CACHE STRING "How ctest runs the vcan tests: auto, native or qemu (tools/vcan/run.sh --mode)")
+set_property(CACHE PDR_VCAN_MODE PROPERTY STRINGS auto native qemu)
 add_executable(socketcan_vcan_test socketcan_vcan_test.cpp)
 target_link_libraries(socketcan_vcan_test PRIVATE pdr::can pdr_test_support GTest::gtest GTest::gtest_main)
 pdr_target_defaults(socketcan_vcan_test)
-if(PDR_VCAN_TESTS)
-  set(_pdr_vcan_disabled FALSE)
-else()
-  set(_pdr_vcan_disabled TRUE)
-endif()
-gtest_discover_tests(socketcan_vcan_test
-  PROPERTIES LABELS vcan DISABLED ${_pdr_vcan_disabled} RUN_SERIAL TRUE
-  DISCOVERY_TIMEOUT 60)
+add_test(NAME vcan.socketcan_bus
+  COMMAND ${PROJECT_SOURCE_DIR}/tools/vcan/run.sh --mode ${PDR_VCAN_MODE} --ifaces vcan0
+          --writable ${CMAKE_BINARY_DIR} --timeout-s 480
+          -- $<TARGET_FILE:socketcan_vcan_test>
+             --gtest_output=xml:${CMAKE_CURRENT_BINARY_DIR}/socketcan_vcan_test.xml)
+# The harness checks itself once per suite: status, stdout/stderr, arguments, environment, cwd, shares.
+add_test(NAME vcan.harness
+  COMMAND ${PROJECT_SOURCE_DIR}/tools/vcan/selftest.sh --mode ${PDR_VCAN_MODE} ${CMAKE_CURRENT_BINARY_DIR})
+# TIMEOUT covers a first run that fetches the kernel package and builds the initramfs.
+set_tests_properties(vcan.socketcan_bus vcan.harness PROPERTIES
+  LABELS vcan TIMEOUT 600 RESOURCE_LOCK vcan0)

@@ -1,8 +1,10 @@
 // SocketCanBus against the real kernel path: needs kernel CAN, the vcan module, an interface that is
-// up (vcan0, or $PDR_VCAN_IF) and root (the tests run `ip link` and `tc`). Label `vcan`; registered
-// DISABLED unless -DPDR_VCAN_TESTS=ON (tests/can/CMakeLists.txt), and meant for the qemu guest
-// (docs: /work/shared/notes/vcan-in-qemu.md). Where vcan cannot be opened every test FAILS with the
-// reason: they are never skipped and never pass by default.
+// up (vcan0, or $PDR_VCAN_IF) and root (the tests run `ip link` and `tc`). Label `vcan`. ctest runs
+// this executable through the vcan harness (tools/vcan/run.sh: natively where the host kernel has
+// vcan, else in a qemu guest; docs/vcan_harness.md) as the one test `vcan.socketcan_bus`. On a host
+// with vcan0 it also runs directly: `sudo build/tests/can/socketcan_vcan_test`. Where vcan cannot be
+// opened every test FAILS with the reason: they are never skipped and never pass by default.
+// Timing in the guest is emulated: the only time bounds here are coarse "did not block" checks.
 #include "can/socketcan_bus.hpp"
 
 #include <linux/can/raw.h>
@@ -16,6 +18,7 @@
 
 #include <cerrno>
 #include <chrono>
+#include <cstdio>
 #include <cstdlib>
 #include <cstring>
 #include <ctime>
@@ -258,7 +261,9 @@ TEST_F(SocketCanVcanTest, FdFramesNeverReachTheClassicSocket) {
 }
 
 TEST_F(SocketCanVcanTest, FullTxQueueIsCountedNotRetried) {
-  // vcan itself never pushes back: a slow qdisc does (notes/vcan-in-qemu.md).
+  // vcan itself never pushes back: a slow qdisc does (notes/vcan-in-qemu.md). With the default,
+  // minimal SO_SNDBUF (4608 bytes: a handful of frames in flight) the socket's send buffer fills
+  // long before the qdisc's 100 frames, so the real kernel reports EAGAIN, never ENOBUFS.
   ASSERT_EQ(run("tc qdisc add dev " + interface_ + " root tbf rate 500kbit burst 1600 limit 1600"), 0);
   SocketCanBus bus(config());
   int full = 0;
@@ -271,6 +276,30 @@ TEST_F(SocketCanVcanTest, FullTxQueueIsCountedNotRetried) {
   EXPECT_LT(std::chrono::steady_clock::now() - t0, 2s) << "send() must never wait for room";
   EXPECT_GT(full, 0);
   EXPECT_EQ(bus.stats().tx_enobufs + bus.stats().tx_eagain, static_cast<std::uint64_t>(full));
+  EXPECT_EQ(bus.stats().tx_eagain, static_cast<std::uint64_t>(full)) << "minimal SO_SNDBUF: EAGAIN, not ENOBUFS";
+  EXPECT_EQ(bus.stats().tx_frames + static_cast<std::uint64_t>(full), 2000U);
+  std::printf("[ INFO     ] 2000 sends: %llu sent, %llu EAGAIN, %llu ENOBUFS\n",
+              static_cast<unsigned long long>(bus.stats().tx_frames),
+              static_cast<unsigned long long>(bus.stats().tx_eagain),
+              static_cast<unsigned long long>(bus.stats().tx_enobufs));
+}
+
+TEST_F(SocketCanVcanTest, QdiscDropsAreCountedAsEnobufsWithALargeSendBuffer) {
+  // With a send buffer larger than the qdisc's limit (1600 bytes = 100 frames), the qdisc drops
+  // first and write() returns ENOBUFS: the path a real CAN controller's full TX queue takes.
+  ASSERT_EQ(run("tc qdisc add dev " + interface_ + " root tbf rate 500kbit burst 1600 limit 1600"), 0);
+  SocketCanBus::Config c = config();
+  c.sndbuf_bytes = 1 << 20;  // capped by the kernel at net.core.wmem_max (212992 by default)
+  SocketCanBus bus(c);
+  int full = 0;
+  for (int i = 0; i < 2000; ++i) {
+    const TxStatus s = bus.send(frame(0x220, 8));
+    if (s == TxStatus::QueueFull) ++full;
+    ASSERT_TRUE(s == TxStatus::Sent || s == TxStatus::QueueFull) << to_string(s);
+  }
+  EXPECT_GT(bus.stats().tx_enobufs, 0U);
+  EXPECT_EQ(bus.stats().tx_enobufs + bus.stats().tx_eagain, static_cast<std::uint64_t>(full));
+  EXPECT_EQ(bus.stats().last_errno, ENOBUFS);
   std::printf("[ INFO     ] 2000 sends: %llu sent, %llu EAGAIN, %llu ENOBUFS\n",
               static_cast<unsigned long long>(bus.stats().tx_frames),
               static_cast<unsigned long long>(bus.stats().tx_eagain),

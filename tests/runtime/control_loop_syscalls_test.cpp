@@ -1,0 +1,154 @@
+// The RT rule "no lock, no blocking call in the cycle" (STYLE §4.3) checked by the kernel: the loop
+// thread runs under a seccomp filter that lets through only the syscalls a cycle may make —
+// clock_nanosleep (the one intended wait), recvmsg/sendto (the UDP transport's non-blocking I/O),
+// getrusage (page-fault counters) — and traps every other one (futex for a contended lock, poll,
+// read of a file, mmap for an allocation, write to a log, …) into a SIGSYS handler that records it.
+// Real sockets: UdpBus on loopback, with the plant answering SYNC from another thread.
+#include <linux/audit.h>
+#include <linux/filter.h>
+#include <linux/seccomp.h>
+#include <signal.h>
+#include <sys/prctl.h>
+#include <sys/syscall.h>
+#include <ucontext.h>
+#include <unistd.h>
+
+#include <gtest/gtest.h>
+
+#include <array>
+#include <atomic>
+#include <cerrno>
+#include <cstddef>
+#include <thread>
+
+#include "can/bus_settings.hpp"
+#include "can/udp_bus.hpp"
+#include "control/plant_model.hpp"
+#include "control/transfer_function.hpp"
+#include "runtime/control_loop.hpp"
+
+namespace pdr::runtime {
+namespace {
+
+using namespace std::chrono_literals;
+
+std::atomic<bool> g_recording{false};
+std::atomic<int> g_trapped{0};
+std::array<std::atomic<long>, 16> g_numbers{};
+
+void on_sigsys(int, siginfo_t* info, void* ctx) {
+  if (g_recording.load()) {
+    const int i = g_trapped.fetch_add(1);
+    if (i < static_cast<int>(g_numbers.size())) g_numbers[static_cast<std::size_t>(i)] = info->si_syscall;
+  }
+  // The trapped call fails with EPERM instead of running.
+  auto* uc = static_cast<ucontext_t*>(ctx);
+  uc->uc_mcontext.gregs[REG_RAX] = -EPERM;
+}
+
+// Allow-list filter for the calling thread only (no TSYNC).
+bool install_filter() {
+#if defined(__x86_64__)
+  const unsigned allowed[] = {SYS_clock_nanosleep, SYS_clock_gettime, SYS_recvmsg, SYS_sendto, SYS_getrusage,
+                              SYS_rt_sigreturn, SYS_exit, SYS_gettid};
+  std::array<sock_filter, 64> prog{};
+  std::size_t n = 0;
+  prog[n++] = BPF_STMT(BPF_LD | BPF_W | BPF_ABS, offsetof(seccomp_data, arch));
+  prog[n++] = BPF_JUMP(BPF_JMP | BPF_JEQ | BPF_K, AUDIT_ARCH_X86_64, 1, 0);
+  prog[n++] = BPF_STMT(BPF_RET | BPF_K, SECCOMP_RET_KILL_PROCESS);
+  prog[n++] = BPF_STMT(BPF_LD | BPF_W | BPF_ABS, offsetof(seccomp_data, nr));
+  for (unsigned nr : allowed) {
+    prog[n++] = BPF_JUMP(BPF_JMP | BPF_JEQ | BPF_K, nr, 0, 1);
+    prog[n++] = BPF_STMT(BPF_RET | BPF_K, SECCOMP_RET_ALLOW);
+  }
+  prog[n++] = BPF_STMT(BPF_RET | BPF_K, SECCOMP_RET_TRAP);
+  sock_fprog fprog{static_cast<unsigned short>(n), prog.data()};
+  if (prctl(PR_SET_NO_NEW_PRIVS, 1, 0, 0, 0) != 0) return false;
+  return syscall(SYS_seccomp, SECCOMP_SET_MODE_FILTER, 0, &fprog) == 0;
+#else
+  return false;
+#endif
+}
+
+control::Design manipulator() {
+  control::Design d;
+  d.kind = control::ControllerKind::Proposed;
+  d.ts_s = 1e-3;
+  d.model = {control::ModelSpec::Kind::Fopdt, 0.3103, 0.8681, 0.8342};
+  d.lambda_s = 0.5;
+  d.tau_s = 1.0 / 0.23 - 0.8342;
+  d.lowpass_time_constant_s = 0.2;
+  d.limits = {-10.0, 10.0};
+  return d;
+}
+
+TEST(ControlLoopSyscallsTest, ACycleMakesOnlyNonBlockingIoAndTheAbsoluteSleep) {
+  struct sigaction sa{};
+  sa.sa_sigaction = on_sigsys;
+  sa.sa_flags = SA_SIGINFO;
+  ASSERT_EQ(sigaction(SIGSYS, &sa, nullptr), 0);
+
+  can::UdpBus loop_bus(can::UdpBus::Config{.local_address = "127.0.0.1", .local_port = 0, .peer_address = ""});
+  can::UdpBus plant_bus(can::UdpBus::Config{.local_address = "127.0.0.1", .local_port = 0, .peer_address = ""});
+  loop_bus.set_peer("127.0.0.1", plant_bus.local_port());
+  plant_bus.set_peer("127.0.0.1", loop_bus.local_port());
+
+  LoopSettings s;
+  s.period = 1ms;
+  s.reference = {{0.0, 0.8}};
+  s.encoder_timeout = 100ms;
+  s.steady_after = 100ms;
+  Telemetry telemetry(1 << 12, 1 << 10);
+  ParamMailbox<TuningRequest> tunings;
+  ControlLoop loop(s, manipulator(), loop_bus, telemetry, tunings);
+
+  // The plant: answers each SYNC with the encoder PDO of a FOPDT driven by the valve command.
+  std::atomic<bool> stop_plant{false};
+  std::thread plant([&] {
+    control::PlantModel p(control::PlantModel::zoh(control::TransferFunction({0.3103}, {0.8681, 1.0}), 0.8342, 1e-3));
+    double u = 0.0;
+    const can::FrameLayout layout;
+    while (!stop_plant.load()) {
+      can_frame f{};
+      can::RxInfo info{};
+      if (plant_bus.receive(f, info) != can::RxStatus::Frame) {
+        std::this_thread::sleep_for(50us);
+        continue;
+      }
+      const can::ValveCommand v = can::decode_valve(f, layout.valve);
+      if (v.status == can::CodecStatus::Ok) {
+        u = v.spool_percent / 10.0;
+      } else if (can::is_sync(f, layout.sync)) {
+        p.update(u);
+        can_frame enc{};
+        if (can::encode_encoder(0, p.output(), layout.encoder, enc) == can::CodecStatus::Ok) (void)plant_bus.send(enc);
+      }
+    }
+  });
+
+  bool filtered = false;
+  std::atomic<bool> stop{false};
+  std::thread rt([&] {
+    filtered = install_filter();
+    if (!filtered) return;
+    g_recording = true;
+    loop.run(stop, 1500);  // 1.5 s: start, waiting for the encoder, control, stop, safe command
+    g_recording = false;
+  });
+  rt.join();
+  stop_plant = true;
+  plant.join();
+  ASSERT_TRUE(filtered) << "seccomp filter could not be installed";
+
+  std::string trapped;
+  for (int i = 0; i < std::min<int>(g_trapped.load(), static_cast<int>(g_numbers.size())); ++i)
+    trapped += std::to_string(g_numbers[static_cast<std::size_t>(i)].load()) + " ";
+  EXPECT_EQ(g_trapped.load(), 0) << "syscalls outside the RT allow-list (x86-64 numbers): " << trapped;
+  // The run was real: it controlled, and the loop ran its cycles over the sockets.
+  EXPECT_EQ(loop.stats().cycles, 1500u);
+  EXPECT_GT(loop.stats().encoder_frames, 1000u);
+  EXPECT_FALSE(loop.in_safe_state());
+}
+
+}  // namespace
+}  // namespace pdr::runtime
