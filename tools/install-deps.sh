@@ -3,6 +3,7 @@
 # Idempotent; needs root (or sudo) only when something is missing.
 #   tools/install-deps.sh            build + test + simulator dependencies
 #   tools/install-deps.sh --vcan     also what the vcan-in-qemu harness needs
+#   tools/install-deps.sh --bench    also rt-tests (cyclictest, for bench/loop_bench)
 set -euo pipefail
 
 packages=(
@@ -12,7 +13,16 @@ packages=(
   gnuplot-nox
   systemd   # systemd-analyze/systemd-sysusers for tests/systemd (offline: no systemd as PID 1 needed)
 )
-if [[ "${1:-}" == "--vcan" ]]; then
+for arg in "$@"; do
+  case "$arg" in
+    --vcan|--bench) ;;
+    *) echo "install-deps: unknown option $arg (expected --vcan, --bench)" >&2; exit 2 ;;
+  esac
+done
+if [[ " $* " == *" --bench "* ]]; then
+  packages+=(rt-tests)
+fi
+if [[ " $* " == *" --vcan "* ]]; then
   # tools/vcan/run.sh: vcan natively (ip, modprobe), or the qemu guest (busybox-static + cpio for its
   # initramfs, xz-utils to unpack Debian's kernel image); can-utils is the independent peer in tests.
   packages+=(can-utils iproute2 kmod qemu-system-x86 busybox-static cpio xz-utils)
