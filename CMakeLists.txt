@@ -25,9 +25,11 @@ add_subdirectory(src/can)
 add_subdirectory(src/runtime)
 add_subdirectory(src/plant)
 add_subdirectory(src/config)
+add_subdirectory(src/app)
 
 if(PDR_BUILD_TOOLS)
   add_subdirectory(tools/offline_sim)
+  add_subdirectory(tools/plant_emulator)
 endif()
 
 if(PDR_BUILD_TESTS)
@@ -40,3 +42,6 @@ if(PDR_BUILD_BENCH)
   find_package(benchmark REQUIRED)
   add_subdirectory(bench)
 endif()
+
+# Install rules last: install(TARGETS) needs every target defined above.
+include(cmake/pdr_install.cmake)

@@ -1,7 +1,8 @@
 include(GoogleTest)
 
-# Test-only support: the allocation counter (replaces global operator new/delete).
-add_library(pdr_test_support STATIC support/alloc_counter.cpp)
+# Test-only support: the allocation counter (replaces global operator new/delete) and the
+# sd_notify listener (the service manager's end of NOTIFY_SOCKET).
+add_library(pdr_test_support STATIC support/alloc_counter.cpp support/notify_listener.cpp)
 target_include_directories(pdr_test_support PUBLIC ${PROJECT_SOURCE_DIR}/tests ${PROJECT_SOURCE_DIR}/src)
 pdr_target_defaults(pdr_test_support)
 
@@ -34,4 +35,14 @@ if(TARGET pdr_can)
 endif()
 if(TARGET pdr_runtime)
   add_subdirectory(runtime)
+endif()
+if(TARGET pdr_app_notify)
+  add_subdirectory(app)
+endif()
+add_subdirectory(systemd)
+if(TARGET pdr_plant_emulator)
+  add_subdirectory(plant_emulator)
+endif()
+if(TARGET pdrd)
+  add_subdirectory(daemon)
 endif()

@@ -121,6 +121,17 @@ TEST(DaemonConfigTest, ErrorsNameKeyValueAllowedRangeAndLine) {
   }
 }
 
+TEST(DaemonConfigTest, RawFieldsTakeTheRangeOfTheirWidth) {
+  // A 1-byte control word and a 2-byte position are valid layouts; their range is the field's.
+  const DaemonConfig c = parse_daemon_config(
+      kMinimal + "frames:\n  valve: {dlc: 3, control_word: {length_bytes: 1}, spool: {byte_offset: 1}}\n"
+                 "  encoder: {dlc: 6, position: {length_bytes: 2}, velocity: {byte_offset: 2}}\n",
+      "t.yaml");
+  EXPECT_EQ(c.loop.frames.valve.control_word.max, 255.0);
+  EXPECT_EQ(c.loop.frames.encoder.position.min, -32768.0);
+  EXPECT_EQ(c.loop.frames.encoder.position.max, 32767.0);
+}
+
 TEST(DaemonConfigTest, OnlyTheFixedTuningReloadsWithoutARestart) {
   const DaemonConfig a = parse_daemon_config(kMinimal, "t.yaml");
   EXPECT_TRUE(restart_required(a, parse_daemon_config(kMinimal, "t.yaml", {"controller.tau_s=7.8614"})).empty());

@@ -1,6 +1,6 @@
 # pdr-sim: the offline simulator. The same pdr::control::Controller as the daemon, in a plain
 # loop with the true plant (exact ZOH) and the scenario's disturbance; no RT threads, no sockets.
-add_library(pdr_offline_sim simulation.cpp metrics.cpp report.cpp plot.cpp)
+add_library(pdr_offline_sim simulation.cpp metrics.cpp report.cpp plot.cpp trace_import.cpp)
 add_library(pdr::offline_sim ALIAS pdr_offline_sim)
 target_include_directories(pdr_offline_sim PUBLIC ${PROJECT_SOURCE_DIR}/src ${PROJECT_SOURCE_DIR}/tools)
 find_package(Threads REQUIRED)
@@ -10,3 +10,8 @@ pdr_target_defaults(pdr_offline_sim)
 add_executable(pdr-sim main.cpp)
 target_link_libraries(pdr-sim PRIVATE pdr::offline_sim)
 pdr_target_defaults(pdr-sim)
+
+# pdr-report: runs recorded by pdrd over CAN (--trace), tabulated and plotted like pdr-sim's.
+add_executable(pdr-report report_main.cpp)
+target_link_libraries(pdr-report PRIVATE pdr::offline_sim)
+pdr_target_defaults(pdr-report)

@@ -1,6 +1,8 @@
 #include "config/detail/sections.hpp"
 
 #include <arpa/inet.h>
+
+#include <cmath>
 #include <net/if.h>
 
 #include "control/discretize.hpp"
@@ -76,11 +78,14 @@ std::vector<ReferenceStep> parse_reference(const Loader& ld, const Field& f, dou
   return out;
 }
 
-plant::Disturbance::Params parse_disturbance(const Loader& ld, const Field& f, double ts_s, double duration_s) {
+plant::Disturbance::Params parse_disturbance(const Loader& ld, const Field& f, double ts_s, double duration_s,
+                                             const std::vector<std::string>& extra_keys) {
   plant::Disturbance::Params d;
   d.ts_s = ts_s;
   if (f.node.IsNull()) return d;
-  ld.expect_map(f, {"harmonics", "steps", "noise"});
+  std::vector<std::string> keys = {"harmonics", "steps", "noise"};
+  keys.insert(keys.end(), extra_keys.begin(), extra_keys.end());
+  ld.expect_map(f, keys);
   const double nyquist = 0.5 / ts_s;
   if (auto h = Loader::child(f, "harmonics")) {
     for (const Field& item : ld.sequence(*h, "a list of {amplitude, frequency_hz, phase_rad, from_s, to_s}")) {
@@ -284,7 +289,13 @@ void parse_signal(const Loader& ld, const Field& f, can::SignalSpec& s, bool phy
     else ld.fail(*v, "unknown byte order", "little or big");
   }
   if (auto v = Loader::child(f, "signed")) s.is_signed = parse_bool(ld, *v);
-  if (!physical) return;
+  if (!physical) {
+    // A raw field (position counts, control word): its range is the whole field.
+    const double bits = 8.0 * s.length_bytes;
+    s.min = s.is_signed ? -std::ldexp(1.0, static_cast<int>(bits) - 1) : 0.0;
+    s.max = s.is_signed ? std::ldexp(1.0, static_cast<int>(bits) - 1) - 1.0 : std::ldexp(1.0, static_cast<int>(bits)) - 1.0;
+    return;
+  }
   if (auto v = Loader::child(f, "scale")) {
     s.scale = ld.number(*v, any("physical units per count"));
     if (s.scale == 0.0) ld.fail(*v, "out of range", "a finite non-zero number (physical units per count)");

@@ -19,8 +19,10 @@ inline constexpr double kMaxHistorySamples = 1e7;
 control::ModelSpec parse_model(const Loader& ld, const Field& f, double ts_s);
 /// {value, at_s} or {steps: [{at_s, value}, ...]}, at_s in [0, duration_s).
 std::vector<ReferenceStep> parse_reference(const Loader& ld, const Field& f, double duration_s);
-/// {harmonics, steps, noise}; windows within [0, duration_s].
-plant::Disturbance::Params parse_disturbance(const Loader& ld, const Field& f, double ts_s, double duration_s);
+/// {harmonics, steps, noise}; windows within [0, duration_s]. `extra_keys` are further keys of the
+/// same map that the caller reads itself (pdr-plant's speed_proportional); they pass expect_map().
+plant::Disturbance::Params parse_disturbance(const Loader& ld, const Field& f, double ts_s, double duration_s,
+                                             const std::vector<std::string>& extra_keys = {});
 /// controller.retuner.
 RetunerSettings parse_retuner(const Loader& ld, const Field& f, double ts_s);
 /// controller: kind, lambda, beta, phi, tau_s (or auto), q, T_F, limits, pi, retuner.

@@ -1,0 +1,93 @@
+#include "offline_sim/trace_import.hpp"
+
+#include <cmath>
+#include <fstream>
+#include <limits>
+#include <sstream>
+#include <vector>
+
+#include "offline_sim/metrics.hpp"
+
+namespace pdr::sim {
+
+namespace {
+
+constexpr unsigned kSaturatedFlag = 1U << 2;  // runtime::kCycleSaturated
+
+std::vector<std::string> split(const std::string& line) {
+  std::vector<std::string> out;
+  std::stringstream ss(line);
+  std::string cell;
+  while (std::getline(ss, cell, ',')) out.push_back(cell);
+  return out;
+}
+
+}  // namespace
+
+RunResult import_trace(const std::string& path, control::ControllerKind kind, const config::Scenario& sc) {
+  std::ifstream in(path);
+  if (!in) throw TraceError(path + ": cannot open the trace");
+  std::string line;
+  if (!std::getline(in, line)) throw TraceError(path + ": empty trace");
+  const std::vector<std::string> header = split(line);
+  auto column = [&](const std::string& name) -> std::size_t {
+    for (std::size_t i = 0; i < header.size(); ++i)
+      if (header[i] == name) return i;
+    throw TraceError(path + ":1: no column '" + name + "' (not a pdrd --trace file?)");
+  };
+  const std::size_t c_t = column("t_s"), c_r = column("r"), c_y = column("y"), c_u = column("u"), c_e = column("e"),
+                    c_y3 = column("y_3"), c_u2 = column("u_2"), c_tau = column("tau_s"), c_flags = column("flags");
+  const double ts = sc.ts_s();
+  MetricsAccumulator acc({ts, sc.metrics.from_s, sc.metrics.to_s, sc.metrics.steady_from_s});
+  RunResult res;
+  res.kind = kind;
+  res.controller = std::string(control::to_string(kind));
+  Trace tr;
+  std::size_t lineno = 1;
+  double last_t = -std::numeric_limits<double>::infinity();
+  while (std::getline(in, line)) {
+    ++lineno;
+    if (line.empty()) continue;
+    const std::vector<std::string> cells = split(line);
+    if (cells.size() != header.size())
+      throw TraceError(path + ":" + std::to_string(lineno) + ": " + std::to_string(cells.size()) + " cells, the header has " +
+                       std::to_string(header.size()));
+    auto num = [&](std::size_t c) {
+      char* end = nullptr;
+      const double v = std::strtod(cells[c].c_str(), &end);
+      if (end == cells[c].c_str() || *end != '\0' || !std::isfinite(v))
+        throw TraceError(path + ":" + std::to_string(lineno) + ": " + header[c] + " = '" + cells[c] + "' is not a finite number");
+      return v;
+    };
+    const double t = num(c_t), r = num(c_r), y = num(c_y), u = num(c_u);
+    if (!(t > last_t)) throw TraceError(path + ":" + std::to_string(lineno) + ": t_s does not increase");
+    last_t = t;
+    const auto k = static_cast<std::int64_t>(std::llround(t / ts));
+    acc.add(k, r - y);
+    const auto flags = static_cast<unsigned>(num(c_flags));
+    res.max_abs_u = std::max(res.max_abs_u, std::abs(u));
+    res.saturated_samples += (flags & kSaturatedFlag) ? 1 : 0;
+    ++res.samples;
+    tr.t_s.push_back(t);
+    tr.r.push_back(r);
+    tr.y.push_back(y);
+    tr.u.push_back(u);
+    tr.e.push_back(num(c_e));
+    tr.y_3.push_back(num(c_y3));
+    tr.u_2.push_back(num(c_u2));
+    const double tau = num(c_tau);
+    tr.tau_s.push_back(tau > 0.0 ? tau : std::numeric_limits<double>::quiet_NaN());
+    tr.saturated.push_back((flags & kSaturatedFlag) ? 1 : 0);
+  }
+  if (res.samples == 0) throw TraceError(path + ": no rows");
+  for (std::vector<double>* c : {&tr.d, &tr.y_m, &tr.y_1, &tr.u_1, &tr.u_m, &tr.q, &tr.u_requested})
+    c->assign(tr.t_s.size(), std::numeric_limits<double>::quiet_NaN());
+  res.tau_s = tr.tau_s.back();
+  res.sigma_s = std::numeric_limits<double>::quiet_NaN();
+  res.f0_hz = std::numeric_limits<double>::quiet_NaN();
+  res.metrics = acc.result();
+  res.trace = std::move(tr);
+  return res;
+}
+
+}  // namespace pdr::sim

@@ -1,0 +1,275 @@
+// pdr-plant: the manipulator's rotation axis (valve, plant, encoder) emulated on a CAN bus for pdrd.
+//
+//   pdr-plant --config FILE [--set key.path=value]... [--csv FILE] [--duration-s N] [--check]
+//
+// Exit status: 0 success (also after SIGTERM/SIGINT); 2 bad input (CLI flags, config keys); 1 a
+// runtime failure (socket setup, the CSV file). One summary line on stdout at exit.
+#include <signal.h>
+#include <time.h>
+
+#include <algorithm>
+#include <cerrno>
+#include <charconv>
+#include <chrono>
+#include <cmath>
+#include <csignal>
+#include <cstdint>
+#include <iostream>
+#include <memory>
+#include <optional>
+#include <string>
+#include <string_view>
+#include <system_error>
+#include <vector>
+
+#include "can/bus_settings.hpp"
+#include "can/fake_bus.hpp"
+#include "config/plant_config.hpp"
+#include "plant_emulator/plant_emulator.hpp"
+#include "plant_emulator/sample_csv.hpp"
+#include "runtime/cycle_clock.hpp"
+
+namespace {
+
+constexpr int kExitBadInput = 2;
+constexpr int kExitFailure = 1;
+
+constexpr std::string_view kUsage =
+    "usage: pdr-plant --config FILE [--set key.path=value]... [--csv FILE] [--duration-s N] [--check]\n"
+    "  --config FILE   plant configuration (config/plant/*.yaml; docs/plant_emulator.md)\n"
+    "  --set K=V       override a config key before validation, e.g. --set timing=sync\n"
+    "  --csv FILE      true plant signals per plant step: t_s,u_applied,spool_percent,d,y_true_rad_s,\n"
+    "                  y_reported_rad_s,position_counts,fail_safe\n"
+    "  --duration-s N  run for N s of plant time (overrides duration_s; 0 = until SIGTERM/SIGINT)\n"
+    "  --check         validate the configuration and build the models, open no socket, exit\n";
+
+// In sync timing the loop naps this long whenever the bus is empty.
+constexpr timespec kSyncNap{0, 100'000};
+// Bus::service() (SocketCAN rebind after a link loss) runs about this often.
+constexpr std::chrono::milliseconds kServicePeriod{100};
+
+volatile std::sig_atomic_t g_stop = 0;
+
+extern "C" void on_signal(int) { g_stop = 1; }
+
+struct Cli {
+  std::string config;
+  std::vector<std::string> overrides;
+  std::optional<std::string> csv;
+  std::optional<double> duration_s;
+  bool check = false;
+  bool help = false;
+};
+
+struct CliError {
+  std::string message;
+};
+
+Cli parse_cli(int argc, char** argv) {
+  Cli cli;
+  const std::vector<std::string> args(argv + 1, argv + argc);
+  for (std::size_t i = 0; i < args.size(); ++i) {
+    std::string arg = args[i];
+    if (arg == "-h" || arg == "--help") {
+      cli.help = true;
+      continue;
+    }
+    if (arg == "--check") {
+      cli.check = true;
+      continue;
+    }
+    std::optional<std::string> value;
+    if (const std::size_t eq = arg.find('='); arg.rfind("--", 0) == 0 && eq != std::string::npos) {
+      value = arg.substr(eq + 1);
+      arg = arg.substr(0, eq);
+    }
+    auto take = [&]() -> std::string {
+      if (value) return *value;
+      if (i + 1 >= args.size()) throw CliError{arg + " needs a value"};
+      return args[++i];
+    };
+    if (arg == "--config") {
+      if (!cli.config.empty()) throw CliError{"--config given twice"};
+      cli.config = take();
+    } else if (arg == "--set") {
+      cli.overrides.push_back(take());
+    } else if (arg == "--csv") {
+      cli.csv = take();
+      if (cli.csv->empty()) throw CliError{"--csv needs a file name"};
+    } else if (arg == "--duration-s") {
+      const std::string text = take();
+      double v = 0.0;
+      const auto [ptr, ec] = std::from_chars(text.data(), text.data() + text.size(), v);
+      if (text.empty() || ec != std::errc() || ptr != text.data() + text.size() || !std::isfinite(v) || v < 0.0 ||
+          v > 1e9)
+        throw CliError{"--duration-s " + text + ": expected seconds in [0, 1e9] (0 = until SIGTERM/SIGINT)"};
+      cli.duration_s = v;
+    } else {
+      throw CliError{"unknown argument '" + arg + "'"};
+    }
+  }
+  if (!cli.help && cli.config.empty()) throw CliError{"no --config FILE given"};
+  return cli;
+}
+
+std::string describe(const pdr::config::PlantConfig& pc) {
+  std::string s = pc.plant.to_string() + ", " + pdr::config::to_string(pc.timing);
+  if (pc.timing == pdr::config::PlantTiming::Sync) {
+    const std::int64_t n = pc.steps_per_sync();
+    s += " (" + std::to_string(pc.sync_period_us) + " us per SYNC = " + std::to_string(n) +
+         (n == 1 ? " plant step)" : " plant steps)");
+  } else {
+    char rate[32];
+    std::snprintf(rate, sizeof rate, " at %g Hz", pc.sample_rate_hz);
+    s += rate;
+  }
+  s += ", " + pdr::can::describe(pc.bus);
+  return s;
+}
+
+void install_signal_handlers() {
+  struct sigaction sa {};
+  sa.sa_handler = on_signal;
+  sigemptyset(&sa.sa_mask);
+  sa.sa_flags = 0;  // no SA_RESTART: a nap ends early, the loop sees g_stop
+  ::sigaction(SIGTERM, &sa, nullptr);
+  ::sigaction(SIGINT, &sa, nullptr);
+}
+
+struct LoopStats {
+  std::uint64_t catch_up_steps = 0;  // realtime: plant steps for grid points the clock skipped
+  std::chrono::nanoseconds max_latency{0};
+};
+
+// timing: realtime. One tick per grid point of the CycleClock; a grid point the clock skips (an
+// overrun of more than a period) is still a plant step, taken late, so plant time stays on the grid.
+LoopStats run_realtime(pdr::plant_emulator::PlantEmulator& emu, pdr::can::Bus& bus, std::uint64_t max_steps) {
+  using namespace std::chrono;
+  LoopStats st;
+  const auto period = nanoseconds(std::llround(1e9 * emu.ts_s()));
+  pdr::runtime::CycleClock clock(std::max(period, nanoseconds(1)));
+  const auto service_every = std::max<std::int64_t>(1, kServicePeriod / std::max(period, nanoseconds(1)));
+  std::int64_t countdown = service_every;
+  clock.start();
+  while (g_stop == 0 && emu.counters().plant_steps < max_steps) {
+    const pdr::runtime::CycleWake wake = clock.wait_next();
+    st.max_latency = std::max(st.max_latency, wake.latency);
+    for (std::uint64_t i = 0; i < wake.skipped && emu.counters().plant_steps < max_steps; ++i) {
+      emu.advance();
+      ++st.catch_up_steps;
+    }
+    if (emu.counters().plant_steps >= max_steps) break;
+    emu.step_tick();
+    if (--countdown == 0) {
+      countdown = service_every;
+      (void)bus.service();
+    }
+  }
+  return st;
+}
+
+// timing: sync. Lockstep: plant time advances only with the SYNCs that poll() handles.
+void run_sync(pdr::plant_emulator::PlantEmulator& emu, pdr::can::Bus& bus, std::uint64_t max_steps) {
+  auto next_service = std::chrono::steady_clock::now() + kServicePeriod;
+  while (g_stop == 0 && emu.counters().plant_steps < max_steps) {
+    if (emu.poll() == 0) ::clock_nanosleep(CLOCK_MONOTONIC, 0, &kSyncNap, nullptr);
+    if (const auto now = std::chrono::steady_clock::now(); now >= next_service) {
+      next_service = now + kServicePeriod;
+      (void)bus.service();
+    }
+  }
+}
+
+int run(int argc, char** argv) {
+  using namespace pdr;
+  Cli cli;
+  try {
+    cli = parse_cli(argc, argv);
+  } catch (const CliError& e) {
+    std::cerr << "pdr-plant: " << e.message << "\n" << kUsage;
+    return kExitBadInput;
+  }
+  if (cli.help) {
+    std::cout << kUsage;
+    return 0;
+  }
+
+  config::PlantConfig pc;
+  try {
+    pc = config::load_plant_config(cli.config, cli.overrides);
+  } catch (const config::ConfigError& e) {
+    std::cerr << "pdr-plant: " << e.what() << "\n";
+    return kExitBadInput;
+  }
+  if (cli.duration_s) pc.duration_s = *cli.duration_s;
+
+  if (cli.check) {
+    try {
+      can::FakeBus bus;
+      const plant_emulator::PlantEmulator emu(pc, bus);
+      std::cout << "pdr-plant: " << cli.config << ": OK: " << describe(pc) << ", command timeout "
+                << emu.timeout_steps() << " plant steps\n";
+    } catch (const std::invalid_argument& e) {
+      std::cerr << "pdr-plant: " << cli.config << ": " << e.what() << "\n";
+      return kExitBadInput;
+    }
+    return 0;
+  }
+
+  std::unique_ptr<can::Bus> bus;
+  std::optional<plant_emulator::CsvSampleWriter> csv;
+  try {
+    const can::CanId rx_ids[] = {pc.frames.sync.can_id(), pc.frames.valve.spool.can_id()};
+    bus = can::make_bus(pc.bus, rx_ids);
+    if (cli.csv) csv.emplace(*cli.csv);
+  } catch (const std::exception& e) {
+    std::cerr << "pdr-plant: " << e.what() << "\n";
+    return kExitFailure;
+  }
+  plant_emulator::PlantEmulator emu(pc, *bus, csv ? &*csv : nullptr);
+
+  install_signal_handlers();
+  const std::uint64_t max_steps =
+      pc.duration_s > 0.0 ? static_cast<std::uint64_t>(std::llround(pc.duration_s * pc.sample_rate_hz)) : UINT64_MAX;
+  std::cout << "pdr-plant: " << (pc.description.empty() ? cli.config : pc.description) << "\n"
+            << "pdr-plant: " << describe(pc) << (pc.duration_s > 0.0 ? "" : ", until SIGTERM/SIGINT") << std::endl;
+
+  LoopStats st;
+  if (pc.timing == config::PlantTiming::Realtime) st = run_realtime(emu, *bus, max_steps);
+  else run_sync(emu, *bus, max_steps);
+
+  std::string line = "pdr-plant: " + emu.summary();
+  if (pc.timing == config::PlantTiming::Realtime) {
+    char extra[96];
+    std::snprintf(extra, sizeof extra, ", catch-up steps %llu, max wake latency %.1f us",
+                  static_cast<unsigned long long>(st.catch_up_steps),
+                  1e-3 * static_cast<double>(st.max_latency.count()));
+    line += extra;
+  }
+  if (g_stop != 0) line += ", stopped by signal";
+  std::cout << line << std::endl;
+  if (csv) {
+    try {
+      csv->close();
+    } catch (const std::exception& e) {
+      std::cerr << "pdr-plant: " << e.what() << "\n";
+      return kExitFailure;
+    }
+  }
+  return 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  // The only catch-all: anything unexpected is reported and ends the program with status 1.
+  try {
+    return run(argc, argv);
+  } catch (const std::exception& e) {
+    std::cerr << "pdr-plant: error: " << e.what() << "\n";
+    return kExitFailure;
+  } catch (...) {
+    std::cerr << "pdr-plant: error: unknown exception\n";
+    return kExitFailure;
+  }
+}
