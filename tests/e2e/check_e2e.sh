@@ -1,0 +1,123 @@
+#!/usr/bin/env bash
+# End-to-end over real SocketCAN (issue 5): pdr-plant + pdrd on vcan, natively where vcan exists,
+# else in the qemu guest (tools/vcan/run.sh). The processes run in tools/e2e/guest_runs.sh; this
+# script judges what they left behind, against pdr-sim's prediction and the configured limits:
+#   1. the loop tracks the reference step (both controllers settle on r = 0.8 rad/s);
+#   2. proposed reduces the steady ripple against astrom by at least half the factor pdr-sim
+#      predicts for the same scenario and rate;
+#   3. with tau_s: auto the retuner finds f0 = 0.23 Hz (within 1 %) and switches the compensation on;
+#   4. killing pdr-plant gives the safe valve command within safety.encoder_timeout_ms (counted in
+#      the daemon's own cycles), and restarting it recovers;
+#   5. garbage frames, an error frame and ip link down/up are survived and counted in the statistics;
+#   6. candump (an independent peer) sees 0x080, 0x190 and 0x220 at the configured rate (one loop
+#      running alone, so that an emulated guest keeps up).
+#   tests/e2e/check_e2e.sh BUILD [DURATION_S] [RATE_HZ]
+set -u
+build=$1
+duration=${2:-90}
+rate=${3:-250}
+root=$(cd "$(dirname "$0")/../.." && pwd)
+out="$build/e2e"
+rm -rf "$out"
+mkdir -p "$out"
+fails=0
+pass() { echo "PASS: $*"; }
+fail() { echo "FAIL: $*"; fails=$((fails + 1)); }
+num() { grep -o "\"$2\": [-0-9.e+]*" "$1" | head -1 | awk '{print $2}'; }  # first "key": number in a JSON file
+ge() { awk -v a="$1" -v b="$2" 'BEGIN { exit !(a + 0 >= b + 0) }'; }
+
+echo "e2e: $duration s per controller at $rate Hz; results in $out"
+if ! "$root/tools/vcan/run.sh" --ifaces vcan0,vcan1,vcan2,vcan3 --writable "$out" --timeout-s 1200 -- \
+  "$root/tools/e2e/guest_runs.sh" e2e "$build" "$out" "$duration" "$rate"; then
+  echo "FAIL: the vcan harness did not run the processes"
+  exit 1
+fi
+for r in astrom proposed auto faults rate; do
+  if grep -q "exit 0" "$out/$r.rc" 2>/dev/null; then pass "$r: pdrd exited 0"; else fail "$r: $(cat "$out/$r.rc" 2>/dev/null || echo 'no exit status')"; tail -5 "$out/$r.pdrd.log" 2>/dev/null; fi
+done
+
+# 1-2: metrics of the recorded runs, and pdr-sim's prediction for the same scenario and rate.
+steady=$((duration / 2))
+if "$build/tools/offline_sim/pdr-report" "$root/config/scenarios/c_manipulator.yaml" \
+     --set sample_rate_hz="$rate" --set duration_s="$duration" --set metrics.steady_from_s="$steady" \
+     --run astrom="$out/astrom.trace.csv" --run proposed="$out/proposed.trace.csv" --predict \
+     --json "$out/report.json" >"$out/report.txt" 2>&1; then
+  cat "$out/report.txt"
+  for k in astrom proposed; do
+    m=$(grep -o "\"measured\": {.*}, \"predicted\"" "$out/report.json" | grep -o "\"$k\": {[^}]*}" | grep -o '"ripple_mean": [-0-9.e+]*' | awk '{print $2}')
+    if awk -v m="$m" 'BEGIN { exit !(m != "" && m < 0.02 && m > -0.02) }'; then pass "$k tracks r = 0.8 rad/s (steady mean error $m)"; else fail "$k steady mean error '$m' (|.| < 0.02 expected)"; fi
+  done
+  fm=$(grep -o '"ripple_factor": {"measured": [0-9.e+-]*' "$out/report.json" | awk '{print $NF}')
+  fp=$(grep -o '"predicted": [0-9.e+-]*}}' "$out/report.json" | tr -d '}' | awk '{print $NF}')
+  if [[ -n $fm && -n $fp ]] && ge "$fm" "$(awk -v p="$fp" 'BEGIN { print p / 2 }')"; then
+    pass "ripple astrom/proposed: measured ${fm}x >= half of pdr-sim's ${fp}x"
+  else
+    fail "ripple astrom/proposed: measured '${fm}'x, predicted '${fp}'x (need >= half)"
+  fi
+else
+  fail "pdr-report: $(tail -3 "$out/report.txt")"
+fi
+
+# 3: the retuner found the gear fundamental.
+f0=$(num "$out/auto.stats.json" f0_hz)
+switches=$(num "$out/auto.stats.json" switches_started)
+if [[ -n $f0 ]] && awk -v f="$f0" 'BEGIN { exit !(f > 0.23 * 0.99 && f < 0.23 * 1.01) }' && ge "${switches:-0}" 1; then
+  pass "tau_s: auto found f0 = $f0 Hz (0.23 Hz +-1 %) and switched the compensation on"
+else
+  fail "tau_s: auto: f0 '${f0}' Hz, switches '${switches}'"
+fi
+
+# 4: every loss of the encoder (the link test, then the killed plant) gave the safe command within
+#    the timeout, counted in the daemon's own cycles, and control came back after each.
+s="$out/faults.stats.json"
+if [[ -f $out/faults.trace.csv ]]; then
+  # Trace columns: t_s ... flags (11th); bit 0 fresh, bit 1 safe, bit 4 controlled.
+  awk -F, -v limit="$(awk -v r="$rate" 'BEGIN { print 0.100 + 1.0 / r + 1e-9 }')" '
+    NR == 1 { next }
+    { f = int($11); fresh = f % 2; safe = int(f / 2) % 2; ctl = int(f / 16) % 2 }
+    fresh && !safe { last_fresh = $1 }
+    ctl { if (insafe) { resumed++; insafe = 0 } ; was_ctl = 1 }
+    safe && was_ctl && !insafe { insafe = 1; was_ctl = 0; n++; gap = $1 - last_fresh;
+                                  printf "episode %d: safe at t = %.3f s, %.3f s after the last encoder frame\n", n, $1, gap;
+                                  if (gap > limit || gap <= 0) bad++ }
+    END { printf "episodes %d resumed %d bad %d\n", n, resumed, bad }' "$out/faults.trace.csv" >"$out/faults.episodes"
+  cat "$out/faults.episodes"
+  read -r _ n _ resumed _ bad <<<"$(tail -1 "$out/faults.episodes")"
+  if [[ $n -ge 2 && $bad -eq 0 ]]; then
+    pass "encoder lost $n times (link down, plant killed): safe command within 0.100 s + one cycle each time"
+  else
+    fail "encoder losses: $n episodes (>= 2 expected), $bad outside the timeout"
+  fi
+  if [[ $resumed -ge $n && $n -ge 1 ]]; then pass "control resumed after each ($resumed)"; else fail "control resumed $resumed times after $n losses"; fi
+else
+  fail "no faults trace"
+fi
+if grep -q '220#00000000' "$out/faults.candump.log" 2>/dev/null; then pass "candump saw the safe valve frame 220#00000000"; else fail "candump never saw the safe valve frame"; fi
+rec=$(num "$s" recoveries)
+if ge "${rec:-0}" 1; then pass "recoveries counted: $rec"; else fail "recoveries '${rec}'"; fi
+
+# 5: what was survived, as the statistics say it.
+# (Remote frames on the encoder id never reach pdrd: its exact kernel filter includes the RTR bit.)
+for reason in DlcTooShort:10 OutOfRange:5; do
+  n=$(num "$s" "${reason%:*}")
+  if ge "${n:-0}" "${reason#*:}"; then pass "garbage: $n frames rejected as ${reason%:*}"; else fail "garbage: '$n' rejected as ${reason%:*} (${reason#*:} sent)"; fi
+done
+e=$(num "$s" rx_error_frames)
+if ge "${e:-0}" 1; then pass "error frame counted ($e)"; else fail "error frames '${e}'"; fi
+down=$(( $(num "$s" rx_enetdown) + $(num "$s" tx_enetdown) ))
+reopens=$(num "$s" reopens)
+if ge "$down" 1 && ge "${reopens:-0}" 1; then pass "link down counted ($down ENETDOWN), socket rebound ($reopens)"; else fail "link down: ENETDOWN '$down', reopens '$reopens'"; fi
+
+# 6: an independent peer's view of the bus.
+if [[ -s $out/candump.log ]]; then
+  for id in 080 190 220; do
+    hz=$(awk -v id="$id" '{ split($3, f, "#"); if (f[1] == id) { t = substr($1, 2, length($1) - 2) + 0; if (!n) t0 = t; t1 = t; n++ } }
+                          END { if (n > 1 && t1 > t0) printf "%.1f", (n - 1) / (t1 - t0); else print 0 }' "$out/candump.log")
+    if awk -v h="$hz" -v r="$rate" 'BEGIN { exit !(h > 0.95 * r && h < 1.05 * r) }'; then pass "candump: 0x$id at $hz Hz ($rate configured)"; else fail "candump: 0x$id at '$hz' Hz, $rate configured (+-5 %)"; fi
+  done
+else
+  fail "no candump log"
+fi
+
+echo "e2e: $fails failure(s); logs in $out"
+[[ $fails -eq 0 ]]
