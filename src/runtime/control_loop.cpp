@@ -180,15 +180,19 @@ void ControlLoop::send_valve(double spool_percent, std::uint16_t control_word) n
     // Cannot happen for a command within the checked limits; never send an unencodable one.
     (void)can::encode_valve(settings_.safe_spool_percent, settings_.control_word_safe, settings_.frames.valve, frame);
   }
+  send_counted(frame, stats_.valve_sent, 0);
+}
+
+void ControlLoop::send_counted(const can_frame& frame, std::uint64_t& sent, std::uint32_t which) noexcept {
   const can::TxStatus st = bus_.send(frame);
   if (st == can::TxStatus::Sent) {
-    ++stats_.valve_sent;
-  } else {
-    ++stats_.tx_faults;
-    raise(st == can::TxStatus::QueueFull ? Fault::TxOverflow : Fault::LinkDown);
-    if (st != can::TxStatus::QueueFull) frame_since_link_fault_ = false;
-    emit(EventCode::TxFault, static_cast<std::uint32_t>(st), 0);
+    ++sent;
+    return;
   }
+  ++stats_.tx_faults;
+  raise(st == can::TxStatus::QueueFull ? Fault::TxOverflow : Fault::LinkDown);
+  if (st != can::TxStatus::QueueFull) frame_since_link_fault_ = false;
+  emit(EventCode::TxFault, static_cast<std::uint32_t>(st), which);
 }
 
 void ControlLoop::send_safe_command() noexcept {
@@ -266,14 +270,7 @@ void ControlLoop::run_cycle(std::chrono::nanoseconds t, std::chrono::nanoseconds
   if (controller_.transition_active()) flags |= kCycleSwitching;
   can_frame sync{};
   (void)can::make_sync(settings_.frames.sync, sync);  // the layout was checked at construction
-  const can::TxStatus st = bus_.send(sync);
-  if (st == can::TxStatus::Sent) {
-    ++stats_.sync_sent;
-  } else {
-    ++stats_.tx_faults;
-    raise(st == can::TxStatus::QueueFull ? Fault::TxOverflow : Fault::LinkDown);
-    emit(EventCode::TxFault, static_cast<std::uint32_t>(st), 1);
-  }
+  send_counted(sync, stats_.sync_sent, 1);
 
   // 6. Telemetry.
   const control::Controller::Signals& s = controller_.signals();

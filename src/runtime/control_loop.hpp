@@ -144,6 +144,8 @@ class ControlLoop {
   void receive_frames() noexcept;
   void update_diagnostics() noexcept;
   void send_valve(double spool_percent, std::uint16_t control_word) noexcept;
+  /// send(); Sent counts in `sent`, a fault is counted, raised and reported (`which`: 0 valve, 1 SYNC).
+  void send_counted(const can_frame& frame, std::uint64_t& sent, std::uint32_t which) noexcept;
   double reference_at(double t_s) noexcept;
 
   LoopSettings settings_;
