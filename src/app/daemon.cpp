@@ -82,7 +82,10 @@ void log_event(const runtime::EventRecord& e, double ts_s) {
     case EventCode::TuningRefused: spdlog::info("[t={:.3f}s] tuning #{} waits for the running switch", t, e.a); break;
     case EventCode::BusReopened: spdlog::info("[t={:.3f}s] bus socket reopened ({} so far)", t, e.a); break;
     case EventCode::ExecOverBudget: spdlog::warn("[t={:.3f}s] cycle work took {} us, more than the period", t, e.a); break;
-    case EventCode::LoopStopped: spdlog::info("[t={:.3f}s] RT loop stopped after {} cycles; safe command sent", t, e.a); break;
+    case EventCode::LoopStopped:
+      if (e.b) spdlog::info("[t={:.3f}s] RT loop stopped after {} cycles; safe command sent", t, e.a);
+      else spdlog::error("[t={:.3f}s] RT loop stopped after {} cycles; the bus refused the safe command: the valve's own timeout must act", t, e.a);
+      break;
   }
 }
 
@@ -220,6 +223,7 @@ std::string stats_json(const config::DaemonConfig& cfg, const runtime::ControlLo
   j.close();
   j.key("safety").open();
   j.field("safe_cycles", st.safe_cycles).field("stale_events", st.stale_events).field("recoveries", st.recoveries);
+  j.field("safe_sent_at_stop", st.safe_sent_at_stop).field("encode_failures", st.encode_failures);
   j.close();
   j.key("tuning").open();
   j.field("switches_started", st.tunings_started).field("published", sum.tunings_published);
@@ -306,6 +310,7 @@ int run_daemon(const config::DaemonConfig& cfg, const RunOptions& opt) {
   auto last_beat_change = Clock::now();
   std::uint64_t last_beat = 0;
   bool stall_logged = false;
+  bool rt_reported = false;
   runtime::CycleRecord last{};
   std::optional<control::Controller::Tuning> pending;
   std::size_t retuner_logged = 0;
@@ -357,12 +362,15 @@ int run_daemon(const config::DaemonConfig& cfg, const RunOptions& opt) {
       }
       reloaded_cfg = std::move(fresh);
       running_cfg = &*reloaded_cfg;
-    } catch (const config::ConfigError& ex) {
+    } catch (const std::exception& ex) {  // ConfigError, and anything else the reload throws
       loop->faults().raise(runtime::Fault::ParamRejected);
       spdlog::error("reload refused, the running tuning stays: {}", ex.what());
     }
   };
 
+  // The supervisor's firewall: whatever escapes it stops the RT loop (which sends the safe command)
+  // before the process exits, instead of std::terminate on a joinable thread.
+  try {
   while (true) {
     pollfd pfd{sig_fd, POLLIN, 0};
     (void)::poll(&pfd, 1, 20);
@@ -381,7 +389,8 @@ int run_daemon(const config::DaemonConfig& cfg, const RunOptions& opt) {
       exit_code = 1;
       break;
     }
-    if (state == 1 && !ready) {
+    if (state == 1 && !rt_reported) {
+      rt_reported = true;
       for (const std::string& w : rt_report.warnings) spdlog::warn("realtime: {} (running without it)", w);
       if (rt_report.complete() && cfg.realtime.enabled)
         spdlog::info("realtime: SCHED_FIFO {}, memory locked {}, pinned {}", rt_report.priority, rt_report.memory_locked,
@@ -448,6 +457,15 @@ int run_daemon(const config::DaemonConfig& cfg, const RunOptions& opt) {
       notifier.status(line);
     }
     if (rt_done.load(std::memory_order_acquire) && telemetry.events.empty() && telemetry.cycles.empty()) break;
+  }
+  } catch (const std::exception& ex) {
+    spdlog::critical("supervisor failed ({}): stopping the RT loop", ex.what());
+    stop.store(true, std::memory_order_release);
+    exit_code = 1;
+  } catch (...) {
+    spdlog::critical("supervisor failed: stopping the RT loop");
+    stop.store(true, std::memory_order_release);
+    exit_code = 1;
   }
   rt.join();
   // What the loop pushed after the last drain.

@@ -39,7 +39,7 @@ runtime::RtSettings parse_realtime(const Loader& ld, const Field& f) {
   if (auto v = Loader::child(f, "lock_memory")) r.lock_memory = parse_bool(ld, *v);
   if (auto v = Loader::child(f, "require_realtime")) r.require_realtime = parse_bool(ld, *v);
   if (auto v = Loader::child(f, "prefault_stack_kib"))
-    r.prefault_stack_bytes = static_cast<std::size_t>(parse_integer(ld, *v, 0, 65536)) * 1024;
+    r.prefault_stack_bytes = static_cast<std::size_t>(parse_integer(ld, *v, 0, 1024)) * 1024;  // thread stacks are >= 2 MiB
   return r;
 }
 
@@ -97,6 +97,21 @@ DaemonConfig build(const YAML::Node& root_node, const Loader& ld) {
     const std::string allowed = "within ±valve.full_scale_units = ±" + fmt(fs) + " (every command must be encodable)";
     if (lim) ld.fail(*lim, "beyond the valve's full scale", allowed);
     ld.fail_missing(ctl, "output_limits", allowed);
+  }
+  {
+    // Every command the loop can send must be encodable in the valve frame (nothing is clamped).
+    const auto vf = Loader::child(root, "valve");
+    const Field valve = vf ? *vf : root;
+    can_frame probe{};
+    if (can::encode_valve(c.loop.safe_spool_percent, c.loop.control_word_safe, c.loop.frames.valve, probe) != can::CodecStatus::Ok)
+      ld.fail(Loader::child(valve, "safe_percent").value_or(valve), "the safe command cannot be encoded in the valve frame",
+              "safe_percent within frames.valve.spool [min, max] and control_word_safe within the control word's width");
+    for (double u : {c.controller.limits.u_min, c.controller.limits.u_max}) {
+      if (can::encode_valve(runtime::spool_of(u, fs), c.loop.control_word_enable, c.loop.frames.valve, probe) != can::CodecStatus::Ok)
+        ld.fail(Loader::child(valve, "control_word_enable").value_or(valve),
+                "the command at the output limit " + fmt(u) + " cannot be encoded in the valve frame",
+                "control_word_enable within the control word's width, and frames.valve.spool covering ±100 %");
+    }
   }
   if (auto s = Loader::child(root, "safety")) {
     ld.expect_map(*s, {"encoder_timeout_ms", "recovery_cycles", "diagnostic_hold_ms"});

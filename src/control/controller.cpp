@@ -363,32 +363,19 @@ void Controller::hold(double u_applied) noexcept {
   y_m_.update(u_applied);
   y_1_.update(u_applied);
   e_history_.push(s.e);
+  // The U2 path keeps its step with e's history (one push, one comb step), so that after the hold
+  // the compensation is still in phase with the disturbance; its output is not applied.
+  double y_3 = 0.0, q = 0.0, u_2 = 0.0;
+  advance_u2(y_3, q, u_2);
+  s.y_3 = y_3;
   resume_pending_ = true;
 }
 
-const Controller::Signals& Controller::step(double r, double y) noexcept {
-  Signals& s = sig_;
-  if (!std::isfinite(r) || !std::isfinite(y)) [[unlikely]] {
-    // A non-finite input must not poison any state: hold the applied command, keep the models
-    // and e's history running on what the plant is getting, and report it.
-    s.input_rejected = true;
-    const double u_model = kind_ == ControllerKind::Pi ? s.u : s.u - s.u_m;
-    y_m_.update(u_model);
-    y_1_.update(u_model);
-    e_history_.push(s.e);
-    return s;
-  }
-  s.input_rejected = false;
-  s.r = r;
-  s.y = y;
-  s.y_m = y_m_.output();
-  s.y_1 = y_1_.output();
-  s.e = s.y_1 - y;
-  e_history_.push(s.e);
+void Controller::advance_u2(double& y_3, double& q, double& u_2) noexcept {
   // The U2 path: the active branch, and during a switch the shadow branch cross-faded in.
   Branch& a = branch_[active_];
   const bool proposed = kind_ == ControllerKind::Proposed || kind_ == ControllerKind::ProposedLag;
-  double y_3 = 0.0, q = 0.0, u_2 = 0.0;
+  y_3 = q = u_2 = 0.0;
   if (proposed && a.tuning.compensation) {
     y_3 = e_history_.read(a.tau_samples);
     q = a.q.step(kind_ == ControllerKind::ProposedLag ? e_history_.read(a.tau_u2_samples) : y_3);
@@ -421,6 +408,31 @@ const Controller::Signals& Controller::step(double r, double y) noexcept {
       }
     }
   }
+}
+
+const Controller::Signals& Controller::step(double r, double y) noexcept {
+  Signals& s = sig_;
+  if (!std::isfinite(r) || !std::isfinite(y)) [[unlikely]] {
+    // A non-finite input must not poison any state: hold the applied command, keep the models
+    // and e's history running on what the plant is getting, and report it.
+    s.input_rejected = true;
+    const double u_model = kind_ == ControllerKind::Pi ? s.u : s.u - s.u_m;
+    y_m_.update(u_model);
+    y_1_.update(u_model);
+    e_history_.push(s.e);
+    double y_3 = 0.0, q = 0.0, u_2 = 0.0;
+    advance_u2(y_3, q, u_2);  // the comb keeps its step with e's history; the held u stays
+    return s;
+  }
+  s.input_rejected = false;
+  s.r = r;
+  s.y = y;
+  s.y_m = y_m_.output();
+  s.y_1 = y_1_.output();
+  s.e = s.y_1 - y;
+  e_history_.push(s.e);
+  double y_3 = 0.0, q = 0.0, u_2 = 0.0;
+  advance_u2(y_3, q, u_2);
   s.y_3 = y_3;
 
   double v_c = 0.0;  // C's input

@@ -107,7 +107,8 @@ class Controller {
   void reset() noexcept;
   /// One sample in which y is unavailable and the plant is getting `u_applied` from outside (the
   /// daemon's safe valve command while the encoder is stale): the models run on u_applied, e's
-  /// history repeats its last value, C and M do not integrate, and Signals::u = u_applied. The
+  /// history repeats its last value, the U2 path keeps stepping on that history (so the comb stays
+  /// in phase; its output is not applied), C and M do not integrate, and Signals::u = u_applied. The
   /// next step() resumes bumplessly: C's integrator is moved so that the first u equals
   /// u_applied, and the rate limit starts from it. RT-safe: wait-free.
   void hold(double u_applied) noexcept;
@@ -170,6 +171,9 @@ class Controller {
   enum class Phase { Steady, Filling, Preroll, Fading };
 
   void configure(Branch& b, const Tuning& t) noexcept;
+  /// One sample of the U2 path(s) after e was pushed: y_3, q, u_2 of the active branch, cross-faded
+  /// with the shadow during a switch (which this advances). RT-safe: wait-free.
+  void advance_u2(double& y_3, double& q, double& u_2) noexcept;
   bool fill_shadow() noexcept;
 
   Design design_;

@@ -35,7 +35,17 @@ const char* to_string(EventCode c) noexcept {
 
 namespace {
 
-constexpr bool safe_state_fault(Fault f) { return f == Fault::EncoderStale || f == Fault::Exception; }
+}  // namespace
+
+double spool_of(double u, double full_scale_units) noexcept {
+  const double spool = 100.0 * u / full_scale_units;
+  // u = ±full scale can come out as 100.00000000000001 %: that is rounding, not a command beyond
+  // the valve's range (the config refuses limits beyond the full scale), so it is ±100 % exactly.
+  if (std::abs(spool) > 100.0 && std::abs(spool) <= 100.0 * (1.0 + 1e-12)) return spool > 0.0 ? 100.0 : -100.0;
+  return spool;
+}
+
+namespace {
 
 void check_settings(const LoopSettings& s, const control::Design& d) {
   using namespace std::chrono;
@@ -53,6 +63,17 @@ void check_settings(const LoopSettings& s, const control::Design& d) {
     throw std::invalid_argument("controller output limits [" + std::to_string(d.limits.u_min) + ", " +
                                 std::to_string(d.limits.u_max) + "] exceed the valve's full scale ±" + std::to_string(fs) +
                                 ": every command must be encodable, nothing is clamped silently");
+  can_frame probe{};
+  if (can::encode_valve(s.safe_spool_percent, s.control_word_safe, s.frames.valve, probe) != can::CodecStatus::Ok)
+    throw std::invalid_argument("the safe valve command (spool " + std::to_string(s.safe_spool_percent) +
+                                " %, control word " + std::to_string(s.control_word_safe) +
+                                ") cannot be encoded in the valve frame");
+  for (double u : {d.limits.u_min, d.limits.u_max, 0.0}) {
+    if (!std::isfinite(u)) continue;
+    if (can::encode_valve(spool_of(u, fs), s.control_word_enable, s.frames.valve, probe) != can::CodecStatus::Ok)
+      throw std::invalid_argument("the valve command for u = " + std::to_string(u) + " (control word " +
+                                  std::to_string(s.control_word_enable) + ") cannot be encoded in the valve frame");
+  }
   if (s.encoder_timeout < s.period) throw std::invalid_argument("encoder timeout shorter than one period");
   if (s.recovery_cycles < 1) throw std::invalid_argument("recovery_cycles must be >= 1");
   if (s.max_rx_per_cycle < 1) throw std::invalid_argument("max_rx_per_cycle must be >= 1");
@@ -81,6 +102,7 @@ ControlLoop::ControlLoop(const LoopSettings& settings, const control::Design& de
       telemetry_(telemetry),
       tunings_(tunings) {
   settings_.reference.shrink_to_fit();
+  (void)can::encode_valve(settings_.safe_spool_percent, settings_.control_word_safe, settings_.frames.valve, safe_frame_);
   r_ = 0.0;
 }
 
@@ -177,8 +199,11 @@ void ControlLoop::update_diagnostics() noexcept {
 void ControlLoop::send_valve(double spool_percent, std::uint16_t control_word) noexcept {
   can_frame frame{};
   if (can::encode_valve(spool_percent, control_word, settings_.frames.valve, frame) != can::CodecStatus::Ok) {
-    // Cannot happen for a command within the checked limits; never send an unencodable one.
-    (void)can::encode_valve(settings_.safe_spool_percent, settings_.control_word_safe, settings_.frames.valve, frame);
+    // Not expected (the construction checked the limits' commands); if it happens anyway, the valve
+    // gets the safe frame encoded at construction and the loop latches its safe state.
+    ++stats_.encode_failures;
+    raise(Fault::Exception);
+    frame = safe_frame_;
   }
   send_counted(frame, stats_.valve_sent, 0);
 }
@@ -195,8 +220,10 @@ void ControlLoop::send_counted(const can_frame& frame, std::uint64_t& sent, std:
   emit(EventCode::TxFault, static_cast<std::uint32_t>(st), which);
 }
 
-void ControlLoop::send_safe_command() noexcept {
-  send_valve(settings_.safe_spool_percent, settings_.control_word_safe);
+bool ControlLoop::send_safe_command() noexcept {
+  const std::uint64_t before = stats_.valve_sent;
+  send_counted(safe_frame_, stats_.valve_sent, 0);
+  return stats_.valve_sent != before;
 }
 
 void ControlLoop::run_cycle(std::chrono::nanoseconds t, std::chrono::nanoseconds wake_latency) noexcept {
@@ -210,7 +237,7 @@ void ControlLoop::run_cycle(std::chrono::nanoseconds t, std::chrono::nanoseconds
 
   // 1. A published tuning, when no switch is running (take() only then: the pointer it returns
   //    stays valid until the next take()).
-  if (!controller_.transition_active()) {
+  if (!controller_.transition_active() && !safe_) {
     if (const TuningRequest* req = tunings_.take()) {
       if (controller_.request_tuning(req->tuning, req->fade_s)) {
         ++stats_.tunings_started;
@@ -258,13 +285,13 @@ void ControlLoop::run_cycle(std::chrono::nanoseconds t, std::chrono::nanoseconds
   if (safe_) {
     u = settings_.safe_spool_percent / 100.0 * fs;
     controller_.hold(u);
-    send_valve(settings_.safe_spool_percent, settings_.control_word_safe);
+    send_counted(safe_frame_, stats_.valve_sent, 0);
     ++stats_.safe_cycles;
     flags |= kCycleSafe;
   } else {
     const control::Controller::Signals& s = controller_.step(r, y_);
     u = s.u;
-    send_valve(100.0 * u / fs, settings_.control_word_enable);
+    send_valve(spool_of(u, fs), settings_.control_word_enable);
     flags |= kCycleControlled | (s.saturated ? kCycleSaturated : 0);
   }
   if (controller_.transition_active()) flags |= kCycleSwitching;
@@ -281,7 +308,7 @@ void ControlLoop::run_cycle(std::chrono::nanoseconds t, std::chrono::nanoseconds
   rec.r = r;
   rec.y = y_;
   rec.u = u;
-  rec.spool_percent = 100.0 * u / fs;
+  rec.spool_percent = spool_of(u, fs);
   rec.e = s.e;
   rec.y_3 = s.y_3;
   rec.u_2 = s.u_2;
@@ -298,6 +325,7 @@ void ControlLoop::run_cycle(std::chrono::nanoseconds t, std::chrono::nanoseconds
 }
 
 void ControlLoop::run(const std::atomic<bool>& stop, std::uint64_t max_cycles) noexcept {
+  constexpr int kSafeRetries = 100;
   try {
     CycleClock clock(settings_.period);
     clock.start();
@@ -332,12 +360,19 @@ void ControlLoop::run(const std::atomic<bool>& stop, std::uint64_t max_cycles) n
       stats_.steady_minor_faults = end.minor - steady_start.minor;
       stats_.steady_major_faults = end.major - steady_start.major;
     }
-    send_safe_command();
-    emit(EventCode::LoopStopped, static_cast<std::uint32_t>(stats_.cycles));
+    // The safe command, retried on the grid while the bus refuses it (a full queue, a link down),
+    // for at most kSafeRetries cycles.
+    stats_.safe_sent_at_stop = send_safe_command();
+    for (int i = 0; i < kSafeRetries && !stats_.safe_sent_at_stop; ++i) {
+      (void)clock.wait_next();
+      bus_.begin_cycle();
+      stats_.safe_sent_at_stop = send_safe_command();
+    }
+    emit(EventCode::LoopStopped, static_cast<std::uint32_t>(stats_.cycles), stats_.safe_sent_at_stop ? 1 : 0);
   } catch (...) {
     raise(Fault::Exception);
     safe_ = true;
-    send_safe_command();
+    stats_.safe_sent_at_stop = send_safe_command();
   }
 }
 

@@ -96,12 +96,19 @@ struct LoopStats {
   std::uint64_t tunings_started = 0;     ///< bumpless switches started
   std::uint64_t events_dropped = 0;      ///< events that did not fit the ring
   std::uint64_t records_dropped = 0;     ///< cycle records that did not fit the ring
+  std::uint64_t encode_failures = 0;     ///< valve commands that could not be encoded (safe frame sent)
+  bool safe_sent_at_stop = false;        ///< run(): the bus took the safe command after the last cycle
   std::array<std::uint64_t, kFaultCount> fault_raised{};  ///< times each fault was raised
   long steady_minor_faults = -1;         ///< minor page faults after steady_after (-1: not reached)
   long steady_major_faults = -1;         ///< major page faults after steady_after
   LatencyHistogram wake_latency;         ///< wake-up minus deadline
   LatencyHistogram exec_time;            ///< wake-up to end of work
 };
+
+/// Spool set-point in % for u in controller units: 100 u / full scale, with a float rounding at
+/// exactly ±full scale mapped to ±100 % (the config refuses limits beyond the full scale).
+/// RT-safe: wait-free.
+double spool_of(double u, double full_scale_units) noexcept;
 
 class ControlLoop {
  public:
@@ -121,8 +128,9 @@ class ControlLoop {
   /// sends the safe command and returns. RT-safe after start (clock_nanosleep is the only wait).
   void run(const std::atomic<bool>& stop, std::uint64_t max_cycles = 0) noexcept;
 
-  /// Sends the safe valve command once (shutdown, firewall). RT-safe: wait-free.
-  void send_safe_command() noexcept;
+  /// Sends the safe valve command once (shutdown, firewall); false if the bus refused it.
+  /// RT-safe: wait-free.
+  bool send_safe_command() noexcept;
 
   /// Counters (the RT thread, or any thread after run() returned).
   const LoopStats& stats() const noexcept { return stats_; }
@@ -172,6 +180,7 @@ class ControlLoop {
   std::array<std::int64_t, kFaultCount> last_seen_ns_{};
   std::uint64_t reopens_seen_ = 0;
   std::int32_t last_exec_ns_ = 0;  ///< run(): work time of the previous cycle, for its record
+  can_frame safe_frame_{};          ///< the safe valve command, encoded (and checked) at construction
 };
 
 }  // namespace pdr::runtime

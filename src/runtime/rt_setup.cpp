@@ -6,6 +6,7 @@
 #include <sys/resource.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cerrno>
 #include <cstring>
 #include <string>
@@ -75,7 +76,15 @@ RtReport apply_rt_settings(const RtSettings& s) {
   } else {
     fail_or_warn(s, r, "SCHED_FIFO priority " + std::to_string(s.priority) + " (raise LimitRTPRIO / ulimit -r)", err);
   }
-  prefault_stack(s.prefault_stack_bytes);
+  // Never touch more than the thread's stack holds (less a margin for the frames above us).
+  std::size_t bytes = s.prefault_stack_bytes;
+  pthread_attr_t attr;
+  if (pthread_getattr_np(pthread_self(), &attr) == 0) {
+    std::size_t size = 0;
+    if (pthread_attr_getstacksize(&attr, &size) == 0 && size > 128 * 1024) bytes = std::min(bytes, size - 128 * 1024);
+    pthread_attr_destroy(&attr);
+  }
+  prefault_stack(bytes);
   return r;
 }
 

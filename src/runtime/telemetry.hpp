@@ -54,7 +54,7 @@ enum class EventCode : std::uint16_t {
   TuningRefused,      ///< a switch was still running; the request waits
   BusReopened,        ///< a fresh socket was adopted; a = reopens so far
   ExecOverBudget,     ///< a = exec time µs (over the period)
-  LoopStopped,        ///< a = cycles run
+  LoopStopped,        ///< a = cycles run, b = 1 if the safe command was sent
 };
 /// Name of an event code. RT-safe: wait-free.
 const char* to_string(EventCode c) noexcept;

@@ -121,6 +121,23 @@ TEST(DaemonConfigTest, ErrorsNameKeyValueAllowedRangeAndLine) {
   }
 }
 
+TEST(DaemonConfigTest, EveryCommandTheLoopCanSendMustBeEncodable) {
+  {
+    const ConfigError e = error_of(kMinimal + "valve: {safe_percent: 60}\nframes: {valve: {spool: {min: -50, max: 50}}}\n");
+    EXPECT_EQ(e.key(), "valve.safe_percent");
+  }
+  {
+    const ConfigError e = error_of(kMinimal + "valve: {control_word_enable: 0x100}\n"
+                                              "frames: {valve: {dlc: 3, control_word: {length_bytes: 1}, spool: {byte_offset: 1}}}\n");
+    EXPECT_EQ(e.key(), "valve.control_word_enable");
+  }
+  // u = ±full scale is ±100 % even where 100 u / full scale rounds above 100.
+  const DaemonConfig c = parse_daemon_config(kMinimal, "t.yaml", {"valve.full_scale_units=5.27", "controller.output_limits=[-5.27, 5.27]"});
+  EXPECT_EQ(runtime::spool_of(5.27, 5.27), 100.0);
+  EXPECT_EQ(runtime::spool_of(-5.27, 5.27), -100.0);
+  EXPECT_EQ(c.loop.valve_full_scale_units, 5.27);
+}
+
 TEST(DaemonConfigTest, RawFieldsTakeTheRangeOfTheirWidth) {
   // A 1-byte control word and a 2-byte position are valid layouts; their range is the field's.
   const DaemonConfig c = parse_daemon_config(

@@ -500,6 +500,41 @@ TEST(ControllerTest, HoldThenResumeIsBumplessAndReturnsToTheSetPoint) {
   }
 }
 
+TEST(ControllerTest, CompensationStaysInPhaseThroughAHold) {
+  // A 2.0 s hold (not a multiple of the 4.35 s period) in the middle of a gear disturbance: the comb
+  // keeps stepping on e's history, so after the resume the compensation is in phase and the ripple
+  // is close to an undisturbed twin's, not shifted by 2 s (which costs more than the hold itself).
+  const Design d = example_c(ControllerKind::Proposed);
+  Controller held(d), twin(d), astrom(example_c(ControllerKind::Astrom));
+  const auto plant = [&] { return PlantModel(PlantModel::zoh(d.model.rational(), d.model.dead_time_s, d.ts_s)); };
+  PlantModel ph = plant(), pt = plant(), pa = plant();
+  const auto dist = [](int k) { return 0.5 * std::sin(2.0 * kPi * 0.23 * k * kTs) + 0.25 * std::sin(2.0 * kPi * 0.46 * k * kTs); };
+  double ms_held = 0.0, ms_twin = 0.0, ms_astrom = 0.0;
+  for (int k = 0; k < 90000; ++k) {
+    const double dk = dist(k);
+    if (k >= 40000 && k < 42000) {
+      // Holding the last command keeps the plant near its set-point: what differs after the
+      // resume is the compensation's phase, not a recovery from a stop.
+      const double u_last = held.signals().u;
+      held.hold(u_last);
+      ph.update(u_last + dk);
+    } else {
+      ph.update(held.step(0.8, ph.output()).u + dk);
+    }
+    pt.update(twin.step(0.8, pt.output()).u + dk);
+    pa.update(astrom.step(0.8, pa.output()).u + dk);
+    if (k >= 47000 && k < 62000) {  // 5 to 20 s after the resume
+      ms_held += std::pow(0.8 - ph.output(), 2);
+      ms_twin += std::pow(0.8 - pt.output(), 2);
+      ms_astrom += std::pow(0.8 - pa.output(), 2);
+    }
+  }
+  EXPECT_LT(ms_twin, 0.2 * ms_astrom) << "the test needs a compensation that works";
+  // The held e (2 s of a constant) still passes through e^{-τs} once; a comb left 2 s behind (the
+  // behaviour before hold() stepped it) gives 3.5x the twin here, in phase 2.2x.
+  EXPECT_LT(ms_held, 2.5 * ms_twin) << "held " << ms_held << " twin " << ms_twin << " astrom " << ms_astrom;
+}
+
 TEST(ControllerTest, RequestTuningIsRefusedWhileASwitchRuns) {
   Controller c(example_c(ControllerKind::Proposed));
   const Controller::Tuning t = c.tuning();

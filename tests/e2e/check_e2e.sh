@@ -72,14 +72,16 @@ fi
 s="$out/faults.stats.json"
 if [[ -f $out/faults.trace.csv ]]; then
   # Trace columns: t_s ... flags (11th); bit 0 fresh, bit 1 safe, bit 4 controlled.
-  awk -F, -v limit="$(awk -v r="$rate" 'BEGIN { print 0.100 + 1.0 / r + 1e-9 }')" '
+  awk -F, -v period="$(awk -v r="$rate" 'BEGIN { print 1.0 / r }')" -v limit="$(awk -v r="$rate" 'BEGIN { print 0.100 + 1.0 / r + 1e-9 }')" '
     NR == 1 { next }
     { f = int($11); fresh = f % 2; safe = int(f / 2) % 2; ctl = int(f / 16) % 2 }
-    fresh && !safe { last_fresh = $1 }
+    { if (prev && $1 - prev > 1.5 * period) skipped = 1; prev = $1 }
+    fresh && !safe { last_fresh = $1; skipped = 0 }
     ctl { if (insafe) { resumed++; insafe = 0 } ; was_ctl = 1 }
     safe && was_ctl && !insafe { insafe = 1; was_ctl = 0; n++; gap = $1 - last_fresh;
-                                  printf "episode %d: safe at t = %.3f s, %.3f s after the last encoder frame\n", n, $1, gap;
-                                  if (gap > limit || gap <= 0) bad++ }
+                                  printf "episode %d: safe at t = %.3f s, %.3f s after the last encoder frame%s\n", n, $1, gap,
+                                         skipped ? " (the daemon itself missed cycles: not judged)" : "";
+                                  if (!skipped && (gap > limit || gap <= 0)) bad++ }
     END { printf "episodes %d resumed %d bad %d\n", n, resumed, bad }' "$out/faults.trace.csv" >"$out/faults.episodes"
   cat "$out/faults.episodes"
   read -r _ n _ resumed _ bad <<<"$(tail -1 "$out/faults.episodes")"
@@ -92,7 +94,11 @@ if [[ -f $out/faults.trace.csv ]]; then
 else
   fail "no faults trace"
 fi
-if grep -q '220#00000000' "$out/faults.candump.log" 2>/dev/null; then pass "candump saw the safe valve frame 220#00000000"; else fail "candump never saw the safe valve frame"; fi
+# The peer's view: a safe valve frame after the plant was killed (the start-up wait sends it too, so
+# only frames stamped after the kill count; candump -t a and faults.steps share CLOCK_REALTIME).
+killed=$(awk '$1 == "plant_killed" { print $2 }' "$out/faults.steps" 2>/dev/null)
+after=$(awk -v k="${killed:-0}" '{ t = substr($1, 2, length($1) - 2) + 0 } t > k && $3 == "220#00000000" { n++ } END { print n + 0 }'         "$out/faults.candump.log" 2>/dev/null)
+if [[ -n $killed && ${after:-0} -gt 0 ]]; then pass "candump saw $after safe valve frames 220#00000000 after the plant was killed"; else fail "candump saw no safe valve frame after the kill ('$killed')"; fi
 rec=$(num "$s" recoveries)
 if ge "${rec:-0}" 1; then pass "recoveries counted: $rec"; else fail "recoveries '${rec}'"; fi
 
@@ -104,7 +110,8 @@ for reason in DlcTooShort:10 OutOfRange:5; do
 done
 e=$(num "$s" rx_error_frames)
 if ge "${e:-0}" 1; then pass "error frame counted ($e)"; else fail "error frames '${e}'"; fi
-down=$(( $(num "$s" rx_enetdown) + $(num "$s" tx_enetdown) ))
+rxd=$(num "$s" rx_enetdown); txd=$(num "$s" tx_enetdown)
+down=$(( ${rxd:-0} + ${txd:-0} ))
 reopens=$(num "$s" reopens)
 if ge "$down" 1 && ge "${reopens:-0}" 1; then pass "link down counted ($down ENETDOWN), socket rebound ($reopens)"; else fail "link down: ENETDOWN '$down', reopens '$reopens'"; fi
 

@@ -1,8 +1,11 @@
-// The RT rule "no lock, no blocking call in the cycle" (STYLE §4.3) checked by the kernel: the loop
-// thread runs under a seccomp filter that lets through only the syscalls a cycle may make —
+// The RT rule "no blocking call in the cycle" (STYLE §4.3) checked by the kernel: the loop thread
+// runs under a seccomp filter that lets through only the syscalls a cycle may make —
 // clock_nanosleep (the one intended wait), recvmsg/sendto (the UDP transport's non-blocking I/O),
-// getrusage (page-fault counters) — and traps every other one (futex for a contended lock, poll,
-// read of a file, mmap for an allocation, write to a log, …) into a SIGSYS handler that records it.
+// getrusage (page-fault counters) — and traps every other one (futex of a contended lock, poll,
+// read of a file, write to a log, brk/mmap of an allocation that needs fresh memory, …) into a
+// SIGSYS handler that records it. What seccomp cannot see — an uncontended lock, a malloc served
+// from the arena — is covered by the allocation counter (around the whole run() here, and around
+// run_cycle() in control_loop_test) and by the code having no lock at all.
 // Real sockets: UdpBus on loopback, with the plant answering SYNC from another thread.
 #include <linux/audit.h>
 #include <linux/filter.h>
@@ -26,6 +29,7 @@
 #include "control/plant_model.hpp"
 #include "control/transfer_function.hpp"
 #include "runtime/control_loop.hpp"
+#include "support/alloc_counter.hpp"
 
 namespace pdr::runtime {
 namespace {
@@ -104,10 +108,13 @@ TEST(ControlLoopSyscallsTest, ACycleMakesOnlyNonBlockingIoAndTheAbsoluteSleep) {
 
   // The plant: answers each SYNC with the encoder PDO of a FOPDT driven by the valve command.
   std::atomic<bool> stop_plant{false};
+  std::atomic<double> last_spool{-1.0};
+  std::atomic<unsigned> last_word{0xFFFF};
   std::thread plant([&] {
     control::PlantModel p(control::PlantModel::zoh(control::TransferFunction({0.3103}, {0.8681, 1.0}), 0.8342, 1e-3));
     double u = 0.0;
     const can::FrameLayout layout;
+    last_spool = -1.0;
     while (!stop_plant.load()) {
       can_frame f{};
       can::RxInfo info{};
@@ -118,6 +125,8 @@ TEST(ControlLoopSyscallsTest, ACycleMakesOnlyNonBlockingIoAndTheAbsoluteSleep) {
       const can::ValveCommand v = can::decode_valve(f, layout.valve);
       if (v.status == can::CodecStatus::Ok) {
         u = v.spool_percent / 10.0;
+        last_spool = v.spool_percent;
+        last_word = v.control_word;
       } else if (can::is_sync(f, layout.sync)) {
         p.update(u);
         can_frame enc{};
@@ -127,15 +136,21 @@ TEST(ControlLoopSyscallsTest, ACycleMakesOnlyNonBlockingIoAndTheAbsoluteSleep) {
   });
 
   bool filtered = false;
+  std::size_t rt_allocations = 1;
   std::atomic<bool> stop{false};
   std::thread rt([&] {
     filtered = install_filter();
     if (!filtered) return;
     g_recording = true;
-    loop.run(stop, 1500);  // 1.5 s: start, waiting for the encoder, control, stop, safe command
+    {
+      test::AllocationCounter count;
+      loop.run(stop, 1500);  // 1.5 s: start, waiting for the encoder, control, stop, safe command
+      rt_allocations = count.allocations() + count.deallocations();
+    }
     g_recording = false;
   });
   rt.join();
+  std::this_thread::sleep_for(50ms);  // the plant reads what is left on its socket
   stop_plant = true;
   plant.join();
   ASSERT_TRUE(filtered) << "seccomp filter could not be installed";
@@ -147,7 +162,12 @@ TEST(ControlLoopSyscallsTest, ACycleMakesOnlyNonBlockingIoAndTheAbsoluteSleep) {
   // The run was real: it controlled, and the loop ran its cycles over the sockets.
   EXPECT_EQ(loop.stats().cycles, 1500u);
   EXPECT_GT(loop.stats().encoder_frames, 1000u);
-  EXPECT_FALSE(loop.in_safe_state());
+  EXPECT_FALSE(loop.in_safe_state()) << "it was controlling when told to stop";
+  EXPECT_EQ(rt_allocations, 0u) << "allocations on the RT thread during run()";
+  // A controlling loop that stops leaves the valve with the safe command.
+  EXPECT_TRUE(loop.stats().safe_sent_at_stop);
+  EXPECT_EQ(last_spool.load(), 0.0);
+  EXPECT_EQ(last_word.load(), 0u);
 }
 
 }  // namespace
