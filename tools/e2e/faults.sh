@@ -6,7 +6,8 @@
 #   t = 20 s  pdr-plant killed (SIGKILL): pdrd must go to the safe command within its timeout
 #   t = 23 s  pdr-plant restarted: pdrd must recover
 #   t = 32 s  pdrd stopped by SIGTERM
-# candump logs the whole run; each step's time is written to OUT.steps (CLOCK_REALTIME, s).
+# candump logs the whole run (restarted after the link test); each step's time is written to
+# OUT.steps (CLOCK_REALTIME, s).
 set -u
 build=$1 iface=$2 rate=$3 prefix=$4
 root=$(cd "$(dirname "$0")/../.." && pwd)
@@ -18,7 +19,9 @@ start_plant() {
     --set bus.interface="$iface" --set timing=sync --set sync_period_us="$period_us" >>"$prefix.plant.log" 2>&1 &
   plant=$!
 }
-candump -t a -L "$iface" >"$prefix.candump.log" 2>/dev/null &
+# candump exits when the link goes down: keep restarting it (3 s pieces) until the end.
+: >"$prefix.candump.log"
+( while [[ ! -e $prefix.done ]]; do timeout 3 candump -t a -L "$iface" >>"$prefix.candump.log" 2>/dev/null; sleep 0.1; done ) &
 dump=$!
 start_plant
 sleep 0.3
@@ -54,6 +57,7 @@ stamp stop
 kill -TERM "$pdrd"
 wait "$pdrd"
 rc=$?
-kill "$plant" "$dump" 2>/dev/null
+touch "$prefix.done"
+kill "$plant" 2>/dev/null
 wait 2>/dev/null
 exit $rc
