@@ -215,8 +215,15 @@ void ControlLoop::send_counted(const can_frame& frame, std::uint64_t& sent, std:
     return;
   }
   ++stats_.tx_faults;
-  raise(st == can::TxStatus::QueueFull ? Fault::TxOverflow : Fault::LinkDown);
-  if (st != can::TxStatus::QueueFull) frame_since_link_fault_ = false;
+  switch (st) {
+    case can::TxStatus::QueueFull: raise(Fault::TxOverflow); break;
+    // The bus refused a frame our own codec built: a defect, so the valve goes to its safe state.
+    case can::TxStatus::InvalidFrame: raise(Fault::Exception); break;
+    default:  // LinkDown, NoDevice, IoError: the link; cleared once frames flow again
+      raise(Fault::LinkDown);
+      frame_since_link_fault_ = false;
+      break;
+  }
   emit(EventCode::TxFault, static_cast<std::uint32_t>(st), which);
 }
 
