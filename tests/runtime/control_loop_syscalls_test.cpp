@@ -30,6 +30,7 @@
 #include "control/transfer_function.hpp"
 #include "runtime/control_loop.hpp"
 #include "support/alloc_counter.hpp"
+#include "support/manipulator.hpp"
 
 namespace pdr::runtime {
 namespace {
@@ -74,17 +75,6 @@ bool install_filter() {
 #endif
 }
 
-control::Design manipulator() {
-  control::Design d;
-  d.kind = control::ControllerKind::Proposed;
-  d.ts_s = 1e-3;
-  d.model = {control::ModelSpec::Kind::Fopdt, 0.3103, 0.8681, 0.8342};
-  d.lambda_s = 0.5;
-  d.tau_s = 1.0 / 0.23 - 0.8342;
-  d.lowpass_time_constant_s = 0.2;
-  d.limits = {-10.0, 10.0};
-  return d;
-}
 
 TEST(ControlLoopSyscallsTest, ACycleMakesOnlyNonBlockingIoAndTheAbsoluteSleep) {
   struct sigaction sa{};
@@ -104,7 +94,7 @@ TEST(ControlLoopSyscallsTest, ACycleMakesOnlyNonBlockingIoAndTheAbsoluteSleep) {
   s.steady_after = 100ms;
   Telemetry telemetry(1 << 12, 1 << 10);
   ParamMailbox<TuningRequest> tunings;
-  ControlLoop loop(s, manipulator(), loop_bus, telemetry, tunings);
+  ControlLoop loop(s, test::manipulator_design(control::ControllerKind::Proposed), loop_bus, telemetry, tunings);
 
   // The plant: answers each SYNC with the encoder PDO of a FOPDT driven by the valve command.
   std::atomic<bool> stop_plant{false};

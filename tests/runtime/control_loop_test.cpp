@@ -16,6 +16,7 @@
 #include "can/valve_codec.hpp"
 #include "control/plant_model.hpp"
 #include "support/alloc_counter.hpp"
+#include "support/manipulator.hpp"
 
 namespace pdr::runtime {
 namespace {
@@ -23,19 +24,6 @@ namespace {
 using namespace std::chrono_literals;
 constexpr double kTs = 1e-3;
 
-// Example (c), the manipulator: 0.3103 e^{-0.8342 s}/(0.8681 s + 1), λ = 0.5, β = 1, φ = 0.5.
-control::Design manipulator(control::ControllerKind kind) {
-  control::Design d;
-  d.kind = kind;
-  d.ts_s = kTs;
-  d.model = {control::ModelSpec::Kind::Fopdt, 0.3103, 0.8681, 0.8342};
-  d.lambda_s = 0.5;
-  d.tau_s = 1.0 / 0.23 - 0.8342;
-  d.lowpass_time_constant_s = 0.2;
-  d.limits.u_min = -10.0;
-  d.limits.u_max = 10.0;
-  return d;
-}
 
 LoopSettings settings() {
   LoopSettings s;
@@ -52,7 +40,7 @@ LoopSettings settings() {
 // The loop, its bus and an emulated plant answering each SYNC with the encoder PDO.
 struct Rig {
   explicit Rig(control::ControllerKind kind = control::ControllerKind::Astrom, LoopSettings s = settings())
-      : design(manipulator(kind)),
+      : design(test::manipulator_design(kind)),
         bus(can::FakeBus::Config{.rx_capacity = 512, .tx_capacity = 2048, .cycle_period = 1ms}),
         telemetry(1 << 16, 1 << 12),
         tunings(),
@@ -318,7 +306,7 @@ TEST(ControlLoopTest, RefusesSettingsItCannotHonour) {
   can::FakeBus bus;
   Telemetry t(8, 8);
   ParamMailbox<TuningRequest> mb;
-  auto design = manipulator(control::ControllerKind::Astrom);
+  auto design = test::manipulator_design(control::ControllerKind::Astrom);
   auto s = settings();
   s.valve_full_scale_units = 5.0;  // limits ±10 would need 200 % spool
   try {
