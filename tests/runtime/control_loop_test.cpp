@@ -24,7 +24,6 @@ namespace {
 using namespace std::chrono_literals;
 constexpr double kTs = 1e-3;
 
-
 LoopSettings settings() {
   LoopSettings s;
   s.period = 1ms;
