@@ -267,7 +267,7 @@ void ControlLoop::run_cycle(std::chrono::nanoseconds t, std::chrono::nanoseconds
   } else {
     fresh_run_ = 0;
   }
-  if (!faults_.is_raised(Fault::EncoderStale) && now_ns_ - last_fresh_ns_ > timeout) {
+  if (!faults_.is_raised(Fault::EncoderStale) && now_ns_ - last_fresh_ns_ >= timeout) {
     ++stats_.stale_events;
     raise(Fault::EncoderStale);
   }

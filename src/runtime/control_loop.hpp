@@ -11,7 +11,8 @@
 ///   2. receive() up to max_rx_per_cycle frames: the encoder PDO is decoded (the newest valid one
 ///      wins), anything rejected is counted and reported; error frames, kernel drops and link faults
 ///      are counted and raise their (diagnostic) faults.
-///   3. safety: no valid encoder frame for encoder_timeout → EncoderStale latches, the valve gets
+///   3. safety: no valid encoder frame for encoder_timeout (reached in this cycle: the safe command
+///      goes out at the timeout, not a cycle later) → EncoderStale latches, the valve gets
 ///      the safe command (safe spool set-point, safe control word) and the controller holds on it;
 ///      the fault clears after recovery_cycles consecutive fresh frames and control resumes
 ///      bumplessly (Controller::hold / step). Until the first recovery_cycles fresh frames after

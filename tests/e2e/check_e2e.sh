@@ -6,8 +6,8 @@
 #   2. proposed reduces the steady ripple against astrom by at least half the factor pdr-sim
 #      predicts for the same scenario and rate;
 #   3. with tau_s: auto the retuner finds f0 = 0.23 Hz (within 1 %) and switches the compensation on;
-#   4. killing pdr-plant gives the safe valve command within safety.encoder_timeout_ms (counted in
-#      the daemon's own cycles), and restarting it recovers;
+#   4. killing pdr-plant gives the safe valve command within safety.encoder_timeout_ms of the last
+#      valid encoder frame (counted in the daemon's own cycles), and restarting it recovers;
 #   5. garbage frames, an error frame and ip link down/up are survived and counted in the statistics;
 #   6. candump (an independent peer) sees 0x080, 0x190 and 0x220 at the configured rate (one loop
 #      running alone, so that an emulated guest keeps up).
@@ -72,7 +72,10 @@ fi
 s="$out/faults.stats.json"
 if [[ -f $out/faults.trace.csv ]]; then
   # Trace columns: t_s ... flags (11th); bit 0 fresh, bit 1 safe, bit 4 controlled.
-  awk -F, -v period="$(awk -v r="$rate" 'BEGIN { print 1.0 / r }')" -v limit="$(awk -v r="$rate" 'BEGIN { print 0.100 + 1.0 / r + 1e-9 }')" '
+  # The loop trips in the cycle in which the silence reaches the timeout: the gap from the last
+  # valid frame to the first safe command is at most 0.100 s (1e-6 for floating point).
+  awk -F, -v rate="$rate" '
+    BEGIN { period = 1.0 / rate; limit = 0.100 + 1e-6 }
     NR == 1 { next }
     { f = int($11); fresh = f % 2; safe = int(f / 2) % 2; ctl = int(f / 16) % 2 }
     { if (prev && $1 - prev > 1.5 * period) skipped = 1; prev = $1 }
@@ -86,7 +89,7 @@ if [[ -f $out/faults.trace.csv ]]; then
   cat "$out/faults.episodes"
   read -r _ n _ resumed _ bad <<<"$(tail -1 "$out/faults.episodes")"
   if [[ $n -ge 2 && $bad -eq 0 ]]; then
-    pass "encoder lost $n times (link down, plant killed): safe command within 0.100 s + one cycle each time"
+    pass "encoder lost $n times (link down, plant killed): safe command within the 0.100 s timeout each time"
   else
     fail "encoder losses: $n episodes (>= 2 expected), $bad outside the timeout"
   fi

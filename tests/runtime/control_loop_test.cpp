@@ -158,8 +158,9 @@ TEST(ControlLoopTest, StaleEncoderGivesTheSafeCommandWithinTheTimeoutAndRecovers
     rig.cycle(false);
     if (safe_at < 0 && rig.spool == 0.0 && rig.control_word == 0x0000) safe_at = i;
   }
-  // t - t_last_fresh > 50 ms first holds 51 cycles after the last fresh one.
-  EXPECT_EQ(safe_at, 51);
+  // t - t_last_fresh >= 50 ms first holds 50 cycles after the last fresh one: the safe command goes
+  // out exactly at the timeout, never after it.
+  EXPECT_EQ(safe_at, 50);
   EXPECT_TRUE(rig.loop->faults().is_raised(Fault::EncoderStale));
   EXPECT_EQ(count_events(rig.telemetry, EventCode::FaultRaised, Fault::EncoderStale), 1u);
   EXPECT_EQ(rig.loop->stats().stale_events, 1u);
