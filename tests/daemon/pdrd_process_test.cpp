@@ -32,6 +32,7 @@
 #include "can/valve_codec.hpp"
 #include "control/plant_model.hpp"
 #include "control/transfer_function.hpp"
+#include "support/child_process.hpp"
 #include "support/notify_listener.hpp"
 
 namespace {
@@ -53,51 +54,14 @@ std::string slurp(const std::string& path) {
   return s.str();
 }
 
-// A child process with its stdout+stderr in a file.
-struct Process {
-  pid_t pid = -1;
-  std::string log;
-  Process(const std::vector<std::string>& argv, const std::vector<std::string>& env, const std::string& log_path,
+using pdr::test::free_udp_port;
+
+// pdrd as a child process: the exit status, or -1 after the timeout (then it is killed).
+struct Process : pdr::test::ChildProcess {
+  Process(const std::vector<std::string>& argv, const std::vector<std::string>& env,
           std::function<void()> in_child = {})
-      : log(log_path) {
-    pid = fork();
-    if (pid == 0) {
-      const int fd = open(log_path.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
-      dup2(fd, 1);
-      dup2(fd, 2);
-      for (const std::string& e : env) putenv(const_cast<char*>(e.c_str()));
-      if (in_child) in_child();
-      std::vector<char*> args;
-      for (const std::string& a : argv) args.push_back(const_cast<char*>(a.c_str()));
-      args.push_back(nullptr);
-      execv(args[0], args.data());
-      _exit(127);
-    }
-  }
-  // Exit status, or -1 on timeout (then the child is killed).
-  int wait(std::chrono::milliseconds timeout) {
-    const auto end = std::chrono::steady_clock::now() + timeout;
-    int status = 0;
-    while (std::chrono::steady_clock::now() < end) {
-      const pid_t r = waitpid(pid, &status, WNOHANG);
-      if (r == pid) {
-        pid = -1;
-        return WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
-      }
-      std::this_thread::sleep_for(5ms);
-    }
-    kill(pid, SIGKILL);
-    waitpid(pid, &status, 0);
-    pid = -1;
-    return -1;
-  }
-  ~Process() {
-    if (pid > 0) {
-      kill(pid, SIGKILL);
-      waitpid(pid, nullptr, 0);
-    }
-  }
-  std::string output() const { return slurp(log); }
+      : pdr::test::ChildProcess(argv, env, std::move(in_child)) {}
+  int wait(std::chrono::milliseconds timeout) { return ChildProcess::wait(timeout).value_or(-1); }
 };
 
 // The manipulator answering SYNCs over UDP, on its own thread: y(k+1) from the last valve command.
@@ -171,20 +135,6 @@ std::string write_config(const std::string& dir, std::uint16_t pdrd_port, std::u
   return path;
 }
 
-// A UDP port that was free a moment ago (bound to 0, read back, closed): tests running in parallel
-// never pick the same one while both hold it, and the kernel does not hand it out again at once.
-std::uint16_t free_udp_port() {
-  const int fd = socket(AF_INET, SOCK_DGRAM, 0);
-  sockaddr_in a{};
-  a.sin_family = AF_INET;
-  a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-  socklen_t len = sizeof a;
-  if (fd < 0 || bind(fd, reinterpret_cast<sockaddr*>(&a), sizeof a) != 0 ||
-      getsockname(fd, reinterpret_cast<sockaddr*>(&a), &len) != 0)
-    std::abort();
-  close(fd);
-  return ntohs(a.sin_port);
-}
 
 // Waits for a datagram containing `needle`; returns all datagrams seen.
 bool await(pdr::test::NotifyListener& l, const std::string& needle, std::chrono::milliseconds timeout,
@@ -202,18 +152,17 @@ bool await(pdr::test::NotifyListener& l, const std::string& needle, std::chrono:
 TEST(PdrdProcessTest, CheckAcceptsTheShippedConfigsAndNamesTheBadKey) {
   const std::string dir = temp_dir();
   for (const char* cfg : {"/config/pdrd.yaml", "/config/examples/pdrd_udp.yaml", "/config/examples/pdrd_vcan.yaml"}) {
-    Process p({kPdrd, "--config", kSource + cfg, "--check"}, {}, dir + "/check.log");
+    Process p({kPdrd, "--config", kSource + cfg, "--check"}, {});
     EXPECT_EQ(p.wait(10s), 0) << cfg << ": " << p.output();
   }
-  Process bad({kPdrd, "--config", kSource + "/config/pdrd.yaml", "--check", "--set", "safety.encoder_timeout_ms=-5"}, {},
-              dir + "/bad.log");
+  Process bad({kPdrd, "--config", kSource + "/config/pdrd.yaml", "--check", "--set", "safety.encoder_timeout_ms=-5"}, {});
   EXPECT_EQ(bad.wait(10s), 2);
   const std::string out = bad.output();
   EXPECT_NE(out.find("safety.encoder_timeout_ms"), std::string::npos) << out;
   EXPECT_NE(out.find("-5"), std::string::npos) << out;
   EXPECT_NE(out.find("allowed"), std::string::npos) << out;
   Process unstable({kPdrd, "--config", kSource + "/config/pdrd.yaml", "--check", "--set", "controller.kind=smith",
-                    "--set", "model.kind=ipdt"}, {}, dir + "/unstable.log");
+                    "--set", "model.kind=ipdt"}, {});
   EXPECT_EQ(unstable.wait(10s), 2) << unstable.output();
 }
 
@@ -224,8 +173,7 @@ TEST(PdrdProcessTest, NotifiesReadyWatchdogStatusAndStoppingAndLeavesTheValveSaf
   pdr::test::NotifyListener listener;
   const std::string cfg = write_config(dir, base, peer);
   const std::string notify = "NOTIFY_SOCKET=" + listener.path();
-  Process p({kPdrd, "--config", cfg, "--stats-json", dir + "/stats.json"}, {notify, "WATCHDOG_USEC=400000"},
-            dir + "/pdrd.log");
+  Process p({kPdrd, "--config", cfg, "--stats-json", dir + "/stats.json"}, {notify, "WATCHDOG_USEC=400000"});
   std::vector<std::string> seen;
   ASSERT_TRUE(await(listener, "READY=1", 10s, &seen)) << p.output();
   EXPECT_TRUE(await(listener, "WATCHDOG=1", 2s, &seen)) << "WATCHDOG=1 at least every 400 ms";
@@ -235,7 +183,7 @@ TEST(PdrdProcessTest, NotifiesReadyWatchdogStatusAndStoppingAndLeavesTheValveSaf
   std::this_thread::sleep_for(6s);
   EXPECT_GT(plant.y(), 0.6) << p.output();
   EXPECT_EQ(plant.control_word(), 0x000F);
-  kill(p.pid, SIGTERM);
+  kill(p.pid(), SIGTERM);
   EXPECT_TRUE(await(listener, "STOPPING=1", 5s, &seen));
   EXPECT_EQ(p.wait(10s), 0) << p.output();
   std::this_thread::sleep_for(50ms);
@@ -254,8 +202,7 @@ TEST(PdrdProcessTest, StaleEncoderGivesTheSafeCommandWithinTheTimeoutAndRecovers
   PlantPeer plant(peer, base);
   pdr::test::NotifyListener listener;
   const std::string cfg = write_config(dir, base, peer);
-  Process p({kPdrd, "--config", cfg, "--stats-json", dir + "/stats.json"}, {"NOTIFY_SOCKET=" + listener.path()},
-            dir + "/pdrd.log");
+  Process p({kPdrd, "--config", cfg, "--stats-json", dir + "/stats.json"}, {"NOTIFY_SOCKET=" + listener.path()});
   ASSERT_TRUE(await(listener, "READY=1", 10s)) << p.output();
   std::this_thread::sleep_for(3s);
   ASSERT_NE(plant.spool(), 0.0);
@@ -272,7 +219,7 @@ TEST(PdrdProcessTest, StaleEncoderGivesTheSafeCommandWithinTheTimeoutAndRecovers
   plant.set_answering(true);
   std::this_thread::sleep_for(1s);
   EXPECT_EQ(plant.control_word(), 0x000F) << "recovered";
-  kill(p.pid, SIGTERM);
+  kill(p.pid(), SIGTERM);
   EXPECT_EQ(p.wait(10s), 0);
   const std::string stats = slurp(dir + "/stats.json");
   EXPECT_NE(stats.find("\"stale_events\": 1"), std::string::npos) << stats;
@@ -285,21 +232,20 @@ TEST(PdrdProcessTest, SighupAppliesANewTauAndRefusesAModelChange) {
   PlantPeer plant(peer, base);
   pdr::test::NotifyListener listener;
   std::string cfg = write_config(dir, base, peer);
-  Process p({kPdrd, "--config", cfg, "--stats-json", dir + "/stats.json"}, {"NOTIFY_SOCKET=" + listener.path()},
-            dir + "/pdrd.log");
+  Process p({kPdrd, "--config", cfg, "--stats-json", dir + "/stats.json"}, {"NOTIFY_SOCKET=" + listener.path()});
   ASSERT_TRUE(await(listener, "READY=1", 10s)) << p.output();
   std::this_thread::sleep_for(1s);
   write_config(dir, base, peer, "7.8614");  // k = 2 of eq. (26): 2/0.23 - 0.8342
-  kill(p.pid, SIGHUP);
+  kill(p.pid(), SIGHUP);
   // The switch: the shadow comb's history is rebuilt (~35 ms), pre-rolled 5 T_F = 1 s, faded 2 s.
   std::this_thread::sleep_for(3500ms);
   // A model change cannot be applied while running.
   std::string text = slurp(cfg);
   text.replace(text.find("gain: 0.3103"), 12, "gain: 0.4000");
   std::ofstream(cfg) << text;
-  kill(p.pid, SIGHUP);
+  kill(p.pid(), SIGHUP);
   std::this_thread::sleep_for(1s);
-  kill(p.pid, SIGTERM);
+  kill(p.pid(), SIGTERM);
   EXPECT_EQ(p.wait(10s), 0);
   const std::string log = p.output();
   EXPECT_NE(log.find("reloaded tuning #1 published"), std::string::npos) << log;
@@ -320,7 +266,7 @@ TEST(PdrdProcessTest, RefusesToStartWithoutRealtimeWhenRequired) {
   text.replace(text.find("require_realtime: false"), 23, "require_realtime: true");
   std::ofstream(cfg) << text;
   chmod(cfg.c_str(), 0644);
-  Process p({kPdrd, "--config", cfg}, {}, dir + "/pdrd.log", [] {
+  Process p({kPdrd, "--config", cfg}, {}, [] {
     const rlimit none{0, 0};
     setrlimit(RLIMIT_RTPRIO, &none);
     if (getuid() == 0 && (setgid(65534) != 0 || setuid(65534) != 0)) _exit(126);

@@ -31,6 +31,7 @@
 #include "can/valve_codec.hpp"
 #include "config/plant_config.hpp"
 #include "plant_emulator/plant_emulator.hpp"
+#include "support/child_process.hpp"
 
 namespace {
 
@@ -51,70 +52,16 @@ std::string read_text(const fs::path& p) {
 }
 
 // pdr-plant as a child process, stdout and stderr in files.
-class Plant {
+class Plant : public pdr::test::ChildProcess {
  public:
-  explicit Plant(const std::vector<std::string>& args) {
-    static int serial = 0;
-    const std::string tag = std::to_string(serial++);
-    out_ = temp_path("out" + tag);
-    err_ = temp_path("err" + tag);
-    std::vector<std::string> argv_s = {PDR_PLANT_EXE};
-    argv_s.insert(argv_s.end(), args.begin(), args.end());
-    pid_ = ::fork();
-    if (pid_ < 0) throw std::system_error(errno, std::generic_category(), "fork");
-    if (pid_ == 0) {
-      const int o = ::open(out_.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
-      const int e = ::open(err_.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
-      ::dup2(o, STDOUT_FILENO);
-      ::dup2(e, STDERR_FILENO);
-      std::vector<char*> argv;
-      for (std::string& a : argv_s) argv.push_back(a.data());
-      argv.push_back(nullptr);
-      ::execv(argv[0], argv.data());
-      ::_exit(127);
-    }
-  }
-  ~Plant() {
-    if (running()) {
-      ::kill(pid_, SIGKILL);
-      int st = 0;
-      ::waitpid(pid_, &st, 0);
-    }
-    fs::remove(out_);
-    fs::remove(err_);
-  }
-  Plant(const Plant&) = delete;
-  Plant& operator=(const Plant&) = delete;
-
-  bool running() const { return pid_ > 0 && !status_; }
-  void signal(int sig) const { ::kill(pid_, sig); }
-  /// Exit status, or nullopt if still running after `timeout` (then it is killed).
-  std::optional<int> wait(std::chrono::milliseconds timeout) {
-    const auto deadline = std::chrono::steady_clock::now() + timeout;
-    while (!status_) {
-      int st = 0;
-      const pid_t r = ::waitpid(pid_, &st, WNOHANG);
-      if (r == pid_) {
-        status_ = WIFEXITED(st) ? WEXITSTATUS(st) : 128 + WTERMSIG(st);
-        break;
-      }
-      if (std::chrono::steady_clock::now() > deadline) {
-        ::kill(pid_, SIGKILL);
-        ::waitpid(pid_, &st, 0);
-        status_ = -1;
-        return std::nullopt;
-      }
-      std::this_thread::sleep_for(5ms);
-    }
-    return status_;
-  }
-  std::string out() const { return read_text(out_); }
-  std::string err() const { return read_text(err_); }
+  explicit Plant(const std::vector<std::string>& args) : pdr::test::ChildProcess(with_exe(args)) {}
 
  private:
-  pid_t pid_ = -1;
-  fs::path out_, err_;
-  std::optional<int> status_;
+  static std::vector<std::string> with_exe(const std::vector<std::string>& args) {
+    std::vector<std::string> argv = {PDR_PLANT_EXE};
+    argv.insert(argv.end(), args.begin(), args.end());
+    return argv;
+  }
 };
 
 int run_to_exit(const std::vector<std::string>& args, std::string* out = nullptr, std::string* err = nullptr) {
@@ -125,18 +72,7 @@ int run_to_exit(const std::vector<std::string>& args, std::string* out = nullptr
   return st ? *st : -1;
 }
 
-// A free UDP port on 127.0.0.1 (bound and released: a tiny race, no fixed port to collide on).
-std::uint16_t free_udp_port() {
-  const int fd = ::socket(AF_INET, SOCK_DGRAM, 0);
-  sockaddr_in a{};
-  a.sin_family = AF_INET;
-  a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-  ::bind(fd, reinterpret_cast<sockaddr*>(&a), sizeof a);
-  socklen_t n = sizeof a;
-  ::getsockname(fd, reinterpret_cast<sockaddr*>(&a), &n);
-  ::close(fd);
-  return ntohs(a.sin_port);
-}
+using pdr::test::free_udp_port;
 
 TEST(PdrPlantTest, CheckAcceptsTheShippedConfigs) {
   for (const char* f : {"config/plant/manipulator.yaml", "config/plant/manipulator_udp.yaml"}) {
