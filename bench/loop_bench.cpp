@@ -36,6 +36,7 @@
 #include "can/udp_bus.hpp"
 #include "runtime/control_loop.hpp"
 #include "runtime/rt_setup.hpp"
+#include "tests/support/manipulator.hpp"  // the example-(c) design the runtime tests use
 
 // Allocation counter for this program's threads (operator new/delete replaced).
 namespace {
@@ -106,18 +107,6 @@ std::optional<Percentiles> run_cyclictest(double duration_s, int priority, int c
   return Percentiles{pct(0.50), pct(0.99), pct(0.999), max_us, total};
 }
 
-pdr::control::Design manipulator(double ts_s) {
-  pdr::control::Design d;
-  d.kind = pdr::control::ControllerKind::Proposed;
-  d.ts_s = ts_s;
-  d.model = {pdr::control::ModelSpec::Kind::Fopdt, 0.3103, 0.8681, 0.8342};
-  d.lambda_s = 0.5;
-  d.tau_s = 1.0 / 0.23 - 0.8342;
-  d.lowpass_time_constant_s = 0.2;
-  d.limits.u_min = -10.0;
-  d.limits.u_max = 10.0;
-  return d;
-}
 
 // The plant on loopback for --transport udp (its own thread, SCHED_OTHER, busy-polling in 20 us naps).
 class UdpPlantPeer {
@@ -210,7 +199,7 @@ int main(int argc, char** argv) {
   s.reference = {{0.0, 0.8}};
   s.encoder_timeout = 50ms;
   s.steady_after = 2s;
-  const pdr::control::Design design = manipulator(ts);
+  const pdr::control::Design design = pdr::test::manipulator_design(pdr::control::ControllerKind::Proposed, ts);
   std::unique_ptr<pdr::can::Bus> bus;
   std::unique_ptr<UdpPlantPeer> peer;
   if (transport == "udp") {

@@ -102,7 +102,9 @@ ControlLoop::ControlLoop(const LoopSettings& settings, const control::Design& de
       telemetry_(telemetry),
       tunings_(tunings) {
   settings_.reference.shrink_to_fit();
+  // Both fixed frames are encoded once here (their layouts were checked above), not every cycle.
   (void)can::encode_valve(settings_.safe_spool_percent, settings_.control_word_safe, settings_.frames.valve, safe_frame_);
+  (void)can::make_sync(settings_.frames.sync, sync_frame_);
   r_ = 0.0;
 }
 
@@ -302,9 +304,7 @@ void ControlLoop::run_cycle(std::chrono::nanoseconds t, std::chrono::nanoseconds
     flags |= kCycleControlled | (s.saturated ? kCycleSaturated : 0);
   }
   if (controller_.transition_active()) flags |= kCycleSwitching;
-  can_frame sync{};
-  (void)can::make_sync(settings_.frames.sync, sync);  // the layout was checked at construction
-  send_counted(sync, stats_.sync_sent, 1);
+  send_counted(sync_frame_, stats_.sync_sent, 1);
 
   // 6. Telemetry.
   const control::Controller::Signals& s = controller_.signals();

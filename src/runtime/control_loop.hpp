@@ -182,6 +182,7 @@ class ControlLoop {
   std::uint64_t reopens_seen_ = 0;
   std::int32_t last_exec_ns_ = 0;  ///< run(): work time of the previous cycle, for its record
   can_frame safe_frame_{};          ///< the safe valve command, encoded (and checked) at construction
+  can_frame sync_frame_{};          ///< SYNC, encoded at construction
 };
 
 }  // namespace pdr::runtime
