@@ -4,25 +4,47 @@
 
 #include <algorithm>
 #include <cmath>
+#include <mutex>
 #include <numbers>
 #include <numeric>
 #include <stdexcept>
 
 namespace pdr::analysis {
 
+namespace {
+// FFTW's planner keeps global state (its wisdom, its twiddle cache): of its API only fftw_execute
+// is thread-safe (FFTW manual §5.4, "Thread safety"). Every plan of pdr is made and destroyed here,
+// so this one lock serializes them for the whole process — pdr-sim's `--controller all` builds a
+// retuner per worker thread, and the daemon's supervisor plans while the simulator's tests run
+// others. fftw_execute() on a plan of one's own needs no lock.
+std::mutex& planner_mutex() {
+  static std::mutex m;
+  return m;
+}
+}  // namespace
+
 RealFft::RealFft(std::size_t n) : n_(n) {
   if (n < 2) throw std::invalid_argument("FFT length must be >= 2");
+  const std::lock_guard<std::mutex> lock(planner_mutex());
   in_ = fftw_alloc_real(n);
   auto* out = fftw_alloc_complex(n / 2 + 1);
   out_ = out;
-  if (!in_ || !out) throw std::runtime_error("FFTW could not allocate " + std::to_string(n) + " points");
-  std::fill(in_, in_ + n, 0.0);
-  plan_ = fftw_plan_dft_r2c_1d(static_cast<int>(n), in_, out, FFTW_ESTIMATE);
-  if (!plan_) throw std::runtime_error("FFTW could not plan a " + std::to_string(n) + "-point FFT");
+  if (in_ && out) {
+    std::fill(in_, in_ + n, 0.0);
+    plan_ = fftw_plan_dft_r2c_1d(static_cast<int>(n), in_, out, FFTW_ESTIMATE);
+  }
+  if (!plan_) {
+    // The destructor does not run for a constructor that throws: free here.
+    fftw_free(in_);
+    fftw_free(out_);
+    throw std::runtime_error(in_ && out ? "FFTW could not plan a " + std::to_string(n) + "-point FFT"
+                                        : "FFTW could not allocate " + std::to_string(n) + " points");
+  }
 }
 
 RealFft::~RealFft() {
-  if (plan_) fftw_destroy_plan(static_cast<fftw_plan>(plan_));
+  const std::lock_guard<std::mutex> lock(planner_mutex());
+  fftw_destroy_plan(static_cast<fftw_plan>(plan_));
   fftw_free(in_);
   fftw_free(out_);
 }

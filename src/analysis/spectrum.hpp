@@ -5,7 +5,9 @@
 ///   Welch:        P[k] = (1/K) Σ_segments |FFT(w · x_seg)[k]|² / Σ w²,  Hann w, 50 % overlap
 ///   Periodogram:  X[k] = FFT(w · x, zero-padded), Hann w — for sub-bin line refinement
 /// Non-RT: runs on the analysis thread (or synchronously in pdr-sim). FFTW plans are made once, at
-/// construction (FFTW_ESTIMATE: deterministic, no timing-dependent planning).
+/// construction (FFTW_ESTIMATE: deterministic, no timing-dependent planning). Plans are made and
+/// destroyed under one process-wide lock (FFTW's planner is not thread-safe); an object is used by
+/// one thread at a time, and objects of different threads execute concurrently.
 
 #include <complex>
 #include <cstddef>
@@ -14,10 +16,11 @@
 
 namespace pdr::analysis {
 
-/// One real-to-complex FFT of fixed length, its plan and aligned buffers. Non-RT.
+/// One real-to-complex FFT of fixed length, its plan and aligned buffers. Non-RT. Construction and
+/// destruction are thread-safe (the planner lock); execute() needs no lock.
 class RealFft {
  public:
-  /// @throws std::invalid_argument for n < 2, std::runtime_error if FFTW cannot plan.
+  /// @throws std::invalid_argument for n < 2, std::runtime_error if FFTW cannot allocate or plan.
   explicit RealFft(std::size_t n);
   ~RealFft();
   RealFft(const RealFft&) = delete;

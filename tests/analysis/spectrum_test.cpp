@@ -12,6 +12,7 @@
 #include <limits>
 #include <numeric>
 #include <stdexcept>
+#include <thread>
 #include <vector>
 
 #include "analysis/synthetic.hpp"
@@ -46,6 +47,49 @@ TEST(RealFftTest, MatchesTheDirectDft) {
         direct += x[i] * std::polar(1.0, -kTwoPi * static_cast<double>(k * i % n) / static_cast<double>(n));
       EXPECT_NEAR(std::abs(X[k] - direct), 0.0, 1e-10 * std::sqrt(static_cast<double>(n))) << "seed 3, n " << n << ", bin " << k;
     }
+  }
+}
+
+// FFTW's planner is not thread-safe (only fftw_execute is): plans made and destroyed from several
+// threads at once corrupted its heap ("double free or corruption", or "FFTW could not plan") before
+// RealFft serialized them. Every thread plans lengths of its own and of the others (the planner's
+// shared twiddle cache is where the corruption was), transforms, and compares with a reference
+// computed before the threads start.
+TEST(RealFftTest, PlansFromManyThreadsAtOnce) {
+  const std::vector<std::size_t> lengths = {64, 96, 128, 250, 256, 375, 512, 1000};
+  std::vector<std::vector<cd>> reference;
+  for (std::size_t n : lengths) {
+    RealFft fft(n);
+    for (std::size_t i = 0; i < n; ++i) fft.input()[i] = std::sin(0.37 * static_cast<double>(i)) + 1e-3 * static_cast<double>(i);
+    const auto X = fft.execute();
+    reference.emplace_back(X.begin(), X.end());
+  }
+  constexpr int kThreads = 6, kRounds = 150;
+  std::vector<int> mismatches(kThreads, 0);
+  std::vector<std::string> errors(kThreads);
+  std::vector<std::thread> threads;
+  for (int t = 0; t < kThreads; ++t) {
+    threads.emplace_back([&, t] {
+      try {
+        for (int round = 0; round < kRounds; ++round) {
+          const std::size_t which = static_cast<std::size_t>(t + round) % lengths.size();
+          const std::size_t n = lengths[which];
+          RealFft fft(n);
+          for (std::size_t i = 0; i < n; ++i)
+            fft.input()[i] = std::sin(0.37 * static_cast<double>(i)) + 1e-3 * static_cast<double>(i);
+          const auto X = fft.execute();
+          for (std::size_t k = 0; k < X.size(); ++k)
+            if (std::abs(X[k] - reference[which][k]) > 1e-9 * static_cast<double>(n)) ++mismatches[t];
+        }
+      } catch (const std::exception& ex) {
+        errors[t] = ex.what();
+      }
+    });
+  }
+  for (std::thread& th : threads) th.join();
+  for (int t = 0; t < kThreads; ++t) {
+    EXPECT_EQ(errors[t], "") << "thread " << t;
+    EXPECT_EQ(mismatches[t], 0) << "thread " << t;
   }
 }
 

@@ -6,7 +6,9 @@
 
 #include <cmath>
 #include <filesystem>
+#include <iterator>
 #include <string>
+#include <vector>
 
 #include "config/scenario_loader.hpp"
 #include "scenario_files.hpp"
@@ -129,6 +131,33 @@ TEST(SimulationTest, EveryControllerStaysStableUnderTenPercentMismatch) {
       EXPECT_TRUE(std::isfinite(late.metrics.ripple_rms)) << name << " " << late.controller;
       EXPECT_LT(late.metrics.ripple_rms, 1.5 * early.metrics.ripple_rms) << name << " " << late.controller;
       EXPECT_LT(late.max_abs_u, 10.0) << name << " " << late.controller << " rides a limit";
+    }
+  }
+}
+
+}  // namespace
+
+namespace {
+
+// `--controller all` runs the controllers on a thread pool, and with tau_s: auto each builds a
+// retuner whose FFT plans were made concurrently: that corrupted FFTW's heap (pdr-sim aborted with
+// "double free or corruption" on this scenario at 20 Hz, or refused with "FFTW could not plan").
+// The pool must give exactly the sequential results.
+TEST(SimulationTest, ThreadPoolGivesTheSequentialResultsWithTheRetuner) {
+  for (const char* rate : {"20", "8"}) {
+    const auto sc = scenario("c_no_common_period", {std::string("sample_rate_hz=") + rate});
+    const std::vector<ControllerKind> kinds(std::begin(pdr::control::kAllControllerKinds),
+                                            std::end(pdr::control::kAllControllerKinds));
+    const std::vector<RunResult> sequential = pdr::sim::simulate_all(sc, kinds, fast(), 1);
+    for (int repeat = 0; repeat < 10; ++repeat) {
+      const std::vector<RunResult> pooled = pdr::sim::simulate_all(sc, kinds, fast(), 4);
+      ASSERT_EQ(pooled.size(), sequential.size());
+      for (std::size_t i = 0; i < kinds.size(); ++i) {
+        EXPECT_EQ(pooled[i].refused, sequential[i].refused) << rate << " Hz, " << pooled[i].controller << ": " << pooled[i].refusal;
+        EXPECT_EQ(pooled[i].refusal, sequential[i].refusal);
+        EXPECT_EQ(pooled[i].metrics.ise, sequential[i].metrics.ise) << rate << " Hz, " << pooled[i].controller;
+        EXPECT_EQ(pooled[i].events.size(), sequential[i].events.size()) << rate << " Hz, " << pooled[i].controller;
+      }
     }
   }
 }
