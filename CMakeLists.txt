@@ -19,6 +19,7 @@ include(cmake/pdr_warnings.cmake)
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 find_package(yaml-cpp REQUIRED)
 
+add_subdirectory(src/common)
 add_subdirectory(src/control)
 add_subdirectory(src/analysis)
 add_subdirectory(src/can)

@@ -5,5 +5,5 @@ add_library(pdr_control
   stability.cpp controller.cpp)
 add_library(pdr::control ALIAS pdr_control)
 target_include_directories(pdr_control PUBLIC ${PROJECT_SOURCE_DIR}/src)
-target_link_libraries(pdr_control PUBLIC Eigen3::Eigen)
+target_link_libraries(pdr_control PUBLIC pdr::common Eigen3::Eigen)
 pdr_target_defaults(pdr_control)

@@ -7,6 +7,8 @@
 #include <stdexcept>
 #include <vector>
 
+#include "common/format.hpp"
+
 namespace pdr::control {
 
 namespace {
@@ -16,29 +18,56 @@ std::complex<double> quasi(const Polynomial& p, const Polynomial& q, double l, d
   return evaluate(p, s) + evaluate(q, s) * std::exp(-s * l);
 }
 
-// Adds the change of arg f between w0 and w1, subdividing until each step turns < 0.3 rad.
-double arg_change(const Polynomial& p, const Polynomial& q, double l, double w0, double w1,
-                  std::complex<double> f0, std::complex<double> f1, int depth, double floor_abs) {
-  const double d = std::arg(f1 / f0);
-  if ((std::abs(d) < 0.3 && depth > 2) || depth > 40) {
-    if (depth > 40) throw std::invalid_argument("count_rhp_zeros: no convergence (zero near the imaginary axis)");
-    return d;
+// Work limits that keep every count bounded, whatever the coefficients: a count that would need more
+// is refused as inconclusive (the design is then refused with the reason), never run for minutes.
+constexpr int kMaxDepth = 40;                  // bisections of one grid step
+constexpr long kMaxEvaluations = 4'000'000;    // f(jω) evaluations of one count
+constexpr double kMaxGridPoints = 2e6;         // linear grid steps of π/(8L) up to ω_max
+constexpr int kMaxOctaves = 200;               // doublings of ω_max while |q/p| is not yet small
+
+struct ArgWalk {
+  const Polynomial& p;
+  const Polynomial& q;
+  double l;
+  double floor_abs;
+  long evaluations = 0;
+
+  std::complex<double> at(double w) {
+    if (++evaluations > kMaxEvaluations)
+      throw std::invalid_argument("count_rhp_zeros: inconclusive: more than " + std::to_string(kMaxEvaluations) +
+                                  " evaluations of f(jω)");
+    const std::complex<double> f = quasi(p, q, l, w);
+    if (!std::isfinite(f.real()) || !std::isfinite(f.imag()))
+      throw std::invalid_argument("count_rhp_zeros: f(jω) overflows at ω = " + format_number(w) + " rad/s");
+    if (std::abs(f) < floor_abs)
+      throw std::invalid_argument("count_rhp_zeros: f(jω) vanishes near ω = " + format_number(w) + " rad/s");
+    return f;
   }
-  const double wm = 0.5 * (w0 + w1);
-  const std::complex<double> fm = quasi(p, q, l, wm);
-  if (std::abs(fm) < floor_abs)
-    throw std::invalid_argument("count_rhp_zeros: f(jω) vanishes near ω = " + std::to_string(wm) + " rad/s");
-  return arg_change(p, q, l, w0, wm, f0, fm, depth + 1, floor_abs) +
-         arg_change(p, q, l, wm, w1, fm, f1, depth + 1, floor_abs);
+
+  // The change of arg f between w0 and w1, subdividing until each step turns < 0.3 rad.
+  double change(double w0, double w1, std::complex<double> f0, std::complex<double> f1, int depth) {
+    const double d = std::arg(f1 / f0);
+    if (std::abs(d) < 0.3 && depth > 2) return d;
+    if (depth > kMaxDepth) throw std::invalid_argument("count_rhp_zeros: no convergence (zero near the imaginary axis)");
+    const double wm = 0.5 * (w0 + w1);
+    const std::complex<double> fm = at(wm);
+    return change(w0, wm, f0, fm, depth + 1) + change(wm, w1, fm, f1, depth + 1);
+  }
+};
+
+bool all_finite(const Polynomial& p) {
+  return std::all_of(p.begin(), p.end(), [](double c) { return std::isfinite(c); });
 }
 
 }  // namespace
 
 int count_rhp_zeros(const Polynomial& p_in, const Polynomial& q_in, double l) {
+  if (!all_finite(p_in) || !all_finite(q_in))
+    throw std::invalid_argument("count_rhp_zeros: a coefficient is not finite (the design's numbers overflow)");
+  if (!(l >= 0.0) || !std::isfinite(l)) throw std::invalid_argument("count_rhp_zeros: L must be finite and >= 0");
   const Polynomial p = trim(p_in), q = trim(q_in);
   const int n = degree(p);
   const bool q_zero = q.size() == 1 && q[0] == 0.0;
-  if (!(l >= 0.0)) throw std::invalid_argument("count_rhp_zeros: L must be >= 0");
   if (!q_zero && n <= degree(q))
     throw std::invalid_argument("count_rhp_zeros: deg p must exceed deg q (retarded type)");
   const double scale = std::max(std::abs(evaluate(p, 0.0) + evaluate(q, 0.0)), 1e-300);
@@ -51,12 +80,18 @@ int count_rhp_zeros(const Polynomial& p_in, const Polynomial& q_in, double l) {
     const std::complex<double> s(0.0, w);
     return std::abs(evaluate(q, s) / evaluate(p, s));
   };
-  for (int i = 0; i < 200; ++i) {
-    bool ok = true;
-    for (double m : {1.0, 2.0, 4.0, 8.0, 16.0}) ok = ok && ratio(w_max * m) < 0.2;
-    if (ok) break;
-    w_max *= 2.0;
+  bool bounded = false;
+  for (int i = 0; i < kMaxOctaves && !bounded; ++i) {
+    bounded = true;
+    for (double m : {1.0, 2.0, 4.0, 8.0, 16.0}) bounded = bounded && ratio(w_max * m) < 0.2;
+    if (!bounded) w_max *= 2.0;
   }
+  if (!bounded)
+    throw std::invalid_argument("count_rhp_zeros: inconclusive: |q/p| does not fall below 0.2 up to ω = " +
+                                format_number(w_max) + " rad/s");
+  if (l > 0.0 && w_max * 8.0 * l / std::numbers::pi > kMaxGridPoints)
+    throw std::invalid_argument("count_rhp_zeros: inconclusive: the delay term stays significant up to ω = " +
+                                format_number(w_max) + " rad/s, too far to sweep for L = " + format_number(l) + " s");
   // Grid on [0, ω_max]: steps of at most π/(8L) (the delay's rotation) and log-spaced from 1e-6.
   std::vector<double> grid{0.0};
   for (double w = 1e-6; w < w_max; w *= 1.05) grid.push_back(w);
@@ -65,13 +100,12 @@ int count_rhp_zeros(const Polynomial& p_in, const Polynomial& q_in, double l) {
   grid.push_back(w_max);
   std::sort(grid.begin(), grid.end());
   grid.erase(std::unique(grid.begin(), grid.end()), grid.end());
+  ArgWalk walk{p, q, l, floor_abs};
   double total = 0.0;
-  std::complex<double> prev = quasi(p, q, l, grid[0]);
+  std::complex<double> prev = walk.at(grid[0]);
   for (std::size_t i = 1; i < grid.size(); ++i) {
-    const std::complex<double> cur = quasi(p, q, l, grid[i]);
-    if (std::abs(cur) < floor_abs)
-      throw std::invalid_argument("count_rhp_zeros: f(jω) vanishes near ω = " + std::to_string(grid[i]) + " rad/s");
-    total += arg_change(p, q, l, grid[i - 1], grid[i], prev, cur, 0, floor_abs);
+    const std::complex<double> cur = walk.at(grid[i]);
+    total += walk.change(grid[i - 1], grid[i], prev, cur, 0);
     prev = cur;
   }
   // Tail ω_max -> ∞: f = p (1 + q e^{-Ls}/p) with |q/p| < 0.2, so the second factor's arg ends at 0.
@@ -87,9 +121,10 @@ int count_rhp_zeros(const Polynomial& p_in, const Polynomial& q_in, double l) {
   total += tail_p - std::arg(1.0 + x);
   // Remaining arg change of p beyond 1e9 ω_max is negligible for the degrees used here.
   const double count = 0.5 * n - total / std::numbers::pi;
+  if (!std::isfinite(count)) throw std::invalid_argument("count_rhp_zeros: inconclusive: the count is not finite");
   const double rounded = std::round(count);
   if (std::abs(count - rounded) > 0.1)
-    throw std::invalid_argument("count_rhp_zeros: inconclusive count " + std::to_string(count));
+    throw std::invalid_argument("count_rhp_zeros: inconclusive count " + format_number(count));
   return static_cast<int>(rounded);
 }
 
@@ -98,6 +133,8 @@ RobustnessCertificate certify(const std::function<std::complex<double>(double)>&
   // A coarse scan (8 points per ripple period from 1 rad/s to Nyquist, log-spaced below) finds
   // every local maximum; each one within 80 % of the largest is then refined by golden section
   // inside its bracket, so a peak between two grid points is not missed.
+  if (!(omega_max_rad_s > 0.0) || !std::isfinite(omega_max_rad_s))
+    throw std::invalid_argument("certify: the Nyquist frequency must be finite and > 0");
   RobustnessCertificate c;
   std::vector<double> w, a;
   auto visit = [&](double x) {

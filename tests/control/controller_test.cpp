@@ -351,6 +351,16 @@ TEST(ControllerTest, RefusesTuningsThatAreNotInternallyStable) {
   EXPECT_NE(message_of(lambda).find("lambda"), std::string::npos);
 }
 
+// φ = 1e308 overflowed M's coefficients to inf, and the stability check swept a grid up to 1e60 rad/s
+// (pdrd --check and pdr-sim never returned). The design is refused, at once.
+TEST(ControllerTest, RefusesADesignWhoseNumbersOverflow) {
+  for (double phi : {1e308, 1e300}) {
+    Design d = example_c(ControllerKind::Proposed);
+    d.phi_s = phi;
+    EXPECT_THROW(Controller{d}, std::invalid_argument) << "phi = " << phi;
+  }
+}
+
 TEST(ControllerTest, CertificateIsConsistentWithTheSmallGainBoundOfEquation38) {
   // For M of eq. (14) (φ = 0) and Q F = 1 the paper bounds |H| by 1 + 2/sqrt(1 + β²ω²), eq. (37);
   // the realized H with the real Q, F_LP and φ may exceed it by a few per cent (NOTES.md). The

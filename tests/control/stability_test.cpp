@@ -7,6 +7,7 @@
 
 #include <cmath>
 #include <complex>
+#include <limits>
 #include <numbers>
 #include <stdexcept>
 #include <string>
@@ -30,6 +31,21 @@ TEST(CountRhpZerosTest, PolynomialsWithKnownRoots) {
   EXPECT_EQ(count_rhp_zeros(multiply({1.0, 0.2, 100.0}, sp1), {0.0}, 0.0), 0);          // -0.1 ± 10j
   // The dead time is irrelevant when q = 0.
   EXPECT_EQ(count_rhp_zeros(multiply(sm1, sp2), {0.0}, 3.0), 1);
+}
+
+// Bounded work whatever the numbers: a design with φ = 1e308 gave coefficients of inf, and the count
+// doubled ω_max 200 times and then laid a grid of π/(8L) steps up to 1e60 rad/s (pdrd --check never
+// returned). Overflowing, non-finite or unsweepable inputs are refused as inconclusive at once.
+TEST(CountRhpZerosTest, RefusesWhatItCannotCountInsteadOfSweepingForever) {
+  const double inf = std::numeric_limits<double>::infinity();
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  EXPECT_THROW(count_rhp_zeros({inf, 1.0, 1.0}, {0.5}, 1.0), std::invalid_argument);
+  EXPECT_THROW(count_rhp_zeros({1.0, 1.0}, {nan}, 1.0), std::invalid_argument);
+  EXPECT_THROW(count_rhp_zeros({1.0, 1.0}, {0.5}, inf), std::invalid_argument);
+  // Finite but overflowing in f(jω): 1e300 s³ + … with q of degree 2 near 1e300 too.
+  EXPECT_THROW(count_rhp_zeros({1e300, 1e300, 1e300, 1.0}, {1e300, 1e300, 1.0}, 0.5), std::invalid_argument);
+  // |q/p| stays near 1 up to very high ω (q nearly as large as p's leading term): too far to sweep.
+  EXPECT_THROW(count_rhp_zeros({1e-200, 1.0, 2.0}, {1.0, 1.0}, 1000.0), std::invalid_argument);
 }
 
 TEST(CountRhpZerosTest, DelayedIntegratorLoopIsStableIffKLBelowHalfPi) {
