@@ -33,13 +33,14 @@ std::vector<double> signal(double window_s) {
 void BM_Analyze(benchmark::State& state) {
   const double window_s = static_cast<double>(state.range(0));
   pdr::analysis::PeriodEstimator::Params p;
-  p.rate_hz = 25.0;
   p.segment_s = 20.0;
-  p.max_window_s = window_s;
   p.max_frequency_hz = 10.0;
-  p.dead_time_s = 0.8342;
-  p.tau_max_s = 10.0;
-  pdr::analysis::PeriodEstimator est(p);
+  pdr::analysis::PeriodEstimator::Setup s;
+  s.rate_hz = 25.0;
+  s.max_window_s = window_s;
+  s.dead_time_s = 0.8342;
+  s.tau_max_s = 10.0;
+  pdr::analysis::PeriodEstimator est(p, s);
   const std::vector<double> x = signal(window_s);
   for (auto _ : state) benchmark::DoNotOptimize(est.analyze(x).f0_hz);
   state.SetLabel(std::to_string(static_cast<int>(window_s)) + " s window at 25 Hz");

@@ -1,4 +1,5 @@
-# src/app: the daemon pdrd (main, wiring, signals) and its sd_notify client.
+# src/app: the daemon pdrd — the RT thread (RtThread), the supervisor and its duties, the wiring
+# (run_daemon) and main — and its sd_notify client.
 #
 # pdr::app_notify: the sd_notify(3) protocol over AF_UNIX, with no libsystemd, so the daemon and the
 # tests see the same code with or without systemd. std + POSIX only.
@@ -7,8 +8,16 @@ add_library(pdr::app_notify ALIAS pdr_app_notify)
 target_include_directories(pdr_app_notify PUBLIC ${PROJECT_SOURCE_DIR}/src)
 pdr_target_defaults(pdr_app_notify)
 
-# pdrd: added by the daemon work
+# pdr::app: everything of pdrd but main(), so the tests drive the supervisor's duties directly.
 find_package(spdlog REQUIRED)
-add_executable(pdrd main.cpp daemon.cpp)
-target_link_libraries(pdrd PRIVATE pdr::app_notify pdr::runtime pdr::config pdr::analysis pdr::can spdlog::spdlog)
+find_package(Threads REQUIRED)
+add_library(pdr_app STATIC daemon.cpp rt_thread.cpp supervisor.cpp event_log.cpp stats_json.cpp trace_writer.cpp)
+add_library(pdr::app ALIAS pdr_app)
+target_include_directories(pdr_app PUBLIC ${PROJECT_SOURCE_DIR}/src)
+target_link_libraries(pdr_app PUBLIC pdr::app_notify pdr::runtime pdr::config pdr::analysis pdr::can spdlog::spdlog
+                      Threads::Threads)
+pdr_target_defaults(pdr_app)
+
+add_executable(pdrd main.cpp)
+target_link_libraries(pdrd PRIVATE pdr::app)
 pdr_target_defaults(pdrd)

@@ -1,5 +1,5 @@
 # pdr::config: YAML -> validated plain structs. The only code that includes yaml-cpp.
-add_library(pdr_config config_error.cpp scenario.cpp scenario_loader.cpp retuner_params.cpp daemon_config.cpp plant_config.cpp detail/yaml_reader.cpp
+add_library(pdr_config config_error.cpp scenario.cpp scenario_loader.cpp daemon_config.cpp plant_config.cpp detail/yaml_reader.cpp
   detail/sections.cpp)
 add_library(pdr::config ALIAS pdr_config)
 target_include_directories(pdr_config PUBLIC ${PROJECT_SOURCE_DIR}/src)

@@ -73,21 +73,19 @@ DaemonConfig build(const YAML::Node& root_node, const Loader& ld) {
   const control::ModelSpec model = parse_model(ld, ld.require(root, "model", "{kind: fopdt|ipdt|tf, ...}"), ts);
   const auto steps = parse_reference(ld, ld.require(root, "reference", "{value} or {steps: [...]}"),
                                      std::numeric_limits<double>::infinity());
-  c.loop.reference.clear();
-  for (const ReferenceStep& s : steps) c.loop.reference.push_back({s.at_s, s.value});
+  c.loop.reference = steps;
   const Field ctl = ld.require(root, "controller", "a map with at least lambda and tau_s");
   c.controller = parse_controller(ld, ctl, ts, model, c.retuner);
   if (auto q = Loader::child(ctl, "q")) c.canonical["controller.q"] = canonical_text(q->node);
   for (auto it = ctl.node.begin(); it != ctl.node.end(); ++it)
     c.canonical["controller." + it->first.Scalar()] = canonical_text(it->second);
   c.canonical.erase("controller");
-  c.loop.fade_s = c.retuner.fade_s;
 
   if (auto v = Loader::child(root, "valve")) {
     ld.expect_map(*v, {"full_scale_units", "safe_percent", "control_word_enable", "control_word_safe"});
     c.loop.valve_full_scale_units =
         ld.number_or(*v, "full_scale_units", greater(0.0, "controller units at 100 % spool"), c.loop.valve_full_scale_units);
-    c.loop.safe_spool_percent = ld.number_or(*v, "safe_percent", Range{-100.0, 100.0, false, false, "% spool"}, 0.0);
+    c.loop.safe_spool_percent = ld.number_or(*v, "safe_percent", Range{-100.0, 100.0, false, false, "% spool"}, c.loop.safe_spool_percent);
     if (auto w = Loader::child(*v, "control_word_enable")) c.loop.control_word_enable = static_cast<std::uint16_t>(parse_integer(ld, *w, 0, 0xFFFF));
     if (auto w = Loader::child(*v, "control_word_safe")) c.loop.control_word_safe = static_cast<std::uint16_t>(parse_integer(ld, *w, 0, 0xFFFF));
   }
@@ -115,15 +113,18 @@ DaemonConfig build(const YAML::Node& root_node, const Loader& ld) {
   }
   if (auto s = Loader::child(root, "safety")) {
     ld.expect_map(*s, {"encoder_timeout_ms", "recovery_cycles", "diagnostic_hold_ms"});
-    const double timeout_ms = ld.number_or(*s, "encoder_timeout_ms", Range{1e3 * ts, 60000.0, false, false, "ms, >= one period"}, 50.0);
+    using Ms = std::chrono::duration<double, std::milli>;
+    const double timeout_ms = ld.number_or(*s, "encoder_timeout_ms", Range{2e3 * ts, 60000.0, false, false, "ms, >= two periods"},
+                                           Ms(c.loop.encoder_timeout).count());
     c.loop.encoder_timeout = std::chrono::nanoseconds(static_cast<std::int64_t>(std::llround(timeout_ms * 1e6)));
     if (auto v = Loader::child(*s, "recovery_cycles")) c.loop.recovery_cycles = static_cast<int>(parse_integer(ld, *v, 1, 1000000));
-    const double hold_ms = ld.number_or(*s, "diagnostic_hold_ms", Range{0.0, 3.6e6, false, false, "ms"}, 1000.0);
+    const double hold_ms =
+        ld.number_or(*s, "diagnostic_hold_ms", Range{0.0, 3.6e6, false, false, "ms"}, Ms(c.loop.diagnostic_hold).count());
     c.loop.diagnostic_hold = std::chrono::nanoseconds(static_cast<std::int64_t>(std::llround(hold_ms * 1e6)));
   }
   if (auto t = Loader::child(root, "telemetry")) {
     ld.expect_map(*t, {"status_period_s", "cycle_ring", "event_ring"});
-    c.telemetry.status_period_s = ld.number_or(*t, "status_period_s", Range{0.05, 3600.0, false, false, "s"}, 1.0);
+    c.telemetry.status_period_s = ld.number_or(*t, "status_period_s", Range{0.05, 3600.0, false, false, "s"}, c.telemetry.status_period_s);
     if (auto v = Loader::child(*t, "cycle_ring")) c.telemetry.cycle_ring = parse_integer(ld, *v, 16, 1 << 24);
     if (auto v = Loader::child(*t, "event_ring")) c.telemetry.event_ring = parse_integer(ld, *v, 16, 1 << 20);
   }

@@ -29,7 +29,7 @@
 
 #include "can/bus_settings.hpp"
 #include "config/config_error.hpp"
-#include "config/scenario.hpp"
+#include "analysis/retuner.hpp"
 #include "control/controller.hpp"
 #include "control/design.hpp"
 #include "runtime/control_loop.hpp"
@@ -53,7 +53,7 @@ struct DaemonConfig {
   can::BusSettings bus;
   runtime::LoopSettings loop;         ///< period, frames, reference, valve, safety
   control::Design controller;         ///< kind, model, Ts, tuning, limits (tau_s NaN: auto)
-  RetunerSettings retuner;            ///< enabled with controller.tau_s: auto
+  analysis::Retuner::Params retuner;  ///< controller.retuner; runs where analysis::runs_retuner(controller)
   TelemetrySettings telemetry;
   /// Each top-level key (and each controller key as "controller.<key>") in canonical YAML form,
   /// for restart_required().

@@ -27,6 +27,15 @@ enum class ControllerKind {
 std::string_view to_string(ControllerKind kind);
 /// Inverse of to_string(); nullopt for an unknown name.
 std::optional<ControllerKind> parse_controller_kind(std::string_view name);
+/// The structure has the U2 path of Fig. 2 (e^{-τs}, Q, Pm^{-1} F_LP): the proposed kinds.
+constexpr bool has_u2_path(ControllerKind k) noexcept {
+  return k == ControllerKind::Proposed || k == ControllerKind::ProposedLag;
+}
+/// The structure has the disturbance-rejection controller M (eq. 16): astrom and the proposed kinds.
+constexpr bool has_stabilizer(ControllerKind k) noexcept { return k == ControllerKind::Astrom || has_u2_path(k); }
+/// The structure inverts the model (Pm^{-1} in C, M, U2): every kind but the pi baseline.
+constexpr bool inverts_model(ControllerKind k) noexcept { return k != ControllerKind::Pi; }
+
 /// Every kind, in the order of the comparison table.
 inline constexpr ControllerKind kAllControllerKinds[] = {ControllerKind::Pi, ControllerKind::Smith,
                                                          ControllerKind::Astrom, ControllerKind::Proposed,
@@ -78,6 +87,7 @@ struct Design {
   double lowpass_time_constant_s = 0.2;///< T_F of F_LP(s) = 1/(T_F s + 1)
   double derivative_filter_s = std::numeric_limits<double>::quiet_NaN(); ///< γ for improper inverses; NaN = auto
   double max_tau_s = std::numeric_limits<double>::quiet_NaN();  ///< e-history size; NaN = max(2(L+τ), 10 s)
+  double switch_fade_s = 2.0;          ///< cross-fade of a bumpless tuning switch (retuner or reload)
   Limits limits;
   PiSettings pi;
 

@@ -25,7 +25,7 @@ const char* to_string(EventCode c) noexcept {
     case EventCode::KernelDrops: return "kernel dropped frames";
     case EventCode::Overrun: return "overrun";
     case EventCode::TuningStarted: return "tuning switch started";
-    case EventCode::TuningRefused: return "tuning waits for the running switch";
+    case EventCode::TuningDropped: return "tuning dropped";
     case EventCode::BusReopened: return "bus reopened";
     case EventCode::ExecOverBudget: return "cycle work exceeded the period";
     case EventCode::LoopStopped: return "loop stopped";
@@ -74,17 +74,11 @@ void check_settings(const LoopSettings& s, const control::Design& d) {
       throw std::invalid_argument("the valve command for u = " + std::to_string(u) + " (control word " +
                                   std::to_string(s.control_word_enable) + ") cannot be encoded in the valve frame");
   }
-  if (s.encoder_timeout < s.period) throw std::invalid_argument("encoder timeout shorter than one period");
+  // A frame answers the SYNC of one cycle and is read in the next: between two valid frames the loop
+  // knows of, up to two periods pass.
+  if (s.encoder_timeout < 2 * s.period) throw std::invalid_argument("encoder timeout shorter than two periods");
   if (s.recovery_cycles < 1) throw std::invalid_argument("recovery_cycles must be >= 1");
   if (s.max_rx_per_cycle < 1) throw std::invalid_argument("max_rx_per_cycle must be >= 1");
-  if (s.reference.empty()) throw std::invalid_argument("reference needs at least one point");
-  for (std::size_t i = 0; i < s.reference.size(); ++i) {
-    if (!std::isfinite(s.reference[i].value) || !std::isfinite(s.reference[i].at_s))
-      throw std::invalid_argument("reference point " + std::to_string(i) + " not finite");
-    if (i > 0 && !(s.reference[i].at_s > s.reference[i - 1].at_s))
-      throw std::invalid_argument("reference at_s must increase");
-  }
-  if (!(s.fade_s > 0.0)) throw std::invalid_argument("fade_s must be > 0");
 }
 
 const control::Design& checked(const LoopSettings& s, const control::Design& d) {
@@ -100,12 +94,11 @@ ControlLoop::ControlLoop(const LoopSettings& settings, const control::Design& de
       controller_(checked(settings, design)),
       bus_(bus),
       telemetry_(telemetry),
-      tunings_(tunings) {
-  settings_.reference.shrink_to_fit();
+      tunings_(tunings),
+      reference_(control::ReferenceProfile::Params{settings_.reference, design.ts_s}) {
   // Both fixed frames are encoded once here (their layouts were checked above), not every cycle.
   (void)can::encode_valve(settings_.safe_spool_percent, settings_.control_word_safe, settings_.frames.valve, safe_frame_);
   (void)can::make_sync(settings_.frames.sync, sync_frame_);
-  r_ = 0.0;
 }
 
 void ControlLoop::emit(EventCode code, std::uint32_t a, std::uint32_t b, double x) noexcept {
@@ -124,19 +117,33 @@ void ControlLoop::clear(Fault f) noexcept {
   if (faults_.clear_if(f, true)) emit(EventCode::FaultCleared, static_cast<std::uint32_t>(f));
 }
 
-double ControlLoop::reference_at(double t_s) noexcept {
-  const auto& ref = settings_.reference;
-  while (next_ref_ < ref.size() && ref[next_ref_].at_s <= t_s) r_ = ref[next_ref_++].value;
-  return r_;
+void ControlLoop::take_tuning() noexcept {
+  // take() only when no switch runs: the pointer it returns stays valid until the next take().
+  if (controller_.transition_active() || safe_) return;
+  const TuningRequest* req = tunings_.take();
+  if (!req) return;
+  const auto serial = static_cast<std::uint32_t>(req->serial);
+  const control::U2Path::RequestStatus st = controller_.request_tuning(req->tuning);
+  if (st == control::U2Path::RequestStatus::Started) {
+    ++stats_.tunings_started;
+    emit(EventCode::TuningStarted, serial, req->tuning.compensation ? 1 : 0, req->tuning.tau_s);
+  } else {
+    ++stats_.tunings_dropped;
+    emit(EventCode::TuningDropped, serial, static_cast<std::uint32_t>(st));
+  }
 }
 
 void ControlLoop::receive_frames() noexcept {
   const can::CanId encoder_id = settings_.frames.encoder.velocity.can_id();
   can_frame frame{};
   can::RxInfo info{};
+  drained_ = false;
   for (int i = 0; i < settings_.max_rx_per_cycle; ++i) {
     const can::RxStatus st = bus_.receive(frame, info);
-    if (st == can::RxStatus::Empty) break;
+    if (st == can::RxStatus::Empty) {
+      drained_ = true;
+      break;
+    }
     if (info.dropped_before > 0) {
       stats_.kernel_dropped += info.dropped_before;
       raise(Fault::RxOverflow);
@@ -204,7 +211,7 @@ void ControlLoop::send_valve(double spool_percent, std::uint16_t control_word) n
     // Not expected (the construction checked the limits' commands); if it happens anyway, the valve
     // gets the safe frame encoded at construction and the loop latches its safe state.
     ++stats_.encode_failures;
-    raise(Fault::Exception);
+    raise(Fault::InternalError);
     frame = safe_frame_;
   }
   send_counted(frame, stats_.valve_sent, 0);
@@ -220,7 +227,7 @@ void ControlLoop::send_counted(const can_frame& frame, std::uint64_t& sent, std:
   switch (st) {
     case can::TxStatus::QueueFull: raise(Fault::TxOverflow); break;
     // The bus refused a frame our own codec built: a defect, so the valve goes to its safe state.
-    case can::TxStatus::InvalidFrame: raise(Fault::Exception); break;
+    case can::TxStatus::InvalidFrame: raise(Fault::InternalError); break;
     default:  // LinkDown, NoDevice, IoError: the link; cleared once frames flow again
       raise(Fault::LinkDown);
       frame_since_link_fault_ = false;
@@ -244,19 +251,8 @@ void ControlLoop::run_cycle(std::chrono::nanoseconds t, std::chrono::nanoseconds
     emit(EventCode::BusReopened, static_cast<std::uint32_t>(reopens_seen_));
   }
 
-  // 1. A published tuning, when no switch is running (take() only then: the pointer it returns
-  //    stays valid until the next take()).
-  if (!controller_.transition_active() && !safe_) {
-    if (const TuningRequest* req = tunings_.take()) {
-      if (controller_.request_tuning(req->tuning, req->fade_s)) {
-        ++stats_.tunings_started;
-        emit(EventCode::TuningStarted, static_cast<std::uint32_t>(req->serial), req->tuning.compensation ? 1 : 0,
-             req->tuning.tau_s);
-      } else {
-        emit(EventCode::TuningRefused, static_cast<std::uint32_t>(req->serial));
-      }
-    }
-  }
+  // 1. A published tuning, when no switch is running.
+  take_tuning();
 
   // 2. Frames.
   receive_frames();
@@ -264,12 +260,15 @@ void ControlLoop::run_cycle(std::chrono::nanoseconds t, std::chrono::nanoseconds
   // 3. Staleness and recovery.
   const std::int64_t timeout = settings_.encoder_timeout.count();
   if (fresh_) {
-    last_fresh_ns_ = now_ns_;
+    last_fresh_ns_ = last_drain_ns_;  // it arrived after the last cycle that emptied the socket
     ++fresh_run_;
   } else {
     fresh_run_ = 0;
   }
-  if (!faults_.is_raised(Fault::EncoderStale) && now_ns_ - last_fresh_ns_ >= timeout) {
+  if (drained_) last_drain_ns_ = now_ns_;
+  // Stale in the last cycle before the silence since that arrival could exceed the timeout: the
+  // next cycle would be too late.
+  if (!faults_.is_raised(Fault::EncoderStale) && now_ns_ - last_fresh_ns_ + settings_.period.count() > timeout) {
     ++stats_.stale_events;
     raise(Fault::EncoderStale);
   }
@@ -284,11 +283,12 @@ void ControlLoop::run_cycle(std::chrono::nanoseconds t, std::chrono::nanoseconds
     }
   }
   update_diagnostics();
-  safe_ = !online_ || faults_.is_raised(Fault::EncoderStale) || faults_.is_raised(Fault::Exception);
+  safe_ = !online_ || faults_.is_raised(Fault::EncoderStale) || faults_.is_raised(Fault::InternalError);
+  static_assert(puts_valve_in_safe_state(Fault::EncoderStale) && puts_valve_in_safe_state(Fault::InternalError));
 
   // 4-5. Control and output.
   const double fs = settings_.valve_full_scale_units;
-  const double r = reference_at(static_cast<double>(now_ns_) * 1e-9);
+  const double r = reference_.at(now_ns_ / settings_.period.count());
   std::uint32_t flags = fresh_ ? kCycleFresh : 0;
   double u = 0.0;
   if (safe_) {
@@ -377,7 +377,7 @@ void ControlLoop::run(const std::atomic<bool>& stop, std::uint64_t max_cycles) n
     }
     emit(EventCode::LoopStopped, static_cast<std::uint32_t>(stats_.cycles), stats_.safe_sent_at_stop ? 1 : 0);
   } catch (...) {
-    raise(Fault::Exception);
+    raise(Fault::InternalError);
     safe_ = true;
     stats_.safe_sent_at_stop = send_safe_command();
   }

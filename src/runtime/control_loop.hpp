@@ -11,16 +11,19 @@
 ///   2. receive() up to max_rx_per_cycle frames: the encoder PDO is decoded (the newest valid one
 ///      wins), anything rejected is counted and reported; error frames, kernel drops and link faults
 ///      are counted and raise their (diagnostic) faults.
-///   3. safety: no valid encoder frame for encoder_timeout (reached in this cycle: the safe command
-///      goes out at the timeout, not a cycle later) → EncoderStale latches, the valve gets
-///      the safe command (safe spool set-point, safe control word) and the controller holds on it;
+///   3. safety: no valid encoder frame can have arrived for encoder_timeout → EncoderStale latches,
+///      the valve gets the safe command (safe spool set-point, safe control word) and the controller
+///      holds on it. A frame read in this cycle is credited with the time of the last cycle whose
+///      reads drained the socket (the earliest it can have arrived; normally the previous cycle), so
+///      the safe command follows the last valid frame *on the bus* by at most encoder_timeout (plus
+///      this cycle's wake-up latency and work), not by the timeout plus a cycle;
 ///      the fault clears after recovery_cycles consecutive fresh frames and control resumes
 ///      bumplessly (Controller::hold / step). Until the first recovery_cycles fresh frames after
 ///      start the valve also gets the safe command (state "waiting for the encoder").
 ///   4. u = Controller::step(r(t), y); spool % = 100 u / valve_full_scale_units.
 ///   5. send the valve RPDO, then SYNC (the encoder answers it; the answer is read next cycle).
 ///   6. one CycleRecord to telemetry; the heartbeat advances.
-/// Faults: EncoderStale and Exception put the valve in its safe state; the others are diagnostic
+/// Faults: EncoderStale and InternalError put the valve in its safe state; the others are diagnostic
 /// (counted, latched for at least diagnostic_hold so that STATUS shows them, then cleared).
 
 #include <array>
@@ -33,6 +36,7 @@
 #include "can/bus_settings.hpp"
 #include "control/controller.hpp"
 #include "control/design.hpp"
+#include "control/reference_profile.hpp"
 #include "runtime/cycle_clock.hpp"
 #include "runtime/fault_latch.hpp"
 #include "runtime/latency_histogram.hpp"
@@ -42,18 +46,12 @@
 
 namespace pdr::runtime {
 
-/// r(t) = value of the last step with at_s <= t (0 before the first); t from the loop's start.
-struct ReferencePoint {
-  double at_s = 0.0;
-  double value = 0.0;
-};
-
 /// Everything the loop needs besides the controller's design (the `loop`, `valve`, `safety`,
 /// `frames` and `reference` sections of pdrd.yaml).
 struct LoopSettings {
   std::chrono::nanoseconds period{std::chrono::milliseconds(1)};  ///< cycle period (= controller Ts)
   can::FrameLayout frames{};                                       ///< SYNC, encoder and valve messages
-  std::vector<ReferencePoint> reference{{0.0, 0.0}};               ///< ascending at_s
+  std::vector<control::ReferenceProfile::Step> reference{{0.0, 0.0}};  ///< r(k), ascending at_s from the start
   double valve_full_scale_units = 10.0;   ///< controller units at ±100 % spool
   double safe_spool_percent = 0.0;        ///< spool set-point of the safe state
   std::uint16_t control_word_enable = 0x000F;  ///< control word while controlling
@@ -62,15 +60,15 @@ struct LoopSettings {
   int recovery_cycles = 20;               ///< consecutive fresh frames that end the safe state
   int max_rx_per_cycle = 32;              ///< receive() calls per cycle at most
   std::chrono::nanoseconds diagnostic_hold{std::chrono::seconds(1)};  ///< diagnostic faults stay latched this long
-  double fade_s = 2.0;                    ///< cross-fade of a bumpless tuning switch
   std::chrono::nanoseconds steady_after{std::chrono::seconds(1)};  ///< page faults are counted from here on
 };
 
-/// A tuning for the RT thread (published by the supervisor: the retuner's or a SIGHUP reload's).
+/// A tuning for the RT thread (published by the supervisor: the retuner's or a SIGHUP reload's),
+/// validated against the design before it is published; the switch fades over the design's
+/// switch_fade_s.
 struct TuningRequest {
   control::Controller::Tuning tuning{};
-  double fade_s = 2.0;
-  std::uint64_t serial = 0;  ///< increasing; echoed in the TuningStarted event
+  std::uint64_t serial = 0;  ///< increasing; echoed in the TuningStarted / TuningDropped event
 };
 static_assert(std::is_trivially_copyable_v<TuningRequest>);
 
@@ -95,6 +93,7 @@ struct LoopStats {
   std::uint64_t stale_events = 0;        ///< EncoderStale raised
   std::uint64_t recoveries = 0;          ///< EncoderStale cleared
   std::uint64_t tunings_started = 0;     ///< bumpless switches started
+  std::uint64_t tunings_dropped = 0;     ///< tunings taken but not started (TuningDropped says why)
   std::uint64_t events_dropped = 0;      ///< events that did not fit the ring
   std::uint64_t records_dropped = 0;     ///< cycle records that did not fit the ring
   std::uint64_t encode_failures = 0;     ///< valve commands that could not be encoded (safe frame sent)
@@ -125,7 +124,7 @@ class ControlLoop {
 
   /// The fixed-rate loop on the calling thread (which rt_setup has made real-time): absolute
   /// deadlines, skip-on-grid, until `stop` is set or max_cycles have run (0: no limit); then the
-  /// safe command is sent. One exception firewall: anything that escapes raises Fault::Exception,
+  /// safe command is sent. One exception firewall: anything that escapes raises Fault::InternalError,
   /// sends the safe command and returns. RT-safe after start (clock_nanosleep is the only wait).
   void run(const std::atomic<bool>& stop, std::uint64_t max_cycles = 0) noexcept;
 
@@ -155,7 +154,7 @@ class ControlLoop {
   void send_valve(double spool_percent, std::uint16_t control_word) noexcept;
   /// send(); Sent counts in `sent`, a fault is counted, raised and reported (`which`: 0 valve, 1 SYNC).
   void send_counted(const can_frame& frame, std::uint64_t& sent, std::uint32_t which) noexcept;
-  double reference_at(double t_s) noexcept;
+  void take_tuning() noexcept;
 
   LoopSettings settings_;
   control::Controller controller_;
@@ -171,13 +170,14 @@ class ControlLoop {
   std::int64_t now_ns_ = 0;
   double y_ = 0.0;                 ///< last valid encoder velocity
   bool fresh_ = false;             ///< a valid frame arrived this cycle
-  std::int64_t last_fresh_ns_ = 0; ///< time of the last valid frame
+  std::int64_t last_fresh_ns_ = 0; ///< the earliest arrival time of the last valid frame
+  std::int64_t last_drain_ns_ = 0; ///< the last cycle whose reads drained the socket
+  bool drained_ = false;           ///< this cycle's reads ended with an empty socket
   int fresh_run_ = 0;              ///< consecutive cycles with a fresh frame
   bool online_ = false;            ///< the encoder came up once (left "waiting")
   bool safe_ = true;
   bool frame_since_link_fault_ = true;
-  std::size_t next_ref_ = 0;
-  double r_ = 0.0;
+  control::ReferenceProfile reference_;
   std::array<std::int64_t, kFaultCount> last_seen_ns_{};
   std::uint64_t reopens_seen_ = 0;
   std::int32_t last_exec_ns_ = 0;  ///< run(): work time of the previous cycle, for its record

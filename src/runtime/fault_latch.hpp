@@ -12,17 +12,20 @@
 
 namespace pdr::runtime {
 
-/// The faults the daemon latches. Each is one bit of FaultLatch::bits().
+/// The faults the daemon latches. Each is one bit of FaultLatch::bits(); each line says what raises
+/// it (runtime/control_loop.cpp unless noted).
 enum class Fault : std::uint8_t {
-  EncoderStale,     ///< No encoder frame within its timeout.
-  EncoderRejected,  ///< An encoder frame failed decoding or plausibility.
-  TxOverflow,       ///< A valve write returned ENOBUFS.
-  LinkDown,         ///< The CAN interface reported ENETDOWN.
-  BusOff,           ///< The controller reported bus-off.
+  EncoderStale,     ///< No valid encoder frame can have arrived within encoder_timeout. Safe state.
+  EncoderRejected,  ///< A frame on the encoder id failed decoding (DLC, IDE, RTR, error flag) or its range.
+  TxOverflow,       ///< A send (valve or SYNC) found the transmit queue full (ENOBUFS / EAGAIN).
+  LinkDown,         ///< A read or a send failed on the link: interface down, gone or an I/O error
+                    ///< (ENETDOWN, ENODEV, EIO, ...).
+  BusOff,           ///< An error frame reported bus-off.
   RxOverflow,       ///< The kernel dropped received frames (SO_RXQ_OVFL).
-  Overrun,          ///< A cycle missed its deadline by more than one period.
-  ParamRejected,    ///< A published parameter set failed validation.
-  Exception,        ///< An exception reached the RT thread's firewall.
+  Overrun,          ///< A wake-up came so late that whole cycles were skipped (skip-on-grid).
+  ParamRejected,    ///< The supervisor refused a tuning (validation) or a reload (src/app/supervisor.cpp).
+  InternalError,    ///< A defect of pdrd: an exception reached the RT thread's firewall, a command could
+                    ///< not be encoded, or the bus refused a frame our codec built as invalid. Safe state.
   Count             ///< Number of faults; not a fault.
 };
 
@@ -40,10 +43,16 @@ inline constexpr std::size_t kFaultCount = static_cast<std::size_t>(Fault::Count
     case Fault::RxOverflow: return "RxOverflow";
     case Fault::Overrun: return "Overrun";
     case Fault::ParamRejected: return "ParamRejected";
-    case Fault::Exception: return "Exception";
+    case Fault::InternalError: return "InternalError";
     case Fault::Count: break;
   }
   return "Unknown";
+}
+
+/// True for the faults that put the valve in its safe state (the others are diagnostic: counted,
+/// latched for diagnostic_hold, then cleared). RT-safe: wait-free.
+[[nodiscard]] constexpr bool puts_valve_in_safe_state(Fault f) noexcept {
+  return f == Fault::EncoderStale || f == Fault::InternalError;
 }
 
 /// The bit of a fault in FaultLatch::bits(). RT-safe: wait-free.

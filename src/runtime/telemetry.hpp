@@ -51,7 +51,7 @@ enum class EventCode : std::uint16_t {
   KernelDrops,        ///< a = frames dropped (SO_RXQ_OVFL) before a frame
   Overrun,            ///< a = grid points skipped
   TuningStarted,      ///< bumpless switch started; x = τ, b = 1 if compensation on
-  TuningRefused,      ///< a switch was still running; the request waits
+  TuningDropped,      ///< a = serial, b = control::U2Path::RequestStatus: why it was not started
   BusReopened,        ///< a fresh socket was adopted; a = reopens so far
   ExecOverBudget,     ///< a = exec time µs (over the period)
   LoopStopped,        ///< a = cycles run, b = 1 if the safe command was sent

@@ -31,13 +31,18 @@ constexpr double kPi = std::numbers::pi;
 constexpr double kLc = 0.8342;  // example (c)'s dead time
 constexpr double kLa = 8.0;     // example (a)'s dead time
 
-PeriodEstimator::Params params(double rate_hz, double dead_time_s) {
-  PeriodEstimator::Params p;
+/// The estimator's knobs and its setup in one place, so a test can change either.
+struct Config : PeriodEstimator::Params, PeriodEstimator::Setup {};
+
+Config params(double rate_hz, double dead_time_s) {
+  Config p;
   p.rate_hz = rate_hz;
   p.max_frequency_hz = std::min(10.0, 0.45 * rate_hz);
   p.dead_time_s = dead_time_s;
   return p;
 }
+
+PeriodEstimator estimator(const Config& c) { return PeriodEstimator(c, c); }
 
 std::size_t samples(double window_s, double rate_hz) { return static_cast<std::size_t>(std::lround(window_s * rate_hz)); }
 
@@ -100,7 +105,7 @@ const std::vector<Tone> kExampleA{{1.0, 0.8, 0.0}, {4.0, 0.8, 0.0}, {4.0 / 3.0, 
 TEST(PeriodEstimatorTest, FindsASingleLineAndItsTau) {
   constexpr std::uint64_t kSeed = 101;
   const double f = 0.7071, rate = 25.0;
-  PeriodEstimator pe(params(rate, kLc));
+  PeriodEstimator pe = estimator(params(rate, kLc));
   Noise noise(kSeed, 0.1, rate);
   const auto x = test::make_signal({{f, 1.0, 0.3}}, samples(60.0, rate), rate, &noise);
   const Estimate e = pe.analyze(x);
@@ -125,7 +130,7 @@ TEST(PeriodEstimatorTest, FindsASingleLineAndItsTau) {
 // σ = 4.5 s (eq. 26, 32), with τ's error 9× f0's relative one.
 TEST(PeriodEstimatorTest, RecoversTheMissingFundamentalOfExampleA) {
   for (double rate : {25.0, 10.0}) {
-    PeriodEstimator pe(params(rate, kLa));
+    PeriodEstimator pe = estimator(params(rate, kLa));
     for (double window : {45.0, 50.0, 60.0}) {
       const std::uint64_t seed = 200 + static_cast<std::uint64_t>(window) + static_cast<std::uint64_t>(rate);
       Noise noise(seed, 0.05, rate);
@@ -152,7 +157,7 @@ TEST(PeriodEstimatorTest, RecoversTheMissingFundamentalOfExampleA) {
 // fundamental), τ = 1/0.23 - 0.8342 = 3.5136 s as in the paper.
 TEST(PeriodEstimatorTest, FindsTheFundamentalOfTwoHarmonicsWithoutIt) {
   for (double rate : {25.0, 10.0}) {
-    PeriodEstimator pe(params(rate, kLc));
+    PeriodEstimator pe = estimator(params(rate, kLc));
     for (double window : {45.0, 60.0}) {
       const std::uint64_t seed = 300 + static_cast<std::uint64_t>(window + rate);
       Noise noise(seed, 0.05, rate);
@@ -186,7 +191,7 @@ std::vector<double> gear_window(std::uint64_t seed, double f0, double window_s, 
 // A² N_seg/6 / σ² ≈ 190 (≥ 130 after the worst Hann scalloping), far above 2·line_threshold: every
 // one must be found and numbered, in every seed.
 TEST(PeriodEstimatorTest, FindsEveryLineOfADenseHarmonicComb) {
-  PeriodEstimator pe(params(25.0, kLc));
+  PeriodEstimator pe = estimator(params(25.0, kLc));
   for (std::uint64_t seed = 1; seed <= 10; ++seed) {
     const auto x = gear_window(seed, 0.23, 90.0, 25.0, 0.2, 0.0, {1.0, 0.6, 0.4, 0.3});
     const Estimate e = pe.analyze(x);
@@ -202,7 +207,7 @@ TEST(PeriodEstimatorTest, FindsEveryLineOfADenseHarmonicComb) {
 // pessimistic: median |error|/sd > 0.2 (a calibrated one gives 0.67). No seed may lose the
 // fundamental (a gross error is not a statistical one).
 TEST(PeriodEstimatorTest, ReportedSdMatchesTheErrorInBandLimitedNoise) {
-  PeriodEstimator pe(params(25.0, kLc));
+  PeriodEstimator pe = estimator(params(25.0, kLc));
   std::vector<double> z;
   int within = 0;
   for (std::uint64_t seed = 1; seed <= 20; ++seed) {
@@ -229,7 +234,7 @@ TEST(PeriodEstimatorTest, ReportedSdMatchesTheErrorInBandLimitedNoise) {
 // each: white never; AR(1) leaves a weak-only peak — reported as Harmonic with confidence 0, which
 // the retuner cannot act on — in ≈ 2 % at 60 s and 0.25 % at 90 and 120 s; none of these seeds.)
 TEST(PeriodEstimatorTest, ReportsNoneForNoiseAlone) {
-  PeriodEstimator pe(params(25.0, kLc));
+  PeriodEstimator pe = estimator(params(25.0, kLc));
   for (double bandwidth : {0.0, 0.3}) {
     for (double window : {60.0, 90.0, 120.0}) {
       for (std::uint64_t seed = 1; seed <= 8; ++seed) {
@@ -254,7 +259,7 @@ TEST(PeriodEstimatorTest, FitsTauForLinesWithNoCommonPeriod) {
   const double f1 = 0.3, f2 = 0.3 * std::numbers::sqrt2;
   auto p = params(25.0, kLc);
   p.tau_max_s = 20.0;
-  PeriodEstimator pe(p);
+  PeriodEstimator pe = estimator(p);
   Noise noise(kSeed, 0.05, 25.0);
   const auto x = test::make_signal({{f1, 1.0, 0.0}, {f2, 0.7, 1.0}}, samples(60.0, 25.0), 25.0, &noise);
   const Estimate e = pe.analyze(x);
@@ -278,7 +283,7 @@ TEST(PeriodEstimatorTest, ReportsNoneWhenNoTauInTheBufferFits) {
   constexpr std::uint64_t kSeed = 405;
   auto p = params(25.0, kLc);
   p.tau_max_s = 3.0;
-  PeriodEstimator pe(p);
+  PeriodEstimator pe = estimator(p);
   Noise noise(kSeed, 0.05, 25.0);
   const auto x = test::make_signal({{0.3, 1.0, 0.0}, {0.3 * std::numbers::sqrt2, 0.7, 1.0}}, samples(60.0, 25.0),
                                    25.0, &noise);
@@ -299,7 +304,7 @@ TEST(PeriodEstimatorTest, FallsBackToFittedWhenEq26TauExceedsTheBuffer) {
   constexpr std::uint64_t kSeed = 406;
   auto p = params(25.0, kLc);
   p.tau_max_s = 2.0;
-  PeriodEstimator pe(p);
+  PeriodEstimator pe = estimator(p);
   Noise noise(kSeed, 0.05, 25.0);
   const auto x = test::make_signal({{0.46, 1.0, 0.0}, {0.69, 0.12, 2.0}}, samples(60.0, 25.0), 25.0, &noise);
   const Estimate e = pe.analyze(x);
@@ -321,7 +326,7 @@ TEST(PeriodEstimatorTest, FallsBackToFittedWhenEq26TauExceedsTheBuffer) {
 // f0 must both land within 1 % of a full-window bin (1/W) of the truth. σ = 1e-3 keeps the
 // statistical error (CRB ≈ 3e-7 Hz at 60 s) 500x below that, so this measures the bias.
 TEST(PeriodEstimatorTest, RefinesALineBetweenBinsFarBelowOneBin) {
-  PeriodEstimator pe(params(25.0, kLc));
+  PeriodEstimator pe = estimator(params(25.0, kLc));
   for (double window : {25.0, 60.0, 120.0}) {
     for (double offset : {0.1, 0.25, 0.37, 0.5, 0.73}) {
       const double f = (std::round(0.8 * window) + offset) / window;  // ≈ 0.8 Hz, `offset` bins off
@@ -344,7 +349,7 @@ TEST(PeriodEstimatorTest, RefinesALineBetweenBinsFarBelowOneBin) {
 // left-out harmonic (N A²/2, to O(1/N)) otherwise, and large at a wrong f0 (1 % off drifts the
 // harmonics by 0.14-0.41 cycles over the 60 s).
 TEST(PeriodEstimatorTest, HarmonicResidualIsTheEnergyLeftOutOfTheFit) {
-  PeriodEstimator pe(params(25.0, kLc));
+  PeriodEstimator pe = estimator(params(25.0, kLc));
   const std::vector<Tone> tones{{0.23, 1.0, 0.2}, {0.46, 0.5, 1.0}, {0.69, 0.3, 2.0}};
   auto x = test::make_signal(tones, 1500, 25.0, nullptr);
   for (double& v : x) v += 0.7;
@@ -366,7 +371,7 @@ TEST(PeriodEstimatorTest, PrecisionImprovesWithTheWindow) {
     double f0, dead_time;
   };
   for (const Case c : {Case{"example (a)", 1.0 / 3.0, kLa}, Case{"0.23 Hz gear, AR(1)", 0.23, kLc}}) {
-    PeriodEstimator pe(params(25.0, c.dead_time));
+    PeriodEstimator pe = estimator(params(25.0, c.dead_time));
     double previous_sd = std::numeric_limits<double>::infinity();
     for (double window : {30.0, 45.0, 60.0, 90.0, 120.0}) {
       std::vector<double> rel, sd;
@@ -410,18 +415,18 @@ TEST(PeriodEstimatorTest, RejectsInvalidParams) {
     mutate(p);
     return p;
   };
-  using P = PeriodEstimator::Params;
-  EXPECT_THROW(PeriodEstimator(bad([](P& p) { p.rate_hz = 0.0; })), std::invalid_argument);
-  EXPECT_THROW(PeriodEstimator(bad([](P& p) { p.segment_s = 0.0; })), std::invalid_argument);
-  EXPECT_THROW(PeriodEstimator(bad([](P& p) { p.max_window_s = 10.0; })), std::invalid_argument);
-  EXPECT_THROW(PeriodEstimator(bad([](P& p) { p.min_frequency_hz = 0.0; })), std::invalid_argument);
-  EXPECT_THROW(PeriodEstimator(bad([](P& p) { p.max_frequency_hz = 0.01; })), std::invalid_argument);
-  EXPECT_THROW(PeriodEstimator(bad([](P& p) { p.max_frequency_hz = 12.0; })), std::invalid_argument);
-  EXPECT_THROW(PeriodEstimator(bad([](P& p) { p.line_threshold = 1.0; })), std::invalid_argument);
-  EXPECT_THROW(PeriodEstimator(bad([](P& p) { p.tau_min_s = 0.0; })), std::invalid_argument);
-  EXPECT_THROW(PeriodEstimator(bad([](P& p) { p.tau_max_s = 1e-3; })), std::invalid_argument);
-  EXPECT_THROW(PeriodEstimator(bad([](P& p) { p.max_harmonic = 0; })), std::invalid_argument);
-  EXPECT_NO_THROW(PeriodEstimator(params(25.0, kLc)));
+  using P = Config;
+  EXPECT_THROW(estimator(bad([](P& p) { p.rate_hz = 0.0; })), std::invalid_argument);
+  EXPECT_THROW(estimator(bad([](P& p) { p.segment_s = 0.0; })), std::invalid_argument);
+  EXPECT_THROW(estimator(bad([](P& p) { p.max_window_s = 10.0; })), std::invalid_argument);
+  EXPECT_THROW(estimator(bad([](P& p) { p.min_frequency_hz = 0.0; })), std::invalid_argument);
+  EXPECT_THROW(estimator(bad([](P& p) { p.max_frequency_hz = 0.01; })), std::invalid_argument);
+  EXPECT_THROW(estimator(bad([](P& p) { p.max_frequency_hz = 12.0; })), std::invalid_argument);
+  EXPECT_THROW(estimator(bad([](P& p) { p.line_threshold = 1.0; })), std::invalid_argument);
+  EXPECT_THROW(estimator(bad([](P& p) { p.tau_min_s = 0.0; })), std::invalid_argument);
+  EXPECT_THROW(estimator(bad([](P& p) { p.tau_max_s = 1e-3; })), std::invalid_argument);
+  EXPECT_THROW(estimator(bad([](P& p) { p.max_harmonic = 0; })), std::invalid_argument);
+  EXPECT_NO_THROW(estimator(params(25.0, kLc)));
 }
 
 }  // namespace

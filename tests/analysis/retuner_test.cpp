@@ -23,7 +23,7 @@ namespace pdr::analysis {
 namespace {
 
 using Action = RetuneEvent::Action;
-using Tuning = control::Controller::Tuning;
+using Tuning = Retuner::Tuning;
 using test::kTwoPi;
 
 constexpr double kTs = 1e-3;
@@ -32,12 +32,22 @@ constexpr double kInf = std::numeric_limits<double>::infinity();
 
 Retuner::Params retuner_params() {
   Retuner::Params p;
-  p.ts_s = kTs;
   p.decimation = 40;
-  p.estimator.dead_time_s = kL;
-  p.estimator.tau_max_s = 10.0;
   return p;
 }
+
+/// The design the retuner serves: example (c) at 1 kHz, proposed, an e history for τ <= 10 s.
+control::Design design() {
+  control::Design d;
+  d.kind = control::ControllerKind::Proposed;
+  d.ts_s = kTs;
+  d.model = {control::ModelSpec::Kind::Fopdt, 0.3103, 0.8681, kL};
+  d.tau_s = std::numeric_limits<double>::quiet_NaN();
+  d.max_tau_s = 10.0;
+  return d;
+}
+
+Retuner make(const Retuner::Params& p = retuner_params()) { return Retuner(p, design()); }
 
 /// What e contains, and when.
 struct Scenario {
@@ -109,7 +119,7 @@ double true_tau(double f0_hz) { return (std::floor(kL * f0_hz) + 1.0) / f0_hz - 
 // eq. (26) for the true 0.23 Hz (τ = 3.5136 s), σ = (L + τ)/2 and Q.
 TEST(RetunerTest, EngagesOnlyOnAConfirmedConfidentEstimateWithTheTruePeriod) {
   const std::uint64_t seed = 7;
-  Retuner r(retuner_params());
+  Retuner r = make();
   EXPECT_FALSE(r.active().compensation);
   const Outcome out = simulate(r, Scenario{.seed = seed}, 120.0);
   const auto engages = of_action(r, Action::Engage);
@@ -146,8 +156,8 @@ TEST(RetunerTest, EngagesOnlyOnAConfirmedConfidentEstimateWithTheTruePeriod) {
   EXPECT_NEAR(t.tau_s, 1.0 / engage.f0_hz - kL, 1e-9);
   EXPECT_NEAR(t.tau_s, true_tau(0.23), 3.0 * engage.f0_sd_hz / (0.23 * 0.23)) << test::seed_note(seed);
   EXPECT_NEAR(t.sigma_s, 0.5 * (kL + t.tau_s), 1e-12);
-  EXPECT_EQ(t.q_a, r.params().q_a);
-  EXPECT_EQ(t.q_b, r.params().q_b);
+  EXPECT_EQ(t.q_a, r.q_a());
+  EXPECT_EQ(t.q_b, r.q_b());
   EXPECT_GE(engage.confidence, r.params().min_confidence);
   ASSERT_TRUE(r.converged_at_s().has_value());
   EXPECT_NEAR(*r.converged_at_s(), engage.t_s, 1e-9);
@@ -162,7 +172,7 @@ TEST(RetunerTest, EngagesOnlyOnAConfirmedConfidentEstimateWithTheTruePeriod) {
 // force at the end is within 3 of its estimate's σ of the true τ. Eight seeds.
 TEST(RetunerTest, RetunesOnlyTowardTheTruthWhileThePeriodIsUnchanged) {
   for (std::uint64_t seed = 11; seed <= 18; ++seed) {
-    Retuner r(retuner_params());
+    Retuner r = make();
     (void)simulate(r, Scenario{.seed = seed}, 600.0);
     EXPECT_EQ(of_action(r, Action::Engage).size(), 1u) << test::seed_note(seed) << trace(r);
     EXPECT_TRUE(of_action(r, Action::Disengage).empty()) << test::seed_note(seed) << trace(r);
@@ -188,7 +198,7 @@ TEST(RetunerTest, RetunesOnlyTowardTheTruthWhileThePeriodIsUnchanged) {
 TEST(RetunerTest, RetunesToANewPeriodWithinTwoWindows) {
   const double t_change = 240.0;
   for (std::uint64_t seed = 21; seed <= 26; ++seed) {
-    Retuner r(retuner_params());
+    Retuner r = make();
     const Outcome out =
         simulate(r, Scenario{.seed = seed, .f0_after_hz = 0.31, .t_change_s = t_change}, t_change + 200.0);
     EXPECT_TRUE(of_action(r, Action::Disengage).empty()) << test::seed_note(seed) << trace(r);
@@ -221,7 +231,7 @@ TEST(RetunerTest, RetunesToANewPeriodWithinTwoWindows) {
 TEST(RetunerTest, SaturationFreezesDecisionsUntilSettled) {
   const std::uint64_t seed = 31;
   const double from = 150.0, to = 153.0;
-  Retuner r(retuner_params());
+  Retuner r = make();
   const Outcome out =
       simulate(r, Scenario{.seed = seed, .saturated_from_s = from, .saturated_to_s = to}, 260.0);
   const auto freezes = of_action(r, Action::Freeze);
@@ -252,7 +262,7 @@ TEST(RetunerTest, DisengagesAfterConfirmationsWhenThePeriodicPartVanishes) {
   const double t_off = 200.0;
   auto p = retuner_params();
   p.confirmations = 3;
-  Retuner r(p);
+  Retuner r = make(p);
   const Outcome out = simulate(r, Scenario{.seed = seed, .periodic_off_s = t_off}, 330.0);
   const auto disengages = of_action(r, Action::Disengage);
   ASSERT_EQ(disengages.size(), 1u) << test::seed_note(seed) << trace(r);
@@ -287,7 +297,7 @@ TEST(RetunerTest, NeverEngagesOnRandomInput) {
   };
   for (const Noise n : {Noise{1.0, 0.05}, Noise{0.0, 1.0}}) {
     for (std::uint64_t seed : {51u, 52u}) {
-      Retuner r(retuner_params());
+      Retuner r = make();
       const Outcome out = simulate(
           r, Scenario{.seed = seed, .periodic = false, .ar_sd = n.ar_sd, .white_sd = n.white_sd}, 600.0);
       EXPECT_TRUE(out.switches.empty()) << test::seed_note(seed) << (n.ar_sd > 0 ? ", AR(1)" : ", white") << trace(r);
@@ -303,7 +313,7 @@ TEST(RetunerTest, NeverEngagesOnRandomInput) {
 // decision events carry the estimate.
 TEST(RetunerTest, EveryAnalysisProducesAnEvent) {
   const std::uint64_t seed = 61;
-  Retuner r(retuner_params());
+  Retuner r = make();
   const double t_end = 402.5;
   (void)simulate(r,
                  Scenario{.seed = seed, .f0_after_hz = 0.31, .t_change_s = 200.0, .saturated_from_s = 330.0,
@@ -341,15 +351,16 @@ TEST(RetunerTest, RejectsInvalidParams) {
     return p;
   };
   using P = Retuner::Params;
-  EXPECT_THROW(Retuner(bad([](P& p) { p.ts_s = 0.0; })), std::invalid_argument);
-  EXPECT_THROW(Retuner(bad([](P& p) { p.decimation = 0; })), std::invalid_argument);
-  EXPECT_THROW(Retuner(bad([](P& p) { p.min_window_s = 100.0; })), std::invalid_argument);
-  EXPECT_THROW(Retuner(bad([](P& p) { p.min_window_s = 10.0; })), std::invalid_argument);  // < segment_s
-  EXPECT_THROW(Retuner(bad([](P& p) { p.update_period_s = 0.0; })), std::invalid_argument);
-  EXPECT_THROW(Retuner(bad([](P& p) { p.settle_s = -1.0; })), std::invalid_argument);
-  EXPECT_THROW(Retuner(bad([](P& p) { p.confirmations = 0; })), std::invalid_argument);
-  EXPECT_THROW(Retuner(bad([](P& p) { p.fade_s = 0.0; })), std::invalid_argument);
-  EXPECT_NO_THROW(Retuner{retuner_params()});
+  control::Design no_ts = design();
+  no_ts.ts_s = 0.0;
+  EXPECT_THROW(Retuner(retuner_params(), no_ts), std::invalid_argument);
+  EXPECT_THROW(make(bad([](P& p) { p.decimation = -1; })), std::invalid_argument);
+  EXPECT_THROW(make(bad([](P& p) { p.min_window_s = 100.0; })), std::invalid_argument);
+  EXPECT_THROW(make(bad([](P& p) { p.min_window_s = 10.0; })), std::invalid_argument);  // < segment_s
+  EXPECT_THROW(make(bad([](P& p) { p.update_period_s = 0.0; })), std::invalid_argument);
+  EXPECT_THROW(make(bad([](P& p) { p.settle_s = -1.0; })), std::invalid_argument);
+  EXPECT_THROW(make(bad([](P& p) { p.confirmations = 0; })), std::invalid_argument);
+  EXPECT_NO_THROW(make());
 }
 
 }  // namespace

@@ -46,7 +46,7 @@ TEST(DaemonConfigTest, TheShippedConfigLoadsWithTheDefaultFrameLayout) {
   EXPECT_EQ(c.loop.frames.valve.spool.id, 0x220u);
   EXPECT_EQ(c.loop.frames.valve.spool.scale, 100.0 / 16384.0);
   EXPECT_TRUE(std::isnan(c.controller.tau_s)) << "tau_s: auto";
-  EXPECT_TRUE(c.retuner.enabled);
+  EXPECT_TRUE(pdr::analysis::runs_retuner(c.controller));
   EXPECT_EQ(c.retuner.window_s, 120.0);
   EXPECT_EQ(c.loop.encoder_timeout, std::chrono::milliseconds(50));
   EXPECT_TRUE(c.realtime.require_realtime);
@@ -63,7 +63,7 @@ TEST(DaemonConfigTest, RateSetsTheControllerSampleTime) {
   const DaemonConfig c = parse_daemon_config(kMinimal, "t.yaml");
   EXPECT_EQ(c.loop.period, std::chrono::microseconds(2000));
   EXPECT_EQ(c.controller.ts_s, 2e-3);
-  EXPECT_FALSE(c.retuner.enabled);
+  EXPECT_FALSE(pdr::analysis::runs_retuner(c.controller));
 }
 
 TEST(DaemonConfigTest, ErrorsNameKeyValueAllowedRangeAndLine) {
@@ -71,7 +71,7 @@ TEST(DaemonConfigTest, ErrorsNameKeyValueAllowedRangeAndLine) {
     const ConfigError e = error_of(kMinimal, {"safety.encoder_timeout_ms=0.5"});
     EXPECT_EQ(e.key(), "safety.encoder_timeout_ms");
     EXPECT_EQ(e.value(), "0.5");
-    EXPECT_NE(e.allowed().find(">= one period"), std::string::npos) << e.what();
+    EXPECT_NE(e.allowed().find(">= two periods"), std::string::npos) << e.what();
   }
   {
     std::string t = kMinimal;

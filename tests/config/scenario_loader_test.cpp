@@ -10,6 +10,7 @@
 #include <vector>
 
 #include "control/controller.hpp"
+#include "control/reference_profile.hpp"
 
 namespace {
 
@@ -154,8 +155,9 @@ TEST(ScenarioLoaderTest, ParsesTfPlantAndReferenceSteps) {
   EXPECT_EQ(sc.plant.kind, pdr::control::ModelSpec::Kind::Tf);
   EXPECT_EQ(sc.plant.den, (pdr::control::Polynomial{0.5, 10.0, 0.0}));
   ASSERT_EQ(sc.reference.size(), 2u);
-  EXPECT_DOUBLE_EQ(sc.reference_at(49.999), 1.0);
-  EXPECT_DOUBLE_EQ(sc.reference_at(50.0), 2.0);
+  const pdr::control::ReferenceProfile r({sc.reference, sc.ts_s()});
+  EXPECT_DOUBLE_EQ(r.value_at(49.999), 1.0);
+  EXPECT_DOUBLE_EQ(r.value_at(50.0), 2.0);
 }
 
 TEST(ScenarioLoaderTest, RejectsNegativeLambdaNamingKeyValueRangeAndLine) {
@@ -210,7 +212,7 @@ TEST(ScenarioLoaderTest, TauAutoEnablesTheRetunerWithItsSettings) {
   const Scenario sc = parse_scenario(with("tau_s: 3.5136", "tau_s: auto"), "test.yaml",
                                      {"controller.retuner={window_s: 80, decimation: 50, confirmations: 3}"});
   EXPECT_TRUE(std::isnan(sc.controller.tau_s));
-  EXPECT_TRUE(sc.retuner.enabled);
+  EXPECT_TRUE(pdr::analysis::runs_retuner(sc.controller));
   EXPECT_DOUBLE_EQ(sc.retuner.window_s, 80.0);
   EXPECT_EQ(sc.retuner.decimation, 50);
   EXPECT_EQ(sc.retuner.confirmations, 3);

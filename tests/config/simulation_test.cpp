@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "config/scenario_loader.hpp"
+#include "control/robustness.hpp"
 #include "scenario_files.hpp"
 
 namespace {
@@ -65,7 +66,7 @@ TEST(SimulationTest, ReportsCertificateOfTheController) {
   ASSERT_TRUE(r.has_certificate);
   pdr::control::Design d = sc.controller;
   d.kind = ControllerKind::Proposed;
-  const auto want = pdr::control::Controller(d).certificate();
+  const auto want = pdr::control::certificate(pdr::control::Controller(d));
   EXPECT_DOUBLE_EQ(r.certificate.max_abs_h, want.max_abs_h);
   EXPECT_DOUBLE_EQ(r.certificate.admissible_delta, want.admissible_delta);
   o.certificate_in_parallel = false;

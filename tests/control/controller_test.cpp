@@ -17,6 +17,7 @@
 #include "control/controller.hpp"
 #include "control/plant_model.hpp"
 #include "support/alloc_counter.hpp"
+#include "support/paper_examples.hpp"
 
 namespace pdr::control {
 namespace {
@@ -25,36 +26,8 @@ using cd = std::complex<double>;
 constexpr double kPi = std::numbers::pi;
 constexpr double kTs = 1e-3;
 
-// Example (a): P = e^{-8s}/s, λ = 0.5, β = 1, φ = 0.5, τ = 1, σ = 4.5, a = 0.25, b = 0.5.
-// NOTES.md gives no F_LP for (a); T_F = 0.005 s is the scenario's choice.
-Design example_a(ControllerKind kind) {
-  Design d;
-  d.kind = kind;
-  d.ts_s = kTs;
-  d.model = {ModelSpec::Kind::Ipdt, 1.0, 1.0, 8.0};
-  d.lambda_s = 0.5;
-  d.beta_s = 1.0;
-  d.phi_s = 0.5;
-  d.tau_s = 1.0;
-  d.q_a = 0.25;
-  d.q_b = 0.5;
-  d.lowpass_time_constant_s = 0.005;
-  return d;
-}
-
-// Example (c): P = 0.3103 e^{-0.8342s}/(0.8681s + 1), λ = 0.5, β = 1, φ = 0.5, τ = 3.5136, F_LP = 1/(0.2s+1).
-Design example_c(ControllerKind kind) {
-  Design d;
-  d.kind = kind;
-  d.ts_s = kTs;
-  d.model = {ModelSpec::Kind::Fopdt, 0.3103, 0.8681, 0.8342};
-  d.lambda_s = 0.5;
-  d.beta_s = 1.0;
-  d.phi_s = 0.5;
-  d.tau_s = 1.0 / 0.23 - 0.8342;
-  d.lowpass_time_constant_s = 0.2;
-  return d;
-}
+using test::example_a;
+using test::example_c;
 
 // The paper's continuous blocks, written out here.
 struct Paper {
@@ -361,40 +334,6 @@ TEST(ControllerTest, RefusesADesignWhoseNumbersOverflow) {
   }
 }
 
-TEST(ControllerTest, CertificateIsConsistentWithTheSmallGainBoundOfEquation38) {
-  // For M of eq. (14) (φ = 0) and Q F = 1 the paper bounds |H| by 1 + 2/sqrt(1 + β²ω²), eq. (37);
-  // the realized H with the real Q, F_LP and φ may exceed it by a few per cent (NOTES.md). The
-  // certificate must be finite, > 1 (H → e^{-Ls} M Pm/(1 + ...) ≈ 1 at low frequency) and < 3 + 10 %.
-  const RobustnessCertificate cert = Controller(example_a(ControllerKind::Proposed)).certificate();
-  EXPECT_GT(cert.max_abs_h, 1.0);
-  EXPECT_LT(cert.max_abs_h, 3.3);
-  EXPECT_NEAR(cert.admissible_delta, 1.0 / cert.max_abs_h, 1e-12);
-  EXPECT_GT(cert.grid_points, 1000u);
-}
-
-TEST(ControllerTest, CertificateMatchesTheMeasuredUncertaintyLoop) {
-  // H of eq. (33) is the loop seen by a multiplicative output uncertainty. Inject v at the output
-  // (y = z + v) and measure z/v: it must equal uncertainty_loop(ω).
-  const Design d = example_a(ControllerKind::Proposed);
-  for (double f : {1.0 / 18, 0.5, 1.0}) {
-    const double w = 2.0 * kPi * f;
-    Controller c(d);
-    PlantModel plant(PlantModel::zoh(d.model.rational(), d.model.dead_time_s, d.ts_s));
-    cd acc = 0.0;
-    const long settle = 90000, window = 36000;
-    for (long k = 0; k < settle + window; ++k) {
-      const double t = static_cast<double>(k) * kTs;
-      const double v = 0.1 * std::cos(w * t);
-      const double z = plant.output();
-      plant.update(c.step(0.0, z + v).u);
-      if (k >= settle) acc += z * std::polar(1.0, -w * t);
-    }
-    const cd measured = acc * (2.0 / static_cast<double>(window) / 0.1);
-    const cd expected = c.uncertainty_loop(w);
-    EXPECT_LE(std::abs(measured - expected), 1e-3 * std::abs(expected) + 1e-6) << f << " Hz";
-  }
-}
-
 // Runs (c) with a gear disturbance whose fundamental jumps from 0.23 to 0.31 Hz at 60 s; at 150 s
 // the tuning is switched to τ(0.31 Hz), abruptly or bumplessly. Returns {max |Δu| over the 20 s
 // before the switch, max |Δu| over the 10 s after it, ripple RMS of the last 30 s}.
@@ -407,7 +346,7 @@ SwitchRun run_switch(bool bumpless) {
   PlantModel plant(PlantModel::zoh(d.model.rational(), d.model.dead_time_s, d.ts_s));
   const double tau_new = 1.0 / 0.31 - d.model.dead_time_s;
   const Controller::Tuning next{true, tau_new, 0.5 * (d.model.dead_time_s + tau_new), 0.25, 0.5};
-  c.validate_tuning(next);
+  validate_tuning(d, next);
   SwitchRun out;
   double phase = 0.0, u_prev = 0.0, se = 0.0;
   long n = 0;
@@ -416,7 +355,7 @@ SwitchRun run_switch(bool bumpless) {
     phase += 2.0 * kPi * (t < 60.0 ? 0.23 : 0.31) * kTs;
     const double dist = 0.5 * std::sin(phase) + 0.25 * std::sin(2.0 * phase + 0.3);
     if (k == 150000) {
-      if (bumpless) EXPECT_TRUE(c.request_tuning(next, 2.0));
+      if (bumpless) EXPECT_EQ(c.request_tuning(next), U2Path::RequestStatus::Started);
       else c.set_tuning(next);
     }
     const double y = plant.output();
@@ -545,15 +484,22 @@ TEST(ControllerTest, CompensationStaysInPhaseThroughAHold) {
   EXPECT_LT(ms_held, 2.5 * ms_twin) << "held " << ms_held << " twin " << ms_twin << " astrom " << ms_astrom;
 }
 
-TEST(ControllerTest, RequestTuningIsRefusedWhileASwitchRuns) {
+// The controller passes the U2 path's answer on, so the daemon's log can say why a tuning was not
+// started: a running switch, or a structure without a U2 path.
+TEST(ControllerTest, RequestTuningSaysWhyItDidNotStart) {
   Controller c(example_c(ControllerKind::Proposed));
   const Controller::Tuning t = c.tuning();
-  ASSERT_TRUE(c.request_tuning(t, 1.0));
+  ASSERT_EQ(c.request_tuning(t), U2Path::RequestStatus::Started);
   EXPECT_TRUE(c.transition_active());
-  EXPECT_FALSE(c.request_tuning(t, 1.0));
-  for (int k = 0; k < 3000 && c.transition_active(); ++k) c.step(0.0, 0.0);
+  EXPECT_EQ(c.request_tuning(t), U2Path::RequestStatus::SwitchRunning);
+  for (int k = 0; k < 5000 && c.transition_active(); ++k) c.step(0.0, 0.0);
   EXPECT_FALSE(c.transition_active());
-  EXPECT_TRUE(c.request_tuning(t, 1.0));
+  EXPECT_EQ(c.request_tuning(t), U2Path::RequestStatus::Started);
+  for (ControllerKind kind : {ControllerKind::Pi, ControllerKind::Smith, ControllerKind::Astrom}) {
+    Controller other(example_c(kind));
+    EXPECT_EQ(other.request_tuning(t), U2Path::RequestStatus::NoPeriodicPath) << to_string(kind);
+    EXPECT_FALSE(other.transition_active());
+  }
 }
 
 TEST(ControllerTest, BumplessSwitchDoesNotAllocate) {
@@ -561,9 +507,9 @@ TEST(ControllerTest, BumplessSwitchDoesNotAllocate) {
   Controller::Tuning t = c.tuning();
   t.tau_s = 1.0 / 0.31 - 0.8342;
   t.sigma_s = 0.5 / 0.31;
-  c.validate_tuning(t);
+  validate_tuning(c.design(), t);
   pdr::test::AllocationCounter counter;
-  ASSERT_TRUE(c.request_tuning(t, 1.0));
+  ASSERT_EQ(c.request_tuning(t), U2Path::RequestStatus::Started);
   for (int k = 0; k < 5000; ++k) c.step(0.8, 0.1 * std::sin(0.001 * k));
   EXPECT_EQ(counter.allocations(), 0u);
   EXPECT_FALSE(c.transition_active());

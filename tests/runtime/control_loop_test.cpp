@@ -151,16 +151,19 @@ TEST(ControlLoopTest, StaleEncoderGivesTheSafeCommandWithinTheTimeoutAndRecovers
   (void)count_events(rig.telemetry, EventCode::LoopStarted);
   const double u_before = rig.u();
   ASSERT_GT(std::abs(u_before), 1.0);
-  // The plant dies: no more encoder frames. The last one (answering cycle 19999's SYNC) is read in
-  // the first cycle below, i = 0.
+  // The plant dies: no more encoder frames. The last one answered cycle 19999's SYNC: it reached the
+  // bus after cycle 19999 (t = 19.999 s) and is read in the first cycle below, i = 0 (t = 20.000 s).
   int safe_at = -1;
   for (int i = 0; i < 200; ++i) {
     rig.cycle(false);
     if (safe_at < 0 && rig.spool == 0.0 && rig.control_word == 0x0000) safe_at = i;
   }
-  // t - t_last_fresh >= 50 ms first holds 50 cycles after the last fresh one: the safe command goes
-  // out exactly at the timeout, never after it.
-  EXPECT_EQ(safe_at, 50);
+  // Counted from the earliest moment the frame can have arrived (19.999 s), the silence would pass
+  // 50 ms after the cycle at 20.049 s: the safe command goes out there, i = 49, within the timeout
+  // of the last frame on the bus — not at 20.050 s, 50 ms after it was read.
+  EXPECT_EQ(safe_at, 49);
+  const double frame_on_bus_s = 19.999, safe_on_bus_s = 20.0 + 1e-3 * safe_at;
+  EXPECT_LE(safe_on_bus_s - frame_on_bus_s, 0.050 + 1e-12);
   EXPECT_TRUE(rig.loop->faults().is_raised(Fault::EncoderStale));
   EXPECT_EQ(count_events(rig.telemetry, EventCode::FaultRaised, Fault::EncoderStale), 1u);
   EXPECT_EQ(rig.loop->stats().stale_events, 1u);
@@ -176,6 +179,57 @@ TEST(ControlLoopTest, StaleEncoderGivesTheSafeCommandWithinTheTimeoutAndRecovers
   EXPECT_EQ(count_events(rig.telemetry, EventCode::FaultCleared, Fault::EncoderStale), 1u);
   for (int i = 0; i < 30000; ++i) rig.cycle();
   EXPECT_NEAR(rig.plant.output(), 0.8, 2e-3);
+}
+
+// The promise of the docs, on the bus: the safe command follows the last valid encoder frame by at
+// most encoder_timeout — whatever the ratio of timeout to period, and also when the socket was not
+// drained (the read budget ran out) so that the frame read may be older than one period. The frame
+// goes on the bus between two cycles (it answers the SYNC of the cycle before it is read); the
+// loop's cycles are at k · 4 ms (250 Hz).
+TEST(ControlLoopTest, SafeCommandFollowsTheLastFrameOnTheBusWithinTheTimeout) {
+  using std::chrono::nanoseconds;
+  struct Case {
+    std::chrono::milliseconds timeout;
+    int burst;  // frames of another id queued before the last encoder frame; > max_rx: not drained
+  };
+  for (const Case c : {Case{50ms, 0}, Case{48ms, 0}, Case{100ms, 0}, Case{8ms, 0}, Case{50ms, 60}}) {
+    LoopSettings s = settings();
+    s.period = 4ms;
+    s.encoder_timeout = c.timeout;
+    s.recovery_cycles = 5;
+    s.max_rx_per_cycle = 32;
+    const control::Design design = test::manipulator_design(control::ControllerKind::Astrom, 4e-3);
+    can::FakeBus bus(can::FakeBus::Config{.rx_capacity = 8192, .tx_capacity = 8192, .cycle_period = 4ms});
+    Telemetry telemetry(1 << 12, 1 << 10);
+    ParamMailbox<TuningRequest> tunings;
+    ControlLoop loop(s, design, bus, telemetry, tunings);
+    can_frame enc{}, foreign{};
+    ASSERT_EQ(can::encode_encoder(0, 0.0, s.frames.encoder, enc), can::CodecStatus::Ok);
+    foreign.can_id = 0x123;
+    foreign.len = 8;
+    constexpr std::int64_t kPeriodNs = 4'000'000;
+    double last_frame_on_bus_s = 0.0;
+    int k = 0;
+    for (; k < 100; ++k) {
+      // Pushed before cycle k runs: it went on the bus after cycle k - 1 (t = (k - 1) · 4 ms).
+      if (k == 99)
+        for (int i = 0; i < c.burst; ++i) ASSERT_TRUE(bus.push_frame(foreign));
+      ASSERT_TRUE(bus.push_frame(enc));
+      last_frame_on_bus_s = 1e-9 * static_cast<double>((k - 1) * kPeriodNs) + 1e-6;
+      loop.run_cycle(nanoseconds(k * kPeriodNs), 0ns);
+    }
+    ASSERT_FALSE(loop.in_safe_state()) << c.timeout.count() << " ms";
+    double safe_at_s = -1.0;
+    for (; k < 200 && safe_at_s < 0.0; ++k) {
+      loop.run_cycle(nanoseconds(k * kPeriodNs), 0ns);
+      if (loop.in_safe_state()) safe_at_s = 1e-9 * static_cast<double>(k * kPeriodNs);
+    }
+    ASSERT_GT(safe_at_s, 0.0) << c.timeout.count() << " ms";
+    const double gap = safe_at_s - last_frame_on_bus_s, timeout = 1e-3 * static_cast<double>(c.timeout.count());
+    EXPECT_LE(gap, timeout) << c.timeout.count() << " ms timeout, a burst of " << c.burst;
+    // Not early either: it waits as long as the timeout allows, give or take a period.
+    EXPECT_GT(gap, timeout - 4e-3) << c.timeout.count() << " ms timeout, a burst of " << c.burst;
+  }
 }
 
 TEST(ControlLoopTest, GarbageFramesAreRejectedCountedAndDoNotDisturbControl) {
@@ -234,12 +288,13 @@ TEST(ControlLoopTest, PublishedTuningStartsABumplessSwitch) {
   req.tuning = rig.loop->controller().tuning();
   req.tuning.tau_s = 2.0 / 0.23 - 0.8342;  // k = 2 of eq. (26)
   req.tuning.sigma_s = 0.5 * (0.8342 + req.tuning.tau_s);
-  req.fade_s = 0.5;
   req.serial = 7;
   rig.tunings.publish(std::make_unique<TuningRequest>(req));
   rig.cycle();
   EXPECT_EQ(rig.loop->stats().tunings_started, 1u);
-  for (int i = 0; i < 3000; ++i) rig.cycle();
+  // Warm start (17 cycles), pre-roll 5 T_F = 1 s and the design's 2 s cross-fade.
+  for (int i = 0; i < 3100; ++i) rig.cycle();
+  EXPECT_FALSE(rig.loop->controller().transition_active());
   EXPECT_NEAR(rig.loop->controller().tuning().tau_s, req.tuning.tau_s, 1e-12);
   EXPECT_EQ(count_events(rig.telemetry, EventCode::TuningStarted), 1u);
 }
@@ -251,7 +306,6 @@ TEST(ControlLoopTest, CyclesDoNotAllocateThroughStalenessGarbageFaultsAndASwitch
   req.tuning = rig.loop->controller().tuning();
   req.tuning.tau_s += 0.01;
   req.tuning.sigma_s = 0.5 * (0.8342 + req.tuning.tau_s);
-  req.fade_s = 0.2;
   rig.tunings.publish(std::make_unique<TuningRequest>(req));  // allocates here, outside the count
   // The plant side of the rig is computed before and after; only run_cycle() is counted.
   std::size_t allocations = 0;

@@ -10,8 +10,10 @@
 #include <stdexcept>
 #include <thread>
 
-#include "config/retuner_params.hpp"
+#include "analysis/tuning_gate.hpp"
 #include "control/plant_model.hpp"
+#include "control/reference_profile.hpp"
+#include "control/robustness.hpp"
 #include "plant/disturbance.hpp"
 
 namespace pdr::sim {
@@ -58,12 +60,12 @@ RunResult simulate(const config::Scenario& sc, control::ControllerKind kind, con
     return res;
   }
   res.summary = ctl->summary();
-  const bool delayed = kind == control::ControllerKind::Proposed || kind == control::ControllerKind::ProposedLag;
+  const bool delayed = control::has_u2_path(kind);
   const double nan = std::numeric_limits<double>::quiet_NaN();
   std::optional<analysis::Retuner> retuner;
-  if (delayed && std::isnan(design.tau_s)) {
+  if (analysis::runs_retuner(design)) {
     try {
-      retuner.emplace(config::retuner_params(sc.retuner, design));
+      retuner.emplace(sc.retuner, design);
     } catch (const std::invalid_argument& ex) {
       res.refused = true;
       res.refusal = std::string("retuner: ") + ex.what();
@@ -71,21 +73,21 @@ RunResult simulate(const config::Scenario& sc, control::ControllerKind kind, con
     }
     res.auto_tuned = true;
   }
-  std::optional<control::Controller::Tuning> pending;
+  analysis::TuningGate gate(design);
   // The certificate sweep (tens of ms for the delayed kinds) runs on its own copy of the freshly
   // built controller, in parallel with the sample loop: the two share no state.
   std::optional<control::Controller> cert_ctl;
   std::thread cert_thread;
   if (options.certificate && !options.certificate_in_parallel) {
     const auto t0 = std::chrono::steady_clock::now();
-    res.certificate = ctl->certificate();
+    res.certificate = control::certificate(*ctl);
     res.has_certificate = true;
     res.certificate_wall_s = seconds_since(t0);
   } else if (options.certificate) {
     cert_ctl.emplace(*ctl);
     cert_thread = std::thread([&res, &cert_ctl] {
       const auto t0 = std::chrono::steady_clock::now();
-      res.certificate = cert_ctl->certificate();
+      res.certificate = control::certificate(*cert_ctl);
       res.certificate_wall_s = seconds_since(t0);
     });
   }
@@ -104,14 +106,8 @@ RunResult simulate(const config::Scenario& sc, control::ControllerKind kind, con
 
   const std::size_t n = sc.samples();
   res.samples = n;
-  // r(t) is piecewise constant: switch at precomputed sample indices instead of searching.
-  std::vector<std::int64_t> ref_k;
-  std::vector<double> ref_v;
-  for (const config::ReferenceStep& s : sc.reference) {
-    ref_k.push_back(MetricsAccumulator::first_sample_at(s.at_s, ts));
-    ref_v.push_back(s.value);
-  }
-  ref_k.push_back(INT64_MAX);
+  // The daemon's reference block, on the same sample grid.
+  control::ReferenceProfile reference(control::ReferenceProfile::Params{sc.reference, ts});
 
   const std::size_t dec = options.trace ? options.trace_decimation : 0;
   Trace* tr = nullptr;
@@ -122,18 +118,17 @@ RunResult simulate(const config::Scenario& sc, control::ControllerKind kind, con
     size_trace(*tr, (n + dec - 1) / dec);
   }
 
-  double r = 0.0;
-  std::size_t next_ref = 0;
   double max_abs_u = 0.0;
   std::size_t saturated = 0;
   std::size_t countdown = 0;  // samples until the next trace point
   std::size_t row = 0;
+  std::vector<analysis::RetuneEvent> refused;  // tunings the gate refused, merged into the events at the end
 
   const double cpu0 = thread_cpu_s();
   const auto t0 = std::chrono::steady_clock::now();
   for (std::size_t i = 0; i < n; ++i) {
     const auto k = static_cast<std::int64_t>(i);
-    while (k >= ref_k[next_ref]) r = ref_v[next_ref++];
+    const double r = reference.at(k);
     const double y = plant.output();
     const control::Controller::Signals& s = ctl->step(r, y);
     const double d = dist.step();
@@ -141,17 +136,18 @@ RunResult simulate(const config::Scenario& sc, control::ControllerKind kind, con
 
     if (retuner) {
       retuner->push(s.e, s.saturated);
-      if (auto t = retuner->poll(static_cast<double>(i) * ts)) pending = *t;
-      if (pending && !ctl->transition_active()) {
-        try {
-          ctl->validate_tuning(*pending);
-          (void)ctl->request_tuning(*pending, sc.retuner.fade_s);
-        } catch (const std::invalid_argument& ex) {
-          res.events.push_back({static_cast<double>(i) * ts, analysis::RetuneEvent::Action::Hold, 0, 0.0, 0.0,
-                                pending->tau_s, pending->sigma_s, 0.0, std::string("tuning refused: ") + ex.what()});
-        }
-        pending.reset();
+      const double t_s = static_cast<double>(i) * ts;
+      if (auto t = retuner->poll(t_s)) {
+        const analysis::TuningGate::Verdict v = gate.offer(*t);
+        if (!v.accepted)
+          refused.push_back({t_s, analysis::RetuneEvent::Action::Hold, 0, 0.0, 0.0, t->tau_s, t->sigma_s, 0.0,
+                             "tuning refused: " + v.reason});
       }
+      if (!retuner->events().empty()) {
+        std::vector<analysis::RetuneEvent> fresh = retuner->drain_events();
+        res.events.insert(res.events.end(), std::make_move_iterator(fresh.begin()), std::make_move_iterator(fresh.end()));
+      }
+      if (auto p = gate.take(ctl->transition_active())) (void)ctl->request_tuning(p->tuning);
     }
     acc.add(k, r - y);
     max_abs_u = std::max(max_abs_u, std::abs(s.u));
@@ -192,10 +188,10 @@ RunResult simulate(const config::Scenario& sc, control::ControllerKind kind, con
     res.f0_hz = a.kind == analysis::Estimate::Kind::Harmonic ? a.f0_hz : nan;
     res.retunes = retuner->retunes();
     res.converged_at_s = retuner->converged_at_s();
-    std::vector<analysis::RetuneEvent> merged = retuner->events();
-    merged.insert(merged.end(), res.events.begin(), res.events.end());
-    std::stable_sort(merged.begin(), merged.end(), [](const auto& a1, const auto& b1) { return a1.t_s < b1.t_s; });
-    res.events = std::move(merged);
+    std::vector<analysis::RetuneEvent> rest = retuner->drain_events();
+    res.events.insert(res.events.end(), std::make_move_iterator(rest.begin()), std::make_move_iterator(rest.end()));
+    res.events.insert(res.events.end(), refused.begin(), refused.end());
+    std::stable_sort(res.events.begin(), res.events.end(), [](const auto& a1, const auto& b1) { return a1.t_s < b1.t_s; });
   }
   res.metrics = acc.result();
   res.max_abs_u = max_abs_u;

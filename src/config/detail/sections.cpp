@@ -55,10 +55,10 @@ control::ModelSpec parse_model(const Loader& ld, const Field& f, double ts_s) {
   return m;
 }
 
-std::vector<ReferenceStep> parse_reference(const Loader& ld, const Field& f, double duration_s) {
+std::vector<control::ReferenceProfile::Step> parse_reference(const Loader& ld, const Field& f, double duration_s) {
   ld.expect_map(f, {"value", "at_s", "steps"});
   const Range at = Range{0.0, duration_s, false, true, "s, within the simulation"};
-  std::vector<ReferenceStep> out;
+  std::vector<control::ReferenceProfile::Step> out;
   if (auto steps = Loader::child(f, "steps")) {
     if (Loader::child(f, "value") || Loader::child(f, "at_s"))
       ld.fail(f, "give either value/at_s or steps, not both", "{value, at_s} or {steps: [{at_s, value}, ...]}");
@@ -66,14 +66,14 @@ std::vector<ReferenceStep> parse_reference(const Loader& ld, const Field& f, dou
     if (items.empty()) ld.fail(*steps, "empty list", "a non-empty list of {at_s, value}");
     for (const Field& item : items) {
       ld.expect_map(item, {"at_s", "value"});
-      ReferenceStep s{ld.number(item, "at_s", at), ld.number(item, "value", any())};
+      control::ReferenceProfile::Step s{ld.number(item, "at_s", at), ld.number(item, "value", any())};
       if (!out.empty() && !(s.at_s > out.back().at_s))
         ld.fail(*Loader::child(item, "at_s"), "not after the previous step's " + fmt(out.back().at_s) + " s",
                 "strictly increasing at_s");
       out.push_back(s);
     }
   } else {
-    out.push_back(ReferenceStep{ld.number_or(f, "at_s", at, 0.0), ld.number(f, "value", any())});
+    out.push_back(control::ReferenceProfile::Step{ld.number_or(f, "at_s", at, 0.0), ld.number(f, "value", any())});
   }
   return out;
 }
@@ -117,38 +117,37 @@ plant::Disturbance::Params parse_disturbance(const Loader& ld, const Field& f, d
   return d;
 }
 
-RetunerSettings parse_retuner(const Loader& ld, const Field& f, double ts_s) {
+void parse_retuner(const Loader& ld, const Field& f, double ts_s, analysis::Retuner::Params& r, double& fade_s) {
   ld.expect_map(f, {"decimation", "window_s", "min_window_s", "segment_s", "update_period_s", "settle_s", "fade_s",
                     "min_frequency_hz", "max_frequency_hz", "line_threshold", "min_confidence", "residual_target",
                     "confirmations"});
-  RetunerSettings r;
-  r.enabled = true;
+  analysis::PeriodEstimator::Params& e = r.estimator;
   if (auto d = Loader::child(f, "decimation")) {
     const std::uint64_t v = ld.unsigned_integer(*d);
     if (v < 1 || v > 100000) ld.fail(*d, "out of range", "an integer from 1 to 100000");
     r.decimation = static_cast<int>(v);
   }
-  r.segment_s = ld.number_or(f, "segment_s", greater(0.0, "s"), r.segment_s);
-  r.min_window_s = ld.number_or(f, "min_window_s", at_least(r.segment_s, "s, >= segment_s"), r.min_window_s);
+  e.segment_s = ld.number_or(f, "segment_s", greater(0.0, "s"), e.segment_s);
+  r.min_window_s = ld.number_or(f, "min_window_s", at_least(e.segment_s, "s, >= segment_s"), r.min_window_s);
   r.window_s = ld.number_or(f, "window_s", at_least(r.min_window_s, "s, >= min_window_s"), r.window_s);
   r.update_period_s = ld.number_or(f, "update_period_s", at_least(ts_s, "s"), r.update_period_s);
   r.settle_s = ld.number_or(f, "settle_s", at_least(0.0, "s"), r.settle_s);
-  r.fade_s = ld.number_or(f, "fade_s", at_least(ts_s, "s"), r.fade_s);
-  r.min_frequency_hz = ld.number_or(f, "min_frequency_hz", greater(0.0, "Hz"), r.min_frequency_hz);
-  r.max_frequency_hz = ld.number_or(f, "max_frequency_hz", greater(r.min_frequency_hz, "Hz, > min_frequency_hz"), 0.0);
-  r.line_threshold = ld.number_or(f, "line_threshold", greater(1.0, "x the local noise floor"), r.line_threshold);
+  fade_s = ld.number_or(f, "fade_s", at_least(ts_s, "s"), fade_s);
+  e.min_frequency_hz = ld.number_or(f, "min_frequency_hz", greater(0.0, "Hz"), e.min_frequency_hz);
+  e.max_frequency_hz = ld.number_or(f, "max_frequency_hz", greater(e.min_frequency_hz, "Hz, > min_frequency_hz"),
+                                    e.max_frequency_hz);
+  e.line_threshold = ld.number_or(f, "line_threshold", greater(1.0, "x the local noise floor"), e.line_threshold);
   r.min_confidence = ld.number_or(f, "min_confidence", Range{0.0, 1.0, true, false, ""}, r.min_confidence);
-  r.residual_target = ld.number_or(f, "residual_target", Range{0.0, 1.0, true, false, ""}, r.residual_target);
+  e.residual_target = ld.number_or(f, "residual_target", Range{0.0, 1.0, true, false, ""}, e.residual_target);
   if (auto c = Loader::child(f, "confirmations")) {
     const std::uint64_t v = ld.unsigned_integer(*c);
     if (v < 1 || v > 100) ld.fail(*c, "out of range", "an integer from 1 to 100");
     r.confirmations = static_cast<int>(v);
   }
-  return r;
 }
 
 control::Design parse_controller(const Loader& ld, const Field& f, double ts_s, const control::ModelSpec& model,
-                                 RetunerSettings& retuner) {
+                                 analysis::Retuner::Params& retuner) {
   ld.expect_map(f, {"kind", "lambda", "beta", "phi", "tau_s", "q", "lowpass_time_constant_s", "output_limits",
                     "rate_limit_per_s", "derivative_filter_s", "max_tau_s", "pi", "retuner"});
   control::Design d;
@@ -161,27 +160,26 @@ control::Design parse_controller(const Loader& ld, const Field& f, double ts_s, 
     d.kind = *kind;
   }
   d.lambda_s = ld.number(f, "lambda", greater(0.0, "s, C = Pm^-1/(lambda s), eq. 9"));
-  d.beta_s = ld.number_or(f, "beta", greater(0.5 * ts_s, "s, > Ts/2, eq. 14"), 1.0);
-  d.phi_s = ld.number_or(f, "phi", at_least(0.0, "s, eq. 16"), 0.5);
+  d.beta_s = ld.number_or(f, "beta", greater(0.5 * ts_s, "s, > Ts/2, eq. 14"), d.beta_s);
+  d.phi_s = ld.number_or(f, "phi", at_least(0.0, "s, eq. 16"), d.phi_s);
 
   const Range tau_range = at_least(ts_s, "s, >= Ts; eq. 26: k/f0 - L");
   const Field tau = ld.require(f, "tau_s", tau_range.text());
   const bool automatic = tau.node.IsScalar() && tau.node.Scalar() == "auto";
   if (automatic) {
-    d.tau_s = std::numeric_limits<double>::quiet_NaN();  // found online (issue 3)
-    retuner.enabled = true;
+    d.tau_s = std::numeric_limits<double>::quiet_NaN();  // found online by the retuner
   } else {
     d.tau_s = ld.number(tau, tau_range);
   }
   if (auto rt = Loader::child(f, "retuner")) {
     if (!automatic) ld.fail(*rt, "retuner settings need tau_s: auto", "omit retuner, or set tau_s: auto");
-    retuner = parse_retuner(ld, *rt, ts_s);
+    parse_retuner(ld, *rt, ts_s, retuner, d.switch_fade_s);
   }
 
   if (auto q = Loader::child(f, "q")) {
     ld.expect_map(*q, {"a", "b", "sigma_s"});
-    d.q_a = ld.number_or(*q, "a", greater(0.0, "eq. 29, 2a + b = 1"), 0.25);
-    d.q_b = ld.number_or(*q, "b", Range{0.0, 1.0, false, true, "eq. 29, 2a + b = 1"}, 0.5);
+    d.q_a = ld.number_or(*q, "a", greater(0.0, "eq. 29, 2a + b = 1"), d.q_a);
+    d.q_b = ld.number_or(*q, "b", Range{0.0, 1.0, false, true, "eq. 29, 2a + b = 1"}, d.q_b);
     if (std::abs(2.0 * d.q_a + d.q_b - 1.0) > 1e-9)
       ld.fail(*q, "2a + b = " + fmt(2.0 * d.q_a + d.q_b) + ", must be 1 (eq. 31)",
               "a and b with 2a + b = 1, e.g. {a: 0.25, b: 0.5}");
@@ -194,7 +192,8 @@ control::Design parse_controller(const Loader& ld, const Field& f, double ts_s, 
                 "[" + fmt(want - 0.5 * ts_s) + ", " + fmt(want + 0.5 * ts_s) + "] s, or omit it");
     }
   }
-  d.lowpass_time_constant_s = ld.number_or(f, "lowpass_time_constant_s", at_least(0.0, "s, 0 = no F_LP"), 0.2);
+  d.lowpass_time_constant_s =
+      ld.number_or(f, "lowpass_time_constant_s", at_least(0.0, "s, 0 = no F_LP"), d.lowpass_time_constant_s);
   if (auto lim = Loader::child(f, "output_limits")) {
     const std::string allowed = "[lo, hi] with finite lo < hi";
     const auto v = ld.numbers(*lim, allowed);

@@ -1,0 +1,83 @@
+#include "app/event_log.hpp"
+
+#include <linux/can.h>
+#include <spdlog/spdlog.h>
+
+#include <cstring>
+
+#include "can/bus.hpp"
+#include "can/signal_codec.hpp"
+#include "control/u2_path.hpp"
+#include "runtime/fault_latch.hpp"
+
+namespace pdr::app {
+
+namespace {
+
+const char* rx_name(std::uint32_t v) { return can::to_string(static_cast<can::RxStatus>(v)); }
+const char* tx_name(std::uint32_t v) { return can::to_string(static_cast<can::TxStatus>(v)); }
+
+const char* dropped_because(std::uint32_t status) {
+  switch (static_cast<control::U2Path::RequestStatus>(status)) {
+    case control::U2Path::RequestStatus::Started: return "started";
+    case control::U2Path::RequestStatus::SwitchRunning: return "a switch was still running";
+    case control::U2Path::RequestStatus::NoPeriodicPath: return "this controller kind has no periodic (U2) path";
+  }
+  return "unknown reason";
+}
+
+}  // namespace
+
+std::string fault_list(std::uint32_t bits) {
+  if (bits == 0) return "none";
+  std::string s;
+  for (std::size_t i = 0; i < runtime::kFaultCount; ++i) {
+    const auto f = static_cast<runtime::Fault>(i);
+    if ((bits & runtime::fault_bit(f)) == 0) continue;
+    if (!s.empty()) s += ',';
+    s += runtime::to_string(f);
+  }
+  return s;
+}
+
+void log_event(const runtime::EventRecord& e, double ts_s) {
+  using runtime::EventCode;
+  const double t = static_cast<double>(e.cycle) * ts_s;
+  switch (e.code) {
+    case EventCode::LoopStarted: spdlog::info("[t={:.3f}s] RT loop started, period {} us", t, e.a); break;
+    case EventCode::EncoderOnline: spdlog::info("[t={:.3f}s] encoder online (y = {:.4f} rad/s): control starts", t, e.x); break;
+    case EventCode::FaultRaised: {
+      const auto f = static_cast<runtime::Fault>(e.a);
+      if (runtime::puts_valve_in_safe_state(f))
+        spdlog::error("[t={:.3f}s] fault {}: valve in its safe state", t, runtime::to_string(f));
+      else
+        spdlog::warn("[t={:.3f}s] fault {}", t, runtime::to_string(f));
+      break;
+    }
+    case EventCode::FaultCleared: spdlog::info("[t={:.3f}s] fault {} cleared", t, runtime::to_string(static_cast<runtime::Fault>(e.a))); break;
+    case EventCode::EncoderRejected:
+      spdlog::warn("[t={:.3f}s] encoder frame id 0x{:X} rejected: {}", t, e.b & CAN_EFF_MASK,
+                   can::to_string(static_cast<can::CodecStatus>(e.a)));
+      break;
+    case EventCode::RxFault: spdlog::warn("[t={:.3f}s] receive fault {} ({})", t, rx_name(e.a), std::strerror(static_cast<int>(e.b))); break;
+    case EventCode::TxFault: spdlog::warn("[t={:.3f}s] send fault {} on the {} frame", t, tx_name(e.a), e.b ? "SYNC" : "valve"); break;
+    case EventCode::ErrorFrame: spdlog::warn("[t={:.3f}s] CAN error frame, classes 0x{:X}, controller 0x{:02X}", t, e.a, e.b); break;
+    case EventCode::KernelDrops: spdlog::warn("[t={:.3f}s] kernel dropped {} received frames", t, e.a); break;
+    case EventCode::Overrun: spdlog::warn("[t={:.3f}s] overrun: {} cycles skipped", t, e.a); break;
+    case EventCode::TuningStarted:
+      spdlog::info("[t={:.3f}s] bumpless switch to tuning #{} started: compensation {}, tau = {:.4f} s", t, e.a,
+                   e.b ? "on" : "off", e.x);
+      break;
+    case EventCode::TuningDropped:
+      spdlog::warn("[t={:.3f}s] tuning #{} dropped: {}", t, e.a, dropped_because(e.b));
+      break;
+    case EventCode::BusReopened: spdlog::info("[t={:.3f}s] bus socket reopened ({} so far)", t, e.a); break;
+    case EventCode::ExecOverBudget: spdlog::warn("[t={:.3f}s] cycle work took {} us, more than the period", t, e.a); break;
+    case EventCode::LoopStopped:
+      if (e.b) spdlog::info("[t={:.3f}s] RT loop stopped after {} cycles; safe command sent", t, e.a);
+      else spdlog::error("[t={:.3f}s] RT loop stopped after {} cycles; the bus refused the safe command: the valve's own timeout must act", t, e.a);
+      break;
+  }
+}
+
+}  // namespace pdr::app
