@@ -4,23 +4,25 @@
 #include <stdexcept>
 #include <string>
 
+#include "common/format.hpp"
+
 namespace pdr::control {
 
 void CombFilter::validate(const Params& p) {
   if (!(p.ts_s > 0.0) || !std::isfinite(p.ts_s)) throw std::invalid_argument("Q: ts_s must be > 0");
   if (!std::isfinite(p.a) || !std::isfinite(p.b) || std::abs(2.0 * p.a + p.b - 1.0) > 1e-9)
-    throw std::invalid_argument("Q: 2a + b must equal 1 (eq. 31), got a = " + std::to_string(p.a) +
-                                ", b = " + std::to_string(p.b));
+    throw std::invalid_argument("Q: 2a + b must equal 1 (eq. 31), got a = " + format_number(p.a) +
+                                ", b = " + format_number(p.b));
   if (!(p.b >= 0.0 && p.b < 1.0))
-    throw std::invalid_argument("Q: b must be in [0, 1) for a stable comb, got " + std::to_string(p.b));
+    throw std::invalid_argument("Q: b must be in [0, 1) for a stable comb, got " + format_number(p.b));
   if (!(p.max_sigma_s >= 0.0) || !std::isfinite(p.max_sigma_s))
-    throw std::invalid_argument("Q: max_sigma_s must be >= 0 and finite, got " + std::to_string(p.max_sigma_s));
+    throw std::invalid_argument("Q: max_sigma_s must be >= 0 and finite, got " + format_number(p.max_sigma_s));
   if (!(p.sigma_s >= 0.5 * p.ts_s) || !std::isfinite(p.sigma_s))
     throw std::invalid_argument("Q: sigma_s must be >= Ts/2 (the comb needs 2σ >= one sample), got " +
-                                std::to_string(p.sigma_s));
+                                format_number(p.sigma_s));
   if (!(p.sigma_s <= p.max_sigma_s))
-    throw std::invalid_argument("Q: sigma_s " + std::to_string(p.sigma_s) + " exceeds the buffer's max_sigma_s " +
-                                std::to_string(p.max_sigma_s) + " s");
+    throw std::invalid_argument("Q: sigma_s " + format_number(p.sigma_s) + " exceeds the buffer's max_sigma_s " +
+                                format_number(p.max_sigma_s) + " s");
 }
 
 // Validated before the history is sized, so that errors name Q's parameters, not DelayLine's.

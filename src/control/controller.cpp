@@ -4,6 +4,8 @@
 #include <cmath>
 #include <utility>
 
+#include "common/assert.hpp"
+
 namespace pdr::control {
 
 Controller::Controller(const Design& design) : Controller(design, design_controller(design)) {}
@@ -18,6 +20,9 @@ Controller::Controller(const Design& design, ControllerBlocks&& b)
       m_(b.m),
       u2_(b.u2),
       sat_(b.limits) {
+  // The U2 path reads e's history at τ, its lead tap and the warm start's comb periods.
+  PDR_DEMAND(e_history_.max_delay_samples() * design.ts_s >=
+             U2Path::history_s(design.max_tau_or_default(), b.u2.max_sigma_s, design.ts_s) - 2.0 * design.ts_s);
   u2_.set_tuning(b.tuning);
   reset();
 }

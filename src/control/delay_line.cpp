@@ -4,6 +4,8 @@
 #include <cmath>
 #include <stdexcept>
 
+#include "common/format.hpp"
+
 namespace pdr::control {
 
 DelayLine::DelayLine(const Params& params) : params_(params) {
@@ -12,8 +14,8 @@ DelayLine::DelayLine(const Params& params) : params_(params) {
     throw std::invalid_argument("DelayLine: max_delay_s must be >= 0 and finite");
   const double needed = std::ceil(params.max_delay_s / params.ts_s) + 3.0;  // n, n+1 and a spare
   if (needed > static_cast<double>(1u << 26))
-    throw std::invalid_argument("DelayLine: max_delay_s = " + std::to_string(params.max_delay_s) + " s at ts_s = " +
-                                std::to_string(params.ts_s) + " s needs more than 2^26 samples");
+    throw std::invalid_argument("DelayLine: max_delay_s = " + format_number(params.max_delay_s) + " s at ts_s = " +
+                                format_number(params.ts_s) + " s needs more than 2^26 samples");
   std::size_t size = 2;
   while (static_cast<double>(size) < needed) size <<= 1;
   buf_.assign(size, 0.0);

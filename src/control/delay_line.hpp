@@ -12,6 +12,8 @@
 #include <cstddef>
 #include <vector>
 
+#include "common/assert.hpp"
+
 namespace pdr::control {
 
 class DelayLine {
@@ -32,10 +34,14 @@ class DelayLine {
     buf_[head_] = x;
   }
   /// x(k - i) for a whole i in [0, capacity). RT-safe: wait-free.
-  double tap(std::size_t i) const noexcept { return buf_[(head_ - i) & mask_]; }
+  double tap(std::size_t i) const noexcept {
+    PDR_ASSERT(i <= mask_);
+    return buf_[(head_ - i) & mask_];
+  }
   /// x(k - D/Ts) with linear interpolation; delay_samples in [0, max_delay_samples()]
   /// (the caller validates it; out-of-range is a developer error). RT-safe: wait-free.
   double read(double delay_samples) const noexcept {
+    PDR_ASSERT(delay_samples >= 0.0 && delay_samples <= max_delay_samples());
     const auto n = static_cast<std::size_t>(delay_samples);
     const double alpha = delay_samples - static_cast<double>(n);
     return (1.0 - alpha) * tap(n) + alpha * tap(n + 1);

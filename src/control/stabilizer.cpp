@@ -4,6 +4,8 @@
 #include <stdexcept>
 #include <string>
 
+#include "common/format.hpp"
+
 namespace pdr::control {
 
 namespace {
@@ -11,11 +13,11 @@ namespace {
 const Stabilizer::Params& checked(const Stabilizer::Params& p) {
   if (!(p.ts_s > 0.0)) throw std::invalid_argument("M: ts_s must be > 0");
   if (!(p.beta_s > 0.5 * p.ts_s) || !std::isfinite(p.beta_s))
-    throw std::invalid_argument("M: beta must be > Ts/2 = " + std::to_string(0.5 * p.ts_s) + " s, got " +
-                                std::to_string(p.beta_s));
+    throw std::invalid_argument("M: beta must be > Ts/2 = " + format_number(0.5 * p.ts_s) + " s, got " +
+                                format_number(p.beta_s));
   if (!(p.dead_time_s >= 2.0 * p.ts_s) || !std::isfinite(p.dead_time_s))
-    throw std::invalid_argument("M: the model dead time must be >= 2 samples (" + std::to_string(2.0 * p.ts_s) +
-                                " s), got " + std::to_string(p.dead_time_s));
+    throw std::invalid_argument("M: the model dead time must be >= 2 samples (" + format_number(2.0 * p.ts_s) +
+                                " s), got " + format_number(p.dead_time_s));
   return p;
 }
 }  // namespace

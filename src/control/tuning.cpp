@@ -6,6 +6,8 @@
 #include <sstream>
 #include <stdexcept>
 
+#include "common/format.hpp"
+
 namespace pdr::control {
 
 double default_derivative_filter(const TransferFunction& g, double ts_s, double fallback_s) {
@@ -18,14 +20,14 @@ double default_derivative_filter(const TransferFunction& g, double ts_s, double 
 
 TransferFunction forward_controller(const TransferFunction& pm, double lambda_s, double gamma_s) {
   if (!(lambda_s > 0.0) || !std::isfinite(lambda_s))
-    throw std::invalid_argument("lambda must be > 0, got " + std::to_string(lambda_s));
+    throw std::invalid_argument("lambda must be > 0, got " + format_number(lambda_s));
   const TransferFunction c = TransferFunction{pm.den, multiply(pm.num, {lambda_s, 0.0})}.cancel_origin();
   return make_proper(c, gamma_s);
 }
 
 TransferFunction stabilizer_rational(const TransferFunction& pm, double phi_s, double gamma_s) {
   if (!(phi_s >= 0.0) || !std::isfinite(phi_s))
-    throw std::invalid_argument("phi must be >= 0, got " + std::to_string(phi_s));
+    throw std::invalid_argument("phi must be >= 0, got " + format_number(phi_s));
   const Polynomial den = multiply(multiply(pm.num, {1.0, 0.0}), {phi_s, 1.0});
   return make_proper(TransferFunction{pm.den, den}.cancel_origin(), gamma_s);
 }

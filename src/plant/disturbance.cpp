@@ -7,6 +7,8 @@
 #include <stdexcept>
 #include <string>
 
+#include "common/format.hpp"
+
 namespace pdr::plant {
 
 namespace {
@@ -24,19 +26,19 @@ std::int64_t first_sample_at(double t_s, double ts_s) {
 
 Disturbance::Disturbance(const Params& params) : p_(params) {
   const double ts = p_.ts_s;
-  require(ts > 0.0 && std::isfinite(ts), "ts_s must be > 0, got " + std::to_string(ts));
+  require(ts > 0.0 && std::isfinite(ts), "ts_s must be > 0, got " + format_number(ts));
   const double nyquist = 0.5 / ts;
   for (std::size_t i = 0; i < p_.harmonics.size(); ++i) {
     const Harmonic& h = p_.harmonics[i];
     const std::string name = "harmonics[" + std::to_string(i) + "].";
     require(h.amplitude >= 0.0 && std::isfinite(h.amplitude),
-            name + "amplitude must be finite and >= 0, got " + std::to_string(h.amplitude));
+            name + "amplitude must be finite and >= 0, got " + format_number(h.amplitude));
     require(h.frequency_hz > 0.0 && h.frequency_hz < nyquist,
-            name + "frequency_hz must be in (0, " + std::to_string(nyquist) + "), got " +
-                std::to_string(h.frequency_hz));
+            name + "frequency_hz must be in (0, " + format_number(nyquist) + "), got " +
+                format_number(h.frequency_hz));
     require(std::isfinite(h.phase_rad), name + "phase_rad must be finite");
     require(std::isfinite(h.from_s) && h.from_s >= 0.0 && !(h.to_s <= h.from_s),
-            name + "needs 0 <= from_s < to_s, got [" + std::to_string(h.from_s) + ", " + std::to_string(h.to_s) + ")");
+            name + "needs 0 <= from_s < to_s, got [" + format_number(h.from_s) + ", " + format_number(h.to_s) + ")");
   }
   for (std::size_t i = 0; i < p_.steps.size(); ++i) {
     const Step& s = p_.steps[i];
@@ -45,9 +47,9 @@ Disturbance::Disturbance(const Params& params) : p_(params) {
     require(std::isfinite(s.value), "steps[" + std::to_string(i) + "].value must be finite");
   }
   require(p_.noise.rms >= 0.0 && std::isfinite(p_.noise.rms),
-          "noise.rms must be finite and >= 0, got " + std::to_string(p_.noise.rms));
+          "noise.rms must be finite and >= 0, got " + format_number(p_.noise.rms));
   require(p_.noise.bandwidth_hz > 0.0 && std::isfinite(p_.noise.bandwidth_hz),
-          "noise.bandwidth_hz must be > 0, got " + std::to_string(p_.noise.bandwidth_hz));
+          "noise.bandwidth_hz must be > 0, got " + format_number(p_.noise.bandwidth_hz));
 
   const std::size_t n = p_.harmonics.size();
   z_re_.assign(n, 0.0);

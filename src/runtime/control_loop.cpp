@@ -6,9 +6,12 @@
 #include <stdexcept>
 #include <string>
 
+#include "common/format.hpp"
+
 #include "can/encoder_codec.hpp"
 #include "can/sync_codec.hpp"
 #include "can/valve_codec.hpp"
+#include "common/assert.hpp"
 
 namespace pdr::runtime {
 
@@ -52,26 +55,26 @@ void check_settings(const LoopSettings& s, const control::Design& d) {
   if (s.period <= nanoseconds::zero()) throw std::invalid_argument("loop period must be > 0");
   const double ts = duration<double>(s.period).count();
   if (std::abs(ts - d.ts_s) > 1e-12 * std::max(1.0, ts))
-    throw std::invalid_argument("controller Ts " + std::to_string(d.ts_s) + " s differs from the loop period " +
-                                std::to_string(ts) + " s");
+    throw std::invalid_argument("controller Ts " + format_number(d.ts_s) + " s differs from the loop period " +
+                                format_number(ts) + " s");
   if (const char* why = can::check(s.frames)) throw std::invalid_argument(std::string("frames: ") + why);
   if (!(s.valve_full_scale_units > 0.0) || !std::isfinite(s.valve_full_scale_units))
     throw std::invalid_argument("valve full scale must be a finite number > 0");
   if (!(std::abs(s.safe_spool_percent) <= 100.0)) throw std::invalid_argument("safe spool set-point outside ±100 %");
   const double fs = s.valve_full_scale_units;
   if (!(d.limits.u_min >= -fs && d.limits.u_max <= fs))
-    throw std::invalid_argument("controller output limits [" + std::to_string(d.limits.u_min) + ", " +
-                                std::to_string(d.limits.u_max) + "] exceed the valve's full scale ±" + std::to_string(fs) +
+    throw std::invalid_argument("controller output limits [" + format_number(d.limits.u_min) + ", " +
+                                format_number(d.limits.u_max) + "] exceed the valve's full scale ±" + format_number(fs) +
                                 ": every command must be encodable, nothing is clamped silently");
   can_frame probe{};
   if (can::encode_valve(s.safe_spool_percent, s.control_word_safe, s.frames.valve, probe) != can::CodecStatus::Ok)
-    throw std::invalid_argument("the safe valve command (spool " + std::to_string(s.safe_spool_percent) +
+    throw std::invalid_argument("the safe valve command (spool " + format_number(s.safe_spool_percent) +
                                 " %, control word " + std::to_string(s.control_word_safe) +
                                 ") cannot be encoded in the valve frame");
   for (double u : {d.limits.u_min, d.limits.u_max, 0.0}) {
     if (!std::isfinite(u)) continue;
     if (can::encode_valve(spool_of(u, fs), s.control_word_enable, s.frames.valve, probe) != can::CodecStatus::Ok)
-      throw std::invalid_argument("the valve command for u = " + std::to_string(u) + " (control word " +
+      throw std::invalid_argument("the valve command for u = " + format_number(u) + " (control word " +
                                   std::to_string(s.control_word_enable) + ") cannot be encoded in the valve frame");
   }
   // A frame answers the SYNC of one cycle and is read in the next: between two valid frames the loop
@@ -97,8 +100,9 @@ ControlLoop::ControlLoop(const LoopSettings& settings, const control::Design& de
       tunings_(tunings),
       reference_(control::ReferenceProfile::Params{settings_.reference, design.ts_s}) {
   // Both fixed frames are encoded once here (their layouts were checked above), not every cycle.
-  (void)can::encode_valve(settings_.safe_spool_percent, settings_.control_word_safe, settings_.frames.valve, safe_frame_);
-  (void)can::make_sync(settings_.frames.sync, sync_frame_);
+  PDR_DEMAND(can::encode_valve(settings_.safe_spool_percent, settings_.control_word_safe, settings_.frames.valve,
+                               safe_frame_) == can::CodecStatus::Ok);
+  PDR_DEMAND(can::make_sync(settings_.frames.sync, sync_frame_) == can::CodecStatus::Ok);
 }
 
 void ControlLoop::emit(EventCode code, std::uint32_t a, std::uint32_t b, double x) noexcept {

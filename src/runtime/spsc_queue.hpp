@@ -14,6 +14,8 @@
 #include <stdexcept>
 #include <type_traits>
 
+#include "common/assert.hpp"
+
 namespace pdr::runtime {
 
 /// Cache-line size used to separate the producer's and the consumer's indices. A constant instead
@@ -68,6 +70,7 @@ class SpscQueue {
   /// RT-safe: wait-free.
   void pop() noexcept {
     const std::size_t read = read_idx_.load(std::memory_order_relaxed);
+    PDR_ASSERT(read != write_idx_.load(std::memory_order_acquire));  // front() != nullptr
     read_idx_.store(increment(read), std::memory_order_release);
   }
 

@@ -1,21 +1,7 @@
-# Tests of the scenario config, and (placed here with it) of the disturbance generator and the
-# offline-simulation engine that consume it. Target names carry the module to stay unique.
+# src/config: the scenario, daemon and plant-emulator loaders (YAML -> validated structs).
 pdr_add_test(config_scenario_loader_test scenario_loader_test.cpp LIBS pdr::config)
 target_compile_definitions(config_scenario_loader_test PRIVATE PDR_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
-
-pdr_add_test(plant_disturbance_test disturbance_test.cpp LIBS pdr::plant)
-
-if(TARGET pdr_offline_sim)
-  pdr_add_test(sim_metrics_test metrics_test.cpp LIBS pdr::offline_sim)
-  pdr_add_test(sim_simulation_test simulation_test.cpp LIBS pdr::offline_sim)
-  target_compile_definitions(sim_simulation_test PRIVATE PDR_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
-  pdr_add_test(sim_report_test report_test.cpp LIBS pdr::offline_sim)
-endif()
-
-if(TARGET pdr_offline_sim)
-  pdr_add_test(sim_retuning_test retuning_test.cpp LIBS pdr::offline_sim)
-  target_compile_definitions(sim_retuning_test PRIVATE PDR_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
-endif()
-
 pdr_add_test(config_daemon_config_test daemon_config_test.cpp LIBS pdr::config)
 target_compile_definitions(config_daemon_config_test PRIVATE PDR_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+pdr_add_test(config_plant_config_test plant_config_test.cpp LIBS pdr::config)
+target_compile_definitions(config_plant_config_test PRIVATE PDR_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

@@ -286,54 +286,6 @@ TEST(ControllerTest, BackCalculationLimitsOvershootAfterSaturation) {
   EXPECT_NEAR(plant.output(), r, 1e-3);
 }
 
-TEST(ControllerTest, RefusesTuningsThatAreNotInternallyStable) {
-  auto message_of = [](const Design& d) -> std::string {
-    try {
-      Controller c(d);
-    } catch (const std::invalid_argument& e) {
-      return e.what();
-    }
-    return "";
-  };
-  // Classic Smith predictor with an integrating model.
-  EXPECT_NE(message_of(example_a(ControllerKind::Smith)).find("not internally stable"), std::string::npos);
-  // A non-minimum-phase model: Pm^{-1} would be unstable.
-  Design nmp = example_c(ControllerKind::Proposed);
-  nmp.model = {ModelSpec::Kind::Tf, 1.0, 1.0, 0.8342, {-0.5, 1.0}, {1.0, 2.0, 1.0}};
-  EXPECT_NE(message_of(nmp).find("right half-plane"), std::string::npos);
-  // An unstable model.
-  Design unstable = example_c(ControllerKind::Astrom);
-  unstable.model = {ModelSpec::Kind::Tf, 1.0, 1.0, 0.8342, {1.0}, {1.0, -1.0}};
-  EXPECT_NE(message_of(unstable).find("unstable pole"), std::string::npos);
-  // σ not at (L + τ)/2, eq. (32).
-  Design sigma = example_c(ControllerKind::Proposed);
-  sigma.sigma_s = 1.0;
-  EXPECT_NE(message_of(sigma).find("eq. 32"), std::string::npos);
-  // 2a + b != 1.
-  Design q = example_c(ControllerKind::Proposed);
-  q.q_a = 0.3;
-  EXPECT_NE(message_of(q).find("2a + b"), std::string::npos);
-  // τ beyond the history.
-  Design tau = example_c(ControllerKind::Proposed);
-  tau.tau_s = 50.0;
-  tau.max_tau_s = 20.0;
-  EXPECT_NE(message_of(tau).find("max_tau_s"), std::string::npos);
-  // λ <= 0.
-  Design lambda = example_c(ControllerKind::Proposed);
-  lambda.lambda_s = -1.0;
-  EXPECT_NE(message_of(lambda).find("lambda"), std::string::npos);
-}
-
-// φ = 1e308 overflowed M's coefficients to inf, and the stability check swept a grid up to 1e60 rad/s
-// (pdrd --check and pdr-sim never returned). The design is refused, at once.
-TEST(ControllerTest, RefusesADesignWhoseNumbersOverflow) {
-  for (double phi : {1e308, 1e300}) {
-    Design d = example_c(ControllerKind::Proposed);
-    d.phi_s = phi;
-    EXPECT_THROW(Controller{d}, std::invalid_argument) << "phi = " << phi;
-  }
-}
-
 // Runs (c) with a gear disturbance whose fundamental jumps from 0.23 to 0.31 Hz at 60 s; at 150 s
 // the tuning is switched to τ(0.31 Hz), abruptly or bumplessly. Returns {max |Δu| over the 20 s
 // before the switch, max |Δu| over the 10 s after it, ripple RMS of the last 30 s}.

@@ -1,8 +1,6 @@
-# pdr-plant: the emulator class on a FakeBus, its config loader, its CSV writer, and the executable
-# (exit codes, a UDP loopback run against a process). Target names carry the module to stay unique.
+# tools/plant_emulator (pdr-plant): the emulator class on a FakeBus, its CSV writer, and the executable
+# (exit codes, a UDP loopback run against a process); its config loader is tested in tests/config.
 pdr_add_test(plant_emulator_test plant_emulator_test.cpp LIBS pdr::plant_emulator)
-pdr_add_test(plant_emulator_config_test plant_config_test.cpp LIBS pdr::config)
-target_compile_definitions(plant_emulator_config_test PRIVATE PDR_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 pdr_add_test(plant_emulator_csv_test sample_csv_test.cpp LIBS pdr::plant_emulator)
 
 # The executable itself: spawned as a child process (exit codes, UDP loopback runs with this test as pdrd).

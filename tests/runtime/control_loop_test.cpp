@@ -212,8 +212,9 @@ TEST(ControlLoopTest, SafeCommandFollowsTheLastFrameOnTheBusWithinTheTimeout) {
     int k = 0;
     for (; k < 100; ++k) {
       // Pushed before cycle k runs: it went on the bus after cycle k - 1 (t = (k - 1) · 4 ms).
-      if (k == 99)
+      if (k == 99) {
         for (int i = 0; i < c.burst; ++i) ASSERT_TRUE(bus.push_frame(foreign));
+      }
       ASSERT_TRUE(bus.push_frame(enc));
       last_frame_on_bus_s = 1e-9 * static_cast<double>((k - 1) * kPeriodNs) + 1e-6;
       loop.run_cycle(nanoseconds(k * kPeriodNs), 0ns);

@@ -19,17 +19,15 @@
 #include <utility>
 #include <vector>
 
+#include "common/format.hpp"
 #include "config/config_error.hpp"
 
 namespace pdr::config::detail {
 
 inline constexpr double kInf = std::numeric_limits<double>::infinity();
 
-inline std::string fmt(double v) {
-  char buf[32];
-  std::snprintf(buf, sizeof buf, "%.6g", v);
-  return buf;
-}
+/// The project's one number format (common/format.hpp).
+inline std::string fmt(double v) { return format_number(v); }
 
 inline std::string join(const std::vector<std::string>& items, std::string_view sep) {
   std::string out;

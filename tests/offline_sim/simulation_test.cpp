@@ -12,7 +12,7 @@
 
 #include "config/scenario_loader.hpp"
 #include "control/robustness.hpp"
-#include "scenario_files.hpp"
+#include "support/scenario_files.hpp"
 
 namespace {
 

@@ -10,7 +10,7 @@
 #include <vector>
 
 #include "config/scenario_loader.hpp"
-#include "scenario_files.hpp"
+#include "support/scenario_files.hpp"
 #include "offline_sim/simulation.hpp"
 
 namespace {

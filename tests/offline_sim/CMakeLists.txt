@@ -1,0 +1,8 @@
+# tools/offline_sim: the simulation engine, its metrics, reports and the online retuning in the loop,
+# on the shipped scenarios (tests/support/scenario_files.hpp).
+pdr_add_test(sim_metrics_test metrics_test.cpp LIBS pdr::offline_sim)
+pdr_add_test(sim_report_test report_test.cpp LIBS pdr::offline_sim)
+pdr_add_test(sim_simulation_test simulation_test.cpp LIBS pdr::offline_sim)
+target_compile_definitions(sim_simulation_test PRIVATE PDR_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+pdr_add_test(sim_retuning_test retuning_test.cpp LIBS pdr::offline_sim)
+target_compile_definitions(sim_retuning_test PRIVATE PDR_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
