@@ -1,7 +1,8 @@
 # Example (a) of Shen & Li (2014) with a load step instead of the periodic disturbance.
-# NOTES.md: on the integrating plant, astrom's scheme with this M keeps a steady offset
-# (beta + L)(T/K) d0 = (1 + 8)(1/1)(0.1) = 0.9 under a load step d0 = 0.1; the proposed scheme
+# On the integrating plant K/(T s), astrom's scheme with this M keeps a steady offset
+# (beta + L)(K/T) d0 = (1 + 8)(1/1)(0.1) = 0.9 under a load step d0 = 0.1; the proposed scheme
 # removes it (the Y3 loop feeds the delayed observer error back into C's input).
+# Derivation: docs/derivation.md, section 7 ("A load step on the integrating plant").
 description: "(a) integrating plant e^{-8s}/s, load step 0.1 at 30 s, no periodic part"
 sample_rate_hz: 1000
 duration_s: 120

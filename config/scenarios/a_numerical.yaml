@@ -1,5 +1,5 @@
 # Example (a) of Shen & Li (2014), Section 4.1: numerical simulation, Figs. 5-6.
-# Numbers: /work/shared/paper/NOTES.md, "The three examples".
+# Numbers and their derivation: docs/derivation.md, section 7 ("The three worked examples").
 description: "(a) integrating plant e^{-8s}/s, four periodic lines (Fig. 6)"
 sample_rate_hz: 1000
 duration_s: 120

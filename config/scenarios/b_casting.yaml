@@ -1,5 +1,5 @@
 # Example (b) of Shen & Li (2014), Section 4.2: continuous-casting mould level, Figs. 8-9.
-# Numbers: /work/shared/paper/NOTES.md, "The three examples".
+# Numbers and their derivation: docs/derivation.md, section 7 ("The three worked examples").
 description: "(b) casting 3.648 e^{-0.5s}/(s(0.5s+10)), f0 = 0.2 Hz bulging (Fig. 9)"
 sample_rate_hz: 1000
 duration_s: 120

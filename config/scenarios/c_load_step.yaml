@@ -1,7 +1,7 @@
 # Example (c) of Shen & Li (2014) with a load step on the manipulator instead of the gear
 # disturbance (a sudden load torque), to compare the structures on a non-periodic disturbance.
-# NOTES.md, "Limits of the method": the Y3 loop may amplify slow non-periodic disturbances near
-# the low inter-harmonics by up to about 2x relative to astrom; this scenario shows how much.
+# The Y3 loop may amplify slow non-periodic disturbances near the low inter-harmonics by up to
+# about 2x relative to astrom (docs/derivation.md, section 8.8); this scenario shows how much.
 description: "(c) manipulator, load step 1.0 at 30 s, no periodic part"
 sample_rate_hz: 1000
 duration_s: 120

@@ -1,5 +1,5 @@
 # Example (c) of Shen & Li (2014), Section 4.3: forging-manipulator rotation (experiment),
-# Fig. 12 and Table 1. Numbers: /work/shared/paper/NOTES.md, "The three examples".
+# Fig. 12 and Table 1. Numbers and their derivation: docs/derivation.md, section 7.
 description: "(c) manipulator 0.3103 e^{-0.8342s}/(0.8681s+1), gear disturbance f0 = 0.23 Hz + noise (Fig. 12)"
 sample_rate_hz: 1000
 duration_s: 120

@@ -1,6 +1,6 @@
 # Example (c) of Shen & Li (2014) with model-plant mismatch: the true plant's K, T and L are all
 # +10 % of the identified model, which the controller keeps as its nominal model.
-# Base scenario: c_manipulator.yaml (Fig. 12, Table 1); numbers: /work/shared/paper/NOTES.md, "The three examples".
+# Base scenario: c_manipulator.yaml (Fig. 12, Table 1); numbers: docs/derivation.md, section 7.
 description: "(c) manipulator, true plant K, T, L +10 % vs the model, gear disturbance + noise"
 sample_rate_hz: 1000
 duration_s: 120

@@ -20,7 +20,7 @@ enum class ControllerKind {
   Smith,       ///< classic Smith predictor: U = C(R - Ym - (Y - Y1))
   Astrom,      ///< Åström's modified Smith predictor, Fig. 1
   Proposed,    ///< Shen & Li, Fig. 2
-  ProposedLag, ///< Fig. 2 with the U2 path's delay shortened by F_LP's time constant (NOTES.md)
+  ProposedLag, ///< Fig. 2 with the U2 path's delay shortened by F_LP's time constant (docs/derivation.md 8.4)
 };
 
 /// "pi", "smith", "astrom", "proposed", "proposed-lag".
