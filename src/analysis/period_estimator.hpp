@@ -23,7 +23,7 @@
 ///     lines share no period or that τ exceeds the buffer: τ minimizing
 ///     J(τ) = Σ_i P_i |1 - e^{-j2πf_i(L+τ)}|². σ = (L + τ)/2, eq. (32).
 ///  5. Confidence: the residual a period error leaves at the highest harmonic,
-///     r = 2π h_max k (2 σ_f0)/f0 (the period must be known to 1e-3..1e-4, docs/equations.md), against
+///     r = 2π h_max k (2 σ_f0)/f0 (the period must be known to ≈ 2e-4 for (a), 3e-3 for (c): docs/derivation.md §8.7), against
 ///     `residual_target`: confidence = clamp(1 - r/target, 0, 1); 0 when no line is strong.
 ///     Fitted: the worst line's r = 2π (L + τ) 2σ_i the same way, and 1 - J/(j_max ΣP),
 ///     whichever is lower.

@@ -49,7 +49,7 @@ class CombFilter {
   /// Zero history. RT-safe: wait-free.
   void reset() noexcept { w_.reset(); }
   /// Appends w(k) to the history without producing an output: the warm start of a shadow comb,
-  /// oldest value first (see Controller::request_tuning). RT-safe: wait-free.
+  /// oldest value first (see U2Path::fill_shadow). RT-safe: wait-free.
   void prime(double w) noexcept { w_.push(w); }
   /// Applies new a, b, σ (already validated against the same max_sigma_s). RT-safe: wait-free.
   void set_params(const Params& params) noexcept;

@@ -4,7 +4,7 @@
 /// as realized (discrete, at e^{jωTs}: the interpolated delays, the real Q, F_LP and φ), and its
 /// certificate.
 ///
-/// P = P0 (1 + Δ): the loop seen by Δ is H = -P0 · (the controller from y to u), so
+/// P = P0 (1 + Δ): with K the controller from y to u, the loop seen by Δ is H = -P0 K/(1 + P0 K), so
 ///   proposed   H = -P0 (F + M)/(1 + P0 M),  F = (e^{-τs} C + e^{-(τ-lead)s} Q Pm^{-1} F_LP)/(1 + C Pm)   (33)
 ///   astrom     H = -P0 M/(1 + P0 M)        (also proposed with the compensation off)
 ///   smith      H = -P0 C/(1 + C Pm)

@@ -124,7 +124,7 @@ TEST(PeriodEstimatorTest, FindsASingleLineAndItsTau) {
   EXPECT_GT(e.confidence, 0.9) << describe(e);
 }
 
-// The paper's example (a): the fundamental 1/3 Hz is absent. NOTES.md asks for ≈ 2e-4 relative; the
+// The paper's example (a): the fundamental 1/3 Hz is absent. docs/derivation.md asks for ≈ 2e-4 relative; the
 // brief for 0.05 %. The CRB for these amplitudes and σ = 0.05 is ≈ 7e-6 relative at 50 s, so
 // |error| must also stay within 5 reported sd. Harmonics 3, 4, 8, 12; k = 3, τ = 3·3 - 8 = 1 s,
 // σ = 4.5 s (eq. 26, 32), with τ's error 9× f0's relative one.

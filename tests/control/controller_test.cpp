@@ -51,7 +51,7 @@ struct Paper {
     const cd s(0.0, w);
     return pm(s) * c(s) * delay(d.model.dead_time_s, s) / (pm(s) * c(s) + 1.0);
   }
-  cd y_over_d_astrom(double w) const {                                                   // (5)
+  cd y_over_d_astrom(double w) const {                                                   // (2)
     const cd s(0.0, w);
     const cd p0 = pm(s) * delay(d.model.dead_time_s, s);
     return p0 / (pm(s) * m(s) * delay(d.model.dead_time_s, s) + 1.0);
@@ -141,7 +141,7 @@ TEST(ControllerTest, DisturbanceResponseMatchesCorrectedEquation7) {
   }
 }
 
-TEST(ControllerTest, AstromDisturbanceResponseMatchesEquation5) {
+TEST(ControllerTest, AstromDisturbanceResponseMatchesEquation2) {
   const Design d = example_a(ControllerKind::Astrom);
   const Paper paper{d};
   for (double f : kFrequenciesA) {
@@ -173,7 +173,7 @@ TEST(ControllerTest, LoopEqualsTheCompositionOfTheRealizedBlocks) {
 
 TEST(ControllerTest, ProposedRejectsHarmonicsAndBoundsInterHarmonics) {
   // At the harmonics of 1/(L+τ) the residual is (1 - Q F)/(1 + C Pm) of Åström's response; at the
-  // inter-harmonics Q limits the amplification (NOTES.md: at most ≈ 2× at the low ones).
+  // inter-harmonics Q limits the amplification (docs/derivation.md: at most ≈ 2× at the low ones).
   const Design d = example_a(ControllerKind::Proposed);
   const Paper paper{d};
   for (double f : {1.0 / 3, 1.0, 4.0 / 3, 8.0 / 3}) {
@@ -245,7 +245,7 @@ TEST(ControllerTest, ResetReproducesTheFirstRun) {
 
 TEST(ControllerTest, SaturationDoesNotLeakIntoTheObserverError) {
   // Matched plant, no disturbance: the internal model is fed what was applied (minus M's part),
-  // so e = Y1 - Y stays zero even while the valve is held at its limits (NOTES.md anti-windup).
+  // so e = Y1 - Y stays zero even while the valve is held at its limits (anti-windup, docs/derivation.md).
   for (ControllerKind kind : {ControllerKind::Astrom, ControllerKind::Proposed}) {
     Design d = example_c(kind);
     d.limits = {-3.0, 3.0, 20.0};

@@ -24,7 +24,7 @@ constexpr double kTs = test::kExampleTs;
 
 TEST(RobustnessTest, CertificateIsConsistentWithTheSmallGainBoundOfEquation38) {
   // For M of eq. (14) (φ = 0) and Q F = 1 the paper bounds |H| by 1 + 2/sqrt(1 + β²ω²), eq. (37);
-  // the realized H with the real Q, F_LP and φ may exceed it by a few per cent (docs/equations.md). The
+  // the realized H with the real Q, F_LP and φ may exceed it by a few per cent (docs/derivation.md §6.3). The
   // certificate must be finite, > 1 (H → e^{-Ls} M Pm/(1 + ...) ≈ 1 at low frequency) and < 3 + 10 %.
   const RobustnessCertificate cert = certificate(Controller(example_a(ControllerKind::Proposed)));
   EXPECT_GT(cert.max_abs_h, 1.0);

@@ -1,4 +1,4 @@
-// Tuning rules against the paper's own numbers (NOTES.md's table of the three examples) and the
+// Tuning rules against the paper's own numbers (the table of the three examples, docs/derivation.md) and the
 // formulas (9), (11), (13), (16), (26), (32), SIMC.
 #include "control/tuning.hpp"
 
@@ -88,7 +88,7 @@ TEST(TuningTest, ForwardControllerRejectsNonPositiveLambda) {
 }
 
 TEST(TuningTest, StabilizerResponseIsEquation16) {
-  // M of (c) as printed in NOTES.md (β = 1): (3.223 + 2.798 s)/((1 + s - e^{-0.8342 s})(0.5 s + 1));
+  // M of (c) with β = 1 as the text says (the paper prints 0.8 s): (3.223 + 2.798 s)/((1 + s - e^{-0.8342 s})(0.5 s + 1));
   // the printed coefficients are rounded to 4 digits (relative 1.8e-4), the exact ones are
   // (0.8681 s + 1)/0.3103. M of (a): s/((1 + s - e^{-8s})(0.5 s + 1)).
   for (double w : {0.01, 0.1, 0.7, 1.0, 3.0, 10.0, 100.0}) {

@@ -1,5 +1,5 @@
 // The offline simulation engine in-process, on the paper's examples: the closed-loop facts of
-// NOTES.md (offset under a load step, ripple reduction), refusals, traces and determinism.
+// docs/derivation.md (offset under a load step, ripple reduction), refusals, traces and determinism.
 #include "offline_sim/simulation.hpp"
 
 #include <gtest/gtest.h>

@@ -29,7 +29,7 @@ namespace pdr::sim {
 struct RunOptions {
   bool trace = false;                ///< keep a trace (for CSV and plots)
   std::size_t trace_decimation = 1;  ///< keep every n-th sample (k = 0, n, 2n, ...), n >= 1
-  bool certificate = true;           ///< evaluate Controller::certificate() (a frequency sweep)
+  bool certificate = true;           ///< evaluate control::certificate() (a frequency sweep)
   bool certificate_in_parallel = true;  ///< sweep on a second thread, on a copy of the controller,
                                         ///< while the loop runs (simulate_all turns it off when it
                                         ///< already runs several simulations at once)
