@@ -32,7 +32,7 @@ Scenario build(const YAML::Node& root_node, const Loader& ld) {
   ld.expect_map(root, kTopKeys);
   Scenario sc;
   if (auto d = Loader::child(root, "description")) sc.description = ld.string(*d, "text");
-  sc.sample_rate_hz = ld.number_or(root, "sample_rate_hz", Range{0.0, 1e6, true, false, "Hz"}, 1000.0);
+  sc.sample_rate_hz = ld.number_or(root, "sample_rate_hz", Range{0.0, 1e6, true, false, "Hz"}, sc.sample_rate_hz);
   const double ts = sc.ts_s();
   const Field duration = ld.require(root, "duration_s", "> 0 (s)");
   sc.duration_s = ld.number(duration, greater(0.0));

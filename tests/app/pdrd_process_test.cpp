@@ -136,6 +136,22 @@ std::string write_config(const std::string& dir, std::uint16_t pdrd_port, std::u
 }
 
 
+// The bounds on waits below are hang bounds (tens of seconds for what takes a few), never margins
+// on what is judged: judgements use the daemon's own clock (its trace, its statistics) or the order
+// of events, so that a loaded machine slows a test down instead of failing it.
+constexpr auto kHang = 60s;
+
+// Polls `done` every millisecond until it holds or kHang has passed; returns whether it held.
+template <class F>
+bool eventually(F&& done) {
+  const auto end = std::chrono::steady_clock::now() + kHang;
+  while (!done()) {
+    if (std::chrono::steady_clock::now() > end) return false;
+    std::this_thread::sleep_for(1ms);
+  }
+  return true;
+}
+
 // Waits for a datagram containing `needle`; returns all datagrams seen.
 bool await(pdr::test::NotifyListener& l, const std::string& needle, std::chrono::milliseconds timeout,
            std::vector<std::string>* seen = nullptr) {
@@ -153,17 +169,17 @@ TEST(PdrdProcessTest, CheckAcceptsTheShippedConfigsAndNamesTheBadKey) {
   const std::string dir = temp_dir();
   for (const char* cfg : {"/config/pdrd.yaml", "/config/examples/pdrd_udp.yaml", "/config/examples/pdrd_vcan.yaml"}) {
     Process p({kPdrd, "--config", kSource + cfg, "--check"}, {});
-    EXPECT_EQ(p.wait(10s), 0) << cfg << ": " << p.output();
+    EXPECT_EQ(p.wait(kHang), 0) << cfg << ": " << p.output();
   }
   Process bad({kPdrd, "--config", kSource + "/config/pdrd.yaml", "--check", "--set", "safety.encoder_timeout_ms=-5"}, {});
-  EXPECT_EQ(bad.wait(10s), 2);
+  EXPECT_EQ(bad.wait(kHang), 2);
   const std::string out = bad.output();
   EXPECT_NE(out.find("safety.encoder_timeout_ms"), std::string::npos) << out;
   EXPECT_NE(out.find("-5"), std::string::npos) << out;
   EXPECT_NE(out.find("allowed"), std::string::npos) << out;
   Process unstable({kPdrd, "--config", kSource + "/config/pdrd.yaml", "--check", "--set", "controller.kind=smith",
                     "--set", "model.kind=ipdt"}, {});
-  EXPECT_EQ(unstable.wait(10s), 2) << unstable.output();
+  EXPECT_EQ(unstable.wait(kHang), 2) << unstable.output();
 }
 
 TEST(PdrdProcessTest, NotifiesReadyWatchdogStatusAndStoppingAndLeavesTheValveSafeOnSigterm) {
@@ -175,19 +191,19 @@ TEST(PdrdProcessTest, NotifiesReadyWatchdogStatusAndStoppingAndLeavesTheValveSaf
   const std::string notify = "NOTIFY_SOCKET=" + listener.path();
   Process p({kPdrd, "--config", cfg, "--stats-json", dir + "/stats.json"}, {notify, "WATCHDOG_USEC=400000"});
   std::vector<std::string> seen;
-  ASSERT_TRUE(await(listener, "READY=1", 10s, &seen)) << p.output();
-  EXPECT_TRUE(await(listener, "WATCHDOG=1", 2s, &seen)) << "WATCHDOG=1 at least every 400 ms";
-  EXPECT_TRUE(await(listener, "WATCHDOG=1", 2s, &seen));
-  EXPECT_TRUE(await(listener, "STATUS=", 2s, &seen));
-  // Let it control for 6 s: y rises towards 0.8 rad/s through the dead time and the lag.
-  std::this_thread::sleep_for(6s);
-  EXPECT_GT(plant.y(), 0.6) << p.output();
+  ASSERT_TRUE(await(listener, "READY=1", kHang, &seen)) << p.output();
+  // The cadence (half the interval, only while the heartbeat advances) is WatchdogGateTest's.
+  EXPECT_TRUE(await(listener, "WATCHDOG=1", kHang, &seen));
+  EXPECT_TRUE(await(listener, "WATCHDOG=1", kHang, &seen));
+  EXPECT_TRUE(await(listener, "STATUS=", kHang, &seen));
+  // It controls: y rises towards 0.8 rad/s through the dead time and the lag.
+  EXPECT_TRUE(eventually([&] { return plant.y() > 0.6; })) << p.output();
   EXPECT_EQ(plant.control_word(), 0x000F);
   kill(p.pid(), SIGTERM);
-  EXPECT_TRUE(await(listener, "STOPPING=1", 5s, &seen));
-  EXPECT_EQ(p.wait(10s), 0) << p.output();
-  std::this_thread::sleep_for(50ms);
-  EXPECT_EQ(plant.spool(), 0.0) << "the last command is the safe one";
+  EXPECT_TRUE(await(listener, "STOPPING=1", kHang, &seen));
+  EXPECT_EQ(p.wait(kHang), 0) << p.output();
+  EXPECT_TRUE(eventually([&] { return plant.control_word() == 0x0000; })) << "the last command is the safe one";
+  EXPECT_EQ(plant.spool(), 0.0);
   EXPECT_EQ(plant.control_word(), 0x0000);
   const std::string stats = slurp(dir + "/stats.json");
   EXPECT_NE(stats.find("\"cycles\": "), std::string::npos) << stats;
@@ -196,34 +212,49 @@ TEST(PdrdProcessTest, NotifiesReadyWatchdogStatusAndStoppingAndLeavesTheValveSaf
   EXPECT_NE(stats.find("\"encoder_valid\""), std::string::npos) << stats;
 }
 
+// Judged in the daemon's own cycles (its --trace): from the last cycle that read a valid encoder
+// frame to the first cycle with the safe command, at most the 200 ms timeout (the frame itself
+// reached the socket after the cycle before: ControlLoopTest checks that bound on the bus).
 TEST(PdrdProcessTest, StaleEncoderGivesTheSafeCommandWithinTheTimeoutAndRecovers) {
   const std::string dir = temp_dir();
   const std::uint16_t base = free_udp_port(), peer = free_udp_port();
   PlantPeer plant(peer, base);
   pdr::test::NotifyListener listener;
   const std::string cfg = write_config(dir, base, peer);
-  Process p({kPdrd, "--config", cfg, "--stats-json", dir + "/stats.json"}, {"NOTIFY_SOCKET=" + listener.path()});
-  ASSERT_TRUE(await(listener, "READY=1", 10s)) << p.output();
-  std::this_thread::sleep_for(3s);
-  ASSERT_NE(plant.spool(), 0.0);
+  Process p({kPdrd, "--config", cfg, "--stats-json", dir + "/stats.json", "--trace", dir + "/trace.csv"},
+            {"NOTIFY_SOCKET=" + listener.path()});
+  ASSERT_TRUE(await(listener, "READY=1", kHang)) << p.output();
+  ASSERT_TRUE(eventually([&] { return plant.spool() != 0.0; })) << p.output();
   plant.set_answering(false);
-  const auto t0 = std::chrono::steady_clock::now();
-  while (plant.control_word() != 0x0000 && std::chrono::steady_clock::now() - t0 < 5s) std::this_thread::sleep_for(1ms);
-  const double to_safe_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+  ASSERT_TRUE(eventually([&] { return plant.control_word() == 0x0000; })) << p.output();
   EXPECT_EQ(plant.spool(), 0.0);
-  // The timeout is 200 ms; allow two periods and the peer's polling.
-  // (Wall-clock bounds on a loaded 2-core host: the daemon counts the timeout in its own cycles, the
-  // tight check of that is ControlLoopTest's and the e2e's.)
-  EXPECT_LT(to_safe_ms, 200.0 + 200.0) << p.output();
-  EXPECT_GT(to_safe_ms, 150.0);
   plant.set_answering(true);
-  std::this_thread::sleep_for(1s);
-  EXPECT_EQ(plant.control_word(), 0x000F) << "recovered";
+  EXPECT_TRUE(eventually([&] { return plant.control_word() == 0x000F; })) << "recovered";
   kill(p.pid(), SIGTERM);
-  EXPECT_EQ(p.wait(10s), 0);
+  EXPECT_EQ(p.wait(kHang), 0);
   const std::string stats = slurp(dir + "/stats.json");
   EXPECT_NE(stats.find("\"stale_events\": 1"), std::string::npos) << stats;
   EXPECT_NE(stats.find("\"recoveries\": 1"), std::string::npos) << stats;
+  // The trace: t_s (column 1) and flags (column 11: bit 0 fresh, bit 1 safe, bit 4 controlled).
+  std::ifstream trace(dir + "/trace.csv");
+  std::string line;
+  std::getline(trace, line);
+  double last_fresh = -1.0, gap = -1.0;
+  bool controlled = false;
+  while (std::getline(trace, line) && gap < 0.0) {
+    std::vector<std::string> col;
+    std::stringstream row(line);
+    for (std::string c; std::getline(row, c, ',');) col.push_back(c);
+    ASSERT_GE(col.size(), 11u) << line;
+    const double t = std::stod(col[0]);
+    const unsigned flags = static_cast<unsigned>(std::stoul(col[10]));
+    if ((flags & 1u) && !(flags & 2u)) last_fresh = t;
+    if (flags & 16u) controlled = true;
+    if (controlled && (flags & 2u)) gap = t - last_fresh;
+  }
+  ASSERT_GT(gap, 0.0) << "no stale episode in the trace";
+  EXPECT_LE(gap, 0.200 + 1e-6);
+  EXPECT_GE(gap, 0.200 - 2e-3) << "not early either";
 }
 
 TEST(PdrdProcessTest, SighupAppliesANewTauAndRefusesAModelChange) {
@@ -233,20 +264,21 @@ TEST(PdrdProcessTest, SighupAppliesANewTauAndRefusesAModelChange) {
   pdr::test::NotifyListener listener;
   std::string cfg = write_config(dir, base, peer);
   Process p({kPdrd, "--config", cfg, "--stats-json", dir + "/stats.json"}, {"NOTIFY_SOCKET=" + listener.path()});
-  ASSERT_TRUE(await(listener, "READY=1", 10s)) << p.output();
-  std::this_thread::sleep_for(1s);
+  ASSERT_TRUE(await(listener, "READY=1", kHang)) << p.output();
+  ASSERT_TRUE(await(listener, "STATUS=", kHang)) << p.output();
+  ASSERT_TRUE(await(listener, "control", kHang)) << "controlling before the reload";
   write_config(dir, base, peer, "7.8614");  // k = 2 of eq. (26): 2/0.23 - 0.8342
   kill(p.pid(), SIGHUP);
-  // The switch: the shadow comb's history is rebuilt (~35 ms), pre-rolled 5 T_F = 1 s, faded 2 s.
-  std::this_thread::sleep_for(3500ms);
+  // The switch (the shadow comb's history rebuilt, pre-rolled 5 T_F = 1 s, faded 2 s) has completed
+  // when STATUS shows the new tau.
+  EXPECT_TRUE(await(listener, "tau=7.8614s", kHang)) << p.output();
   // A model change cannot be applied while running.
   std::string text = slurp(cfg);
   text.replace(text.find("gain: 0.3103"), 12, "gain: 0.4000");
   std::ofstream(cfg) << text;
   kill(p.pid(), SIGHUP);
-  std::this_thread::sleep_for(1s);
-  kill(p.pid(), SIGTERM);
-  EXPECT_EQ(p.wait(10s), 0);
+  kill(p.pid(), SIGTERM);  // handled after the SIGHUP (signalfd delivers lower numbers first)
+  EXPECT_EQ(p.wait(kHang), 0);
   const std::string log = p.output();
   EXPECT_NE(log.find("reloaded tuning #1 published"), std::string::npos) << log;
   EXPECT_NE(log.find("bumpless switch to tuning #1 started"), std::string::npos) << log;
@@ -271,7 +303,7 @@ TEST(PdrdProcessTest, RefusesToStartWithoutRealtimeWhenRequired) {
     setrlimit(RLIMIT_RTPRIO, &none);
     if (getuid() == 0 && (setgid(65534) != 0 || setuid(65534) != 0)) _exit(126);
   });
-  const int rc = p.wait(10s);
+  const int rc = p.wait(kHang);
   EXPECT_EQ(rc, 1) << p.output();
   EXPECT_NE(p.output().find("require_realtime"), std::string::npos) << p.output();
 }

@@ -73,7 +73,10 @@ std::vector<control::ReferenceProfile::Step> parse_reference(const Loader& ld, c
       out.push_back(s);
     }
   } else {
-    out.push_back(control::ReferenceProfile::Step{ld.number_or(f, "at_s", at, 0.0), ld.number(f, "value", any())});
+    control::ReferenceProfile::Step step;
+    step.at_s = ld.number_or(f, "at_s", at, step.at_s);
+    step.value = ld.number(f, "value", any());
+    out.push_back(step);
   }
   return out;
 }
@@ -93,9 +96,9 @@ plant::Disturbance::Params parse_disturbance(const Loader& ld, const Field& f, d
       plant::Disturbance::Harmonic x;
       x.amplitude = ld.number(item, "amplitude", Range{0.0, kInf, false, false, "plant-input units; phase_rad: 3.14159 flips the sign"});
       x.frequency_hz = ld.number(item, "frequency_hz", Range{0.0, nyquist, true, true, "Hz, below Nyquist"});
-      x.phase_rad = ld.number_or(item, "phase_rad", any("rad"), 0.0);
-      x.from_s = ld.number_or(item, "from_s", Range{0.0, duration_s, false, false, "s, start of the active window"}, 0.0);
-      x.to_s = ld.number_or(item, "to_s", Range{x.from_s, kInf, true, false, "s, after from_s"}, kInf);
+      x.phase_rad = ld.number_or(item, "phase_rad", any("rad"), x.phase_rad);
+      x.from_s = ld.number_or(item, "from_s", Range{0.0, duration_s, false, false, "s, start of the active window"}, x.from_s);
+      x.to_s = ld.number_or(item, "to_s", Range{x.from_s, kInf, true, false, "s, after from_s"}, x.to_s);
       d.harmonics.push_back(x);
     }
   }
