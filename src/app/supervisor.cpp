@@ -153,14 +153,14 @@ void Supervisor::publish(const Tuning& t, const char* origin) {
     return;
   }
   io_.loop.faults().clear_if(runtime::Fault::ParamRejected, true);
-  // The RT loop applies it between switches (it takes from the mailbox only when none runs).
-  const std::optional<analysis::TuningGate::Proposal> p = gate_.take(false);
+  // Handed on at once: the mailbox keeps the newest, and the RT loop takes it only between switches.
+  (void)gate_.take(false);
   auto req = std::make_unique<runtime::TuningRequest>();
-  req->tuning = p->tuning;
-  req->serial = p->serial;
+  req->tuning = t;
+  req->serial = v.serial;
   io_.tunings.publish(std::move(req));
   ++summary_.tunings_published;
-  spdlog::info("{} tuning #{} published: compensation {}, tau = {:.4f} s, sigma = {:.4f} s", origin, p->serial,
+  spdlog::info("{} tuning #{} published: compensation {}, tau = {:.4f} s, sigma = {:.4f} s", origin, v.serial,
                t.compensation ? "on" : "off", t.tau_s, t.sigma_s);
 }
 
