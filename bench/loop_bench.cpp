@@ -36,7 +36,7 @@
 #include "can/udp_bus.hpp"
 #include "runtime/control_loop.hpp"
 #include "runtime/rt_setup.hpp"
-#include "tests/support/manipulator.hpp"  // the example-(c) design the runtime tests use
+#include "support/manipulator.hpp"  // the example-(c) design the runtime tests use
 
 // Allocation counter for this program's threads (operator new/delete replaced).
 namespace {
