@@ -19,6 +19,6 @@ endif()
 
 # The RT loop over a long run next to cyclictest (issue 4, item 6). Plain program: it prints figures.
 add_executable(loop_bench loop_bench.cpp)
-target_include_directories(loop_bench PRIVATE ${PROJECT_SOURCE_DIR}/tests)
+target_include_directories(loop_bench PRIVATE ${PROJECT_SOURCE_DIR} ${PROJECT_SOURCE_DIR}/tests)
 target_link_libraries(loop_bench PRIVATE pdr::runtime pdr::can pdr::control)
 pdr_target_defaults(loop_bench)
