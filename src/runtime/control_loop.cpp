@@ -6,12 +6,11 @@
 #include <stdexcept>
 #include <string>
 
-#include "common/format.hpp"
-
 #include "can/encoder_codec.hpp"
 #include "can/sync_codec.hpp"
 #include "can/valve_codec.hpp"
 #include "common/assert.hpp"
+#include "common/format.hpp"
 
 namespace pdr::runtime {
 
