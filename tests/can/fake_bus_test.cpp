@@ -220,40 +220,63 @@ TEST(FakeBusTest, RejectsInvalidConfig) {
 
 TEST(FakeBusTest, ServiceAndLinkChangesMayComeFromAnotherThread) {
   // The supervisor thread flips the link and calls service() while the RT thread cycles: the
-  // handover is atomics only (run under TSan to check).
+  // handover is atomics only (run under TSan to check). The RT thread calls only what the Bus
+  // threading contract gives it (begin_cycle, receive, send, stats); the supervisor calls service()
+  // and set_link(). No deadline: each round waits for what the RT side reports having seen, so the
+  // test takes as long as the scheduler needs and cannot time out under load.
+  //   round: a burst of unsynchronized flips (races with the RT thread's cycles), then
+  //          set_link(Down) -> wait until the RT thread saw a send fail with LinkDown in a cycle that
+  //          began after the flip -> set_link(Up) -> service() until the RT thread has adopted a rebind.
+  constexpr int kRounds = 50;
   FakeBus bus;
   std::atomic<bool> stop{false};
-  std::atomic<int> published{0};
-  std::thread supervisor([&] {
-    for (int i = 0; i < 200; ++i) {
-      bus.set_link(i % 2 == 0 ? FakeBus::Link::Down : FakeBus::Link::Up);
-      for (int k = 0; k < 50; ++k) {
-        if (bus.service() == ServiceStatus::Published) published.fetch_add(1);
-        std::this_thread::yield();
-      }
-    }
-    bus.set_link(FakeBus::Link::Up);
+  std::atomic<int> round{0};                    // supervisor -> RT: the round whose Down is set
+  std::atomic<int> down_seen{0};                // RT -> supervisor: the round whose Down a send saw
+  std::atomic<std::uint64_t> reopens_at_seen{0};  // RT's reopens when it saw it
+  std::atomic<std::uint64_t> reopens{0};        // RT's reopens after each cycle
+  std::atomic<std::uint64_t> cycles{0};
+  int published = 0;                            // supervisor only
+  std::thread rt([&] {
     while (!stop.load()) {
-      if (bus.service() == ServiceStatus::Published) published.fetch_add(1);
+      const int r = round.load();  // before this cycle's sends: they run after round r's Down
+      bus.begin_cycle();
+      can_frame f{};
+      RxInfo info{};
+      static_cast<void>(bus.receive(f, info));
+      const TxStatus st = bus.send(make_frame(0x220, 4));
+      if (st == TxStatus::LinkDown && r > down_seen.load()) {
+        reopens_at_seen.store(bus.stats().reopens);
+        down_seen.store(r);
+      }
+      reopens.store(bus.stats().reopens);
+      cycles.fetch_add(1);
       std::this_thread::yield();
     }
   });
-  std::uint64_t cycles = 0;
-  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(20);
-  while (std::chrono::steady_clock::now() < deadline) {
-    bus.begin_cycle();
-    ++cycles;
-    can_frame f{};
-    RxInfo info{};
-    static_cast<void>(bus.receive(f, info));
-    static_cast<void>(bus.send(make_frame(0x220, 4)));
-    if (cycles > 1000 && bus.stats().reopens > 0 && bus.service() == ServiceStatus::Healthy) break;
+  auto service = [&] {
+    if (bus.service() == ServiceStatus::Published) ++published;
+    std::this_thread::yield();
+  };
+  for (int r = 1; r <= kRounds; ++r) {
+    for (int i = 0; i < 20; ++i) {
+      bus.set_link(i % 2 == 0 ? FakeBus::Link::Down : FakeBus::Link::Up);
+      service();
+    }
+    bus.set_link(FakeBus::Link::Down);
+    round.store(r);
+    while (down_seen.load() < r) service();  // Waiting while the link is down
+    // The RT thread requested a rebind in that cycle; only an adoption clears the request, so
+    // service() publishes one (or one is already pending) and the RT thread adopts it.
+    const std::uint64_t before = reopens_at_seen.load();
+    bus.set_link(FakeBus::Link::Up);
+    while (reopens.load() <= before) service();
   }
   stop.store(true);
-  supervisor.join();
-  bus.begin_cycle();  // adopts a rebind published after the loop's last cycle, if any
-  EXPECT_GT(bus.stats().reopens, 0U);
-  EXPECT_EQ(bus.stats().reopens, static_cast<std::uint64_t>(published.load())) << "every publish adopted exactly once";
+  rt.join();
+  bus.begin_cycle();  // the RT side is stopped: adopt a rebind published after its last cycle, if any
+  EXPECT_GE(bus.stats().reopens, static_cast<std::uint64_t>(kRounds)) << "each round adopts at least one rebind";
+  EXPECT_EQ(bus.stats().reopens, static_cast<std::uint64_t>(published)) << "every publish adopted exactly once";
+  EXPECT_GT(cycles.load(), 0U);
 }
 
 TEST(FakeBusTest, StepDoesNotAllocate) {
