@@ -28,9 +28,11 @@ std::vector<can_filter> make_exact_filters(std::span<const CanId> ids) {
       throw std::invalid_argument("SocketCanBus: rx id " + std::to_string(id.id) +
                                   (id.extended ? " does not fit 29 bits" : " does not fit 11 bits"));
     }
-    // IDE and RTR are part of the mask: a standard filter rejects extended frames and remote requests.
+    // IDE is part of the mask: a standard filter rejects extended frames with the same low bits.
+    // RTR is not: remote frames on the id come through, so the decoder rejects them and the caller
+    // counts them (CodecStatus::RemoteFrame) instead of the kernel dropping them unseen.
     const canid_t id_mask = id.extended ? CAN_EFF_MASK : CAN_SFF_MASK;
-    filters.push_back(can_filter{to_canid(id), CAN_EFF_FLAG | CAN_RTR_FLAG | id_mask});
+    filters.push_back(can_filter{to_canid(id), CAN_EFF_FLAG | id_mask});
   }
   return filters;
 }

@@ -3,8 +3,9 @@
 /// SocketCanBus: a raw CAN socket (PF_CAN/SOCK_RAW/CAN_RAW, O_NONBLOCK) bound to one interface, set up
 /// the way can-utils' candump/cansend do it and held to STYLE §4.8:
 ///
-///  - CAN_RAW_FILTER: one exact filter per configured id (make_exact_filters()), so a standard 0x190
-///    never matches an extended 0x190 and remote frames never match; no ids = no data frames.
+///  - CAN_RAW_FILTER: one filter per configured id (make_exact_filters()), so a standard 0x190 never
+///    matches an extended 0x190; remote frames (RTR) on a configured id do match and are delivered,
+///    so the layer above can count them as rejected (CodecStatus::RemoteFrame); no ids = no data frames.
 ///  - CAN_RAW_ERR_FILTER: the error classes of Config::error_mask (bus-off, controller, restarted,
 ///    protocol, TX timeout, transceiver, no-ACK by default; not BUSERROR, which may flood).
 ///  - SO_RXQ_OVFL and SO_TIMESTAMPNS, read from the cmsgs of recvmsg; the msghdr/iovec/control buffer
@@ -57,9 +58,11 @@
 
 namespace pdr::can {
 
-/// One exact CAN_RAW_FILTER per id: can_mask = IDE | RTR | (29- or 11-bit id mask), can_id = id with
-/// the IDE bit for extended ids. These are the masks for which the kernel files the filter in its
-/// single-id lists (af_can.c: rx_sff / rx_eff). Non-RT.
+/// One CAN_RAW_FILTER per id: can_mask = IDE | (29- or 11-bit id mask), can_id = id with the IDE bit
+/// for extended ids. The id and its format must match exactly; the RTR bit is left out of the mask,
+/// so data and remote frames of the id both pass (a remote frame is the decoder's to reject and
+/// count, docs/can_frames.md). The kernel checks such a filter by mask/value (af_can.c: rx_fil),
+/// not in its single-id lists, which take only masks with RTR: a few ids cost nothing. Non-RT.
 /// @throws std::invalid_argument for an id that does not fit its format, or more than
 ///         CAN_RAW_FILTER_MAX ids.
 std::vector<can_filter> make_exact_filters(std::span<const CanId> ids);

@@ -1,6 +1,6 @@
 // SocketCanBus, the parts testable without kernel CAN: constructor errors (EAFNOSUPPORT on a host
-// without PF_CAN, ENODEV where CAN exists but the interface does not) and the exact filters, checked
-// against the kernel's match rule. The kernel path itself is in socketcan_vcan_test (label vcan).
+// without PF_CAN, ENODEV where CAN exists but the interface does not) and the exact filters (id and
+// format exact, remote frames of the id passed), checked against the kernel's match rule. The kernel path itself is in socketcan_vcan_test (label vcan).
 #include "can/socketcan_bus.hpp"
 
 #include <linux/can/error.h>
@@ -63,21 +63,24 @@ TEST(SocketCanBusTest, RejectsBadInterfaceNamesBeforeAnySyscall) {
   EXPECT_THROW(SocketCanBus{config}, std::invalid_argument);
 }
 
-TEST(SocketCanBusTest, ExactFiltersSeparateStandardAndExtendedIds) {
+TEST(SocketCanBusTest, ExactFiltersSeparateStandardAndExtendedIdsAndPassRemoteFrames) {
   const std::vector<CanId> ids = {{0x190, false}, {0x1ABCDE90, true}, {0x080, false}};
   const std::vector<can_filter> filters = make_exact_filters(ids);
   ASSERT_EQ(filters.size(), 3U);
   EXPECT_EQ(filters[0].can_id, 0x190U);
-  EXPECT_EQ(filters[0].can_mask, CAN_EFF_FLAG | CAN_RTR_FLAG | CAN_SFF_MASK);
+  EXPECT_EQ(filters[0].can_mask, CAN_EFF_FLAG | CAN_SFF_MASK);
   EXPECT_EQ(filters[1].can_id, 0x1ABCDE90U | CAN_EFF_FLAG);
-  EXPECT_EQ(filters[1].can_mask, CAN_EFF_FLAG | CAN_RTR_FLAG | CAN_EFF_MASK);
+  EXPECT_EQ(filters[1].can_mask, CAN_EFF_FLAG | CAN_EFF_MASK);
 
   EXPECT_TRUE(kernel_accepts(filters, 0x190));
   EXPECT_TRUE(kernel_accepts(filters, 0x080));
   EXPECT_TRUE(kernel_accepts(filters, 0x1ABCDE90 | CAN_EFF_FLAG));
   EXPECT_FALSE(kernel_accepts(filters, 0x190 | CAN_EFF_FLAG)) << "extended 0x190 is another id";
   EXPECT_FALSE(kernel_accepts(filters, 0x1ABCDE90 & CAN_SFF_MASK)) << "standard low bits of the extended id";
-  EXPECT_FALSE(kernel_accepts(filters, 0x190 | CAN_RTR_FLAG)) << "remote requests are filtered out";
+  EXPECT_TRUE(kernel_accepts(filters, 0x190 | CAN_RTR_FLAG)) << "remote frames of a filtered id come through";
+  EXPECT_TRUE(kernel_accepts(filters, 0x1ABCDE90 | CAN_EFF_FLAG | CAN_RTR_FLAG));
+  EXPECT_FALSE(kernel_accepts(filters, 0x190 | CAN_EFF_FLAG | CAN_RTR_FLAG)) << "but only in the id's format";
+  EXPECT_FALSE(kernel_accepts(filters, 0x191 | CAN_RTR_FLAG));
   EXPECT_FALSE(kernel_accepts(filters, 0x191));
   EXPECT_FALSE(kernel_accepts(filters, 0x1ABCDE91 | CAN_EFF_FLAG));
   EXPECT_FALSE(kernel_accepts(filters, CAN_ERR_FLAG | CAN_ERR_BUSOFF));
