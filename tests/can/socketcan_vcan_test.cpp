@@ -4,11 +4,16 @@
 // vcan, else in a qemu guest; docs/vcan_harness.md) as the one test `vcan.socketcan_bus`. On a host
 // with vcan0 it also runs directly: `sudo build/tests/can/socketcan_vcan_test`. Where vcan cannot be
 // opened every test FAILS with the reason: they are never skipped and never pass by default.
-// Timing in the guest is emulated: the only time bounds here are coarse "did not block" checks.
+// No assertion here depends on how fast the host is. A wait for a frame that must come is bounded
+// only to end a hang (kWait); "nothing else arrives" is checked by writing a sentinel frame after the
+// others and reading up to it (one writer, pinned to one CPU: the kernel delivers its frames in
+// order); "does not block" is checked by the thread's voluntary context switches, not by a clock.
 #include "can/socketcan_bus.hpp"
 
 #include <linux/can/raw.h>
 #include <net/if.h>
+#include <sched.h>
+#include <sys/resource.h>
 #include <sys/socket.h>
 #include <unistd.h>
 
@@ -27,10 +32,23 @@
 #include <thread>
 #include <vector>
 
+#include "can/encoder_codec.hpp"
+
 namespace pdr::can {
 namespace {
 
 using namespace std::chrono_literals;
+
+/// Bound of a wait for something that must happen: it only ends a hang, it is not a margin.
+constexpr std::chrono::milliseconds kWait = 30s;
+
+/// Voluntary context switches of the calling thread so far: a call that blocks sleeps, and each
+/// sleep is one; preemption by other work (a loaded host) counts elsewhere (ru_nivcsw).
+long voluntary_switches() {
+  rusage ru{};
+  ::getrusage(RUSAGE_THREAD, &ru);
+  return ru.ru_nvcsw;
+}
 
 std::string vcan_interface() {
   const char* env = std::getenv("PDR_VCAN_IF");
@@ -52,17 +70,22 @@ can_frame frame(canid_t id, std::uint8_t len, std::uint8_t fill = 0) {
   return f;
 }
 
-/// An independent raw CAN socket on the same interface: the other node on the bus.
+/// An independent raw CAN socket on the same interface: the other node on the bus. It receives
+/// every frame, or with `only_id` only that standard id.
 class CanPeer {
  public:
-  explicit CanPeer(const std::string& interface, bool fd_frames = false) {
+  explicit CanPeer(const std::string& interface, bool fd_frames = false, canid_t only_id = CAN_EFF_FLAG) {
     fd_ = ::socket(PF_CAN, SOCK_RAW | SOCK_CLOEXEC, CAN_RAW);
     if (fd_ < 0) throw std::system_error(errno, std::generic_category(), "peer socket " + interface);
     if (fd_frames) {
       const int on = 1;
       ::setsockopt(fd_, SOL_CAN_RAW, CAN_RAW_FD_FRAMES, &on, sizeof(on));
     }
-    timeval tv{0, 200000};
+    if (only_id != CAN_EFF_FLAG) {
+      const can_filter only{only_id, CAN_EFF_FLAG | CAN_RTR_FLAG | CAN_SFF_MASK};
+      ::setsockopt(fd_, SOL_CAN_RAW, CAN_RAW_FILTER, &only, sizeof(only));
+    }
+    timeval tv{kWait.count() / 1000, 0};
     ::setsockopt(fd_, SOL_SOCKET, SO_RCVTIMEO, &tv, sizeof(tv));
     sockaddr_can addr{};
     addr.can_family = AF_CAN;
@@ -89,15 +112,15 @@ class CanPeer {
   int write_fd(const canfd_frame& f) const {
     return ::write(fd_, &f, CANFD_MTU) == static_cast<ssize_t>(CANFD_MTU) ? 0 : errno;
   }
-  /// Reads one frame (200 ms timeout).
+  /// Reads one frame (false only after kWait without one).
   bool read(can_frame& f) const { return ::read(fd_, &f, CAN_MTU) == static_cast<ssize_t>(CAN_MTU); }
 
  private:
   int fd_ = -1;
 };
 
-/// Polls receive() until it returns something other than Empty (or the timeout passes).
-RxStatus receive_within(Bus& bus, can_frame& f, RxInfo& info, std::chrono::milliseconds timeout = 1000ms) {
+/// Polls receive() until it returns something other than Empty (or the timeout, a hang bound, passes).
+RxStatus receive_within(Bus& bus, can_frame& f, RxInfo& info, std::chrono::milliseconds timeout = kWait) {
   const auto deadline = std::chrono::steady_clock::now() + timeout;
   for (;;) {
     const RxStatus s = bus.receive(f, info);
@@ -110,6 +133,15 @@ class SocketCanVcanTest : public ::testing::Test {
  protected:
   void SetUp() override {
     interface_ = vcan_interface();
+    // One CPU: frames written by this thread go through one CPU's backlog, so the kernel delivers
+    // them in the order written (the sentinel checks rely on it).
+    const int cpu = ::sched_getcpu();
+    if (cpu >= 0) {
+      cpu_set_t one;
+      CPU_ZERO(&one);
+      CPU_SET(cpu, &one);
+      ::sched_setaffinity(0, sizeof(one), &one);
+    }
     try {
       CanPeer probe(interface_);
       usable_ = true;
@@ -138,32 +170,54 @@ class SocketCanVcanTest : public ::testing::Test {
 };
 
 TEST_F(SocketCanVcanTest, ReceivesExactlyTheFilteredIds) {
+  // The id and its format must match; remote frames of a filtered id pass too (see the next test).
   SocketCanBus bus(config({{0x190, false}, {0x1234567, true}}));
   CanPeer peer(interface_);
   for (const can_frame& f : {frame(0x190 | CAN_EFF_FLAG, 1), frame(0x191, 1), frame(0x190 | CAN_RTR_FLAG, 0),
+                             frame(0x191 | CAN_RTR_FLAG, 0), frame(0x190 | CAN_EFF_FLAG | CAN_RTR_FLAG, 0),
                              frame(0x7FF, 1), frame(0x190, 1, 0xAA), frame(0x1234567 | CAN_EFF_FLAG, 2, 0xBB),
-                             frame(0x1234567, 0x00) /* 11-bit 0x567 */}) {
+                             frame(0x1234567, 0x00) /* 11-bit 0x567 */, frame(0x190, 1, 0xCC) /* sentinel */}) {
     ASSERT_EQ(peer.write(f), 0);
   }
+  const canid_t expected[] = {0x190U | CAN_RTR_FLAG, 0x190U, 0x1234567U | CAN_EFF_FLAG, 0x190U};
   can_frame f{};
   RxInfo info{};
-  ASSERT_EQ(receive_within(bus, f, info), RxStatus::Frame);
-  EXPECT_EQ(f.can_id, 0x190U);
-  EXPECT_EQ(f.data[0], 0xAA);
-  ASSERT_EQ(receive_within(bus, f, info), RxStatus::Frame);
-  EXPECT_EQ(f.can_id, 0x1234567U | CAN_EFF_FLAG);
-  EXPECT_EQ(receive_within(bus, f, info, 100ms), RxStatus::Empty);
-  EXPECT_EQ(bus.stats().rx_frames, 2U);
+  for (const canid_t id : expected) {
+    ASSERT_EQ(receive_within(bus, f, info), RxStatus::Frame);
+    EXPECT_EQ(f.can_id, id);
+  }
+  EXPECT_EQ(f.data[0], 0xCC) << "nothing unfiltered arrived before the sentinel";
+  EXPECT_EQ(bus.stats().rx_frames, 4U);
   EXPECT_EQ(bus.service(), ServiceStatus::Healthy);
+}
+
+TEST_F(SocketCanVcanTest, RemoteFramesOnTheEncoderIdAreReceivedForTheDecoderToReject) {
+  // A remote request on the encoder's id (another node asking for TPDO1) reaches the bus, so pdrd
+  // counts it as rejected by reason RemoteFrame instead of the kernel dropping it unseen.
+  SocketCanBus bus(config({{0x190, false}}));
+  CanPeer peer(interface_);
+  ASSERT_EQ(peer.write(frame(0x190 | CAN_RTR_FLAG, 0)), 0);
+  ASSERT_EQ(peer.write(frame(0x190 | CAN_RTR_FLAG, 8)), 0);  // a remote frame's DLC may say 8
+  can_frame f{};
+  RxInfo info{};
+  for (const std::uint8_t len : {std::uint8_t{0}, std::uint8_t{8}}) {
+    ASSERT_EQ(receive_within(bus, f, info), RxStatus::Frame);
+    EXPECT_EQ(f.can_id, 0x190U | CAN_RTR_FLAG);
+    EXPECT_EQ(f.len, len);
+    EXPECT_EQ(decode_encoder(f, EncoderLayout{}).status, CodecStatus::RemoteFrame);
+  }
+  EXPECT_EQ(bus.stats().rx_frames, 2U);
+  EXPECT_EQ(bus.stats().rx_discarded, 0U);
 }
 
 TEST_F(SocketCanVcanTest, ReceiveNeverBlocks) {
   SocketCanBus bus(config());
   can_frame f{};
   RxInfo info{};
-  const auto t0 = std::chrono::steady_clock::now();
+  ASSERT_EQ(bus.receive(f, info), RxStatus::Empty);  // code and socket warm
+  const long before = voluntary_switches();
   for (int i = 0; i < 1000; ++i) ASSERT_EQ(bus.receive(f, info), RxStatus::Empty);
-  EXPECT_LT(std::chrono::steady_clock::now() - t0, 1s);
+  EXPECT_LT(voluntary_switches() - before, 10) << "a receive that waited would sleep in (nearly) every call";
 }
 
 TEST_F(SocketCanVcanTest, SendsFramesThePeerReceives) {
@@ -189,10 +243,12 @@ TEST_F(SocketCanVcanTest, ReceivesErrorFramesThroughTheErrorFilter) {
   ASSERT_EQ(peer.write(frame(CAN_ERR_FLAG | CAN_ERR_BUSOFF, CAN_ERR_DLC)), 0);
   ASSERT_EQ(peer.write(crtl), 0);
   ASSERT_EQ(peer.write(frame(CAN_ERR_FLAG | CAN_ERR_RESTARTED, CAN_ERR_DLC)), 0);
+  ASSERT_EQ(peer.write(frame(0x190, 1, 0xCC)), 0);  // sentinel: every error frame before it was delivered
   can_frame f{};
   RxInfo info{};
   for (int i = 0; i < 3; ++i) ASSERT_EQ(receive_within(bus, f, info), RxStatus::ErrorFrame) << i;
-  EXPECT_EQ(receive_within(bus, f, info, 100ms), RxStatus::Empty);
+  ASSERT_EQ(receive_within(bus, f, info), RxStatus::Frame) << "nothing unsubscribed before the sentinel";
+  EXPECT_EQ(f.data[0], 0xCC);
   const ErrorFrameCounts& e = bus.stats().error_frames;
   EXPECT_EQ(e.bus_off, 1U);
   EXPECT_EQ(e.controller, 1U);
@@ -206,6 +262,12 @@ TEST_F(SocketCanVcanTest, ReceivesErrorFramesThroughTheErrorFilter) {
 TEST_F(SocketCanVcanTest, KernelTimestampsArePresentAndRealtime) {
   SocketCanBus bus(config());
   CanPeer peer(interface_);
+  auto realtime_now = [] {
+    std::timespec now{};
+    ::clock_gettime(CLOCK_REALTIME, &now);
+    return std::chrono::nanoseconds(std::chrono::seconds(now.tv_sec) + std::chrono::nanoseconds(now.tv_nsec));
+  };
+  const auto before = realtime_now();
   ASSERT_EQ(peer.write(frame(0x190, 0)), 0);
   ASSERT_EQ(peer.write(frame(0x190, 0)), 0);
   can_frame f{};
@@ -213,11 +275,11 @@ TEST_F(SocketCanVcanTest, KernelTimestampsArePresentAndRealtime) {
   RxInfo second{};
   ASSERT_EQ(receive_within(bus, f, first), RxStatus::Frame);
   ASSERT_EQ(receive_within(bus, f, second), RxStatus::Frame);
-  std::timespec now{};
-  ::clock_gettime(CLOCK_REALTIME, &now);
-  const auto now_ns = std::chrono::seconds(now.tv_sec) + std::chrono::nanoseconds(now.tv_nsec);
+  const auto after = realtime_now();
   EXPECT_EQ(first.clock, RxClock::KernelRealtime);
-  EXPECT_LT(std::chrono::abs(first.timestamp - now_ns), 5s);
+  // Stamped by the kernel between the write and the read, on CLOCK_REALTIME (1 ms for a clock step).
+  EXPECT_GE(first.timestamp, before - 1ms);
+  EXPECT_LE(second.timestamp, after + 1ms);
   EXPECT_LE(first.timestamp, second.timestamp);
 }
 
@@ -226,9 +288,15 @@ TEST_F(SocketCanVcanTest, CountsKernelDropsFromRxqOvfl) {
   c.rcvbuf_bytes = 1;  // raised to the kernel's floor: a few frames
   SocketCanBus bus(c);
   CanPeer peer(interface_);
+  CanPeer witness(interface_, false, 0x191);  // receives the sentinel only
   constexpr int kSent = 300;  // below netdev_max_backlog, so only the socket queue overflows
   for (int i = 0; i < kSent; ++i) ASSERT_EQ(peer.write(frame(0x190, 8, static_cast<std::uint8_t>(i))), 0);
-  std::this_thread::sleep_for(50ms);
+  // When the sentinel, written last, has reached the witness, the kernel has delivered (or dropped)
+  // every frame before it: no sleep that a slow host could outlast.
+  ASSERT_EQ(peer.write(frame(0x191, 0)), 0);
+  can_frame sentinel{};
+  ASSERT_TRUE(witness.read(sentinel));
+  ASSERT_EQ(sentinel.can_id, 0x191U);
   int received = 0;
   can_frame f{};
   RxInfo info{};
@@ -254,10 +322,11 @@ TEST_F(SocketCanVcanTest, FdFramesNeverReachTheClassicSocket) {
   ASSERT_EQ(peer.write(frame(0x190, 1, 0x5A)), 0);
   can_frame f{};
   RxInfo info{};
-  ASSERT_EQ(receive_within(bus, f, info), RxStatus::Frame);
+  ASSERT_EQ(receive_within(bus, f, info), RxStatus::Frame) << "the FD frame, written first, was not delivered";
   EXPECT_EQ(f.len, 1);
   EXPECT_EQ(f.data[0], 0x5A);
-  EXPECT_EQ(receive_within(bus, f, info, 100ms), RxStatus::Empty);
+  EXPECT_EQ(bus.stats().rx_fd_rejected, 0U);
+  EXPECT_EQ(bus.stats().rx_discarded, 0U);
 }
 
 TEST_F(SocketCanVcanTest, FullTxQueueIsCountedNotRetried) {
@@ -267,13 +336,13 @@ TEST_F(SocketCanVcanTest, FullTxQueueIsCountedNotRetried) {
   ASSERT_EQ(run("tc qdisc add dev " + interface_ + " root tbf rate 500kbit burst 1600 limit 1600"), 0);
   SocketCanBus bus(config());
   int full = 0;
-  const auto t0 = std::chrono::steady_clock::now();
+  const long before = voluntary_switches();
   for (int i = 0; i < 2000; ++i) {
     const TxStatus s = bus.send(frame(0x220, 8));
     if (s == TxStatus::QueueFull) ++full;
     ASSERT_TRUE(s == TxStatus::Sent || s == TxStatus::QueueFull) << to_string(s);
   }
-  EXPECT_LT(std::chrono::steady_clock::now() - t0, 2s) << "send() must never wait for room";
+  EXPECT_LT(voluntary_switches() - before, 10) << "send() must never wait for room (a wait is a sleep)";
   EXPECT_GT(full, 0);
   EXPECT_EQ(bus.stats().tx_enobufs + bus.stats().tx_eagain, static_cast<std::uint64_t>(full));
   EXPECT_EQ(bus.stats().tx_eagain, static_cast<std::uint64_t>(full)) << "minimal SO_SNDBUF: EAGAIN, not ENOBUFS";
@@ -331,9 +400,11 @@ TEST_F(SocketCanVcanTest, LinkDownIsCountedAndServiceRebindsWhenItComesBack) {
 
   CanPeer peer(interface_);
   ASSERT_EQ(peer.write(frame(0x190, 1, 0x42)), 0);
+  ASSERT_EQ(peer.write(frame(0x190, 1, 0x43)), 0);  // sentinel
   ASSERT_EQ(receive_within(bus, f, info), RxStatus::Frame);
   EXPECT_EQ(f.data[0], 0x42);
-  EXPECT_EQ(receive_within(bus, f, info, 100ms), RxStatus::Empty) << "no duplicate from the old socket";
+  ASSERT_EQ(receive_within(bus, f, info), RxStatus::Frame);
+  EXPECT_EQ(f.data[0], 0x43) << "no duplicate from the old socket";
   ASSERT_EQ(bus.send(frame(0x220, 4, 0x24)), TxStatus::Sent);
   ASSERT_TRUE(peer.read(f));
   EXPECT_EQ(f.data[0], 0x24);
