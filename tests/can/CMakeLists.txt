@@ -20,12 +20,13 @@ target_link_libraries(socketcan_vcan_test PRIVATE pdr::can pdr_test_support GTes
 pdr_target_defaults(socketcan_vcan_test)
 add_test(NAME vcan.socketcan_bus
   COMMAND ${PROJECT_SOURCE_DIR}/tools/vcan/run.sh --mode ${PDR_VCAN_MODE} --ifaces vcan0
-          --writable ${CMAKE_BINARY_DIR} --timeout-s 480
+          --writable ${CMAKE_BINARY_DIR} --timeout-s 600
           -- $<TARGET_FILE:socketcan_vcan_test>
              --gtest_output=xml:${CMAKE_CURRENT_BINARY_DIR}/socketcan_vcan_test.xml)
 # The harness checks itself once per suite: status, stdout/stderr, arguments, environment, cwd, shares.
 add_test(NAME vcan.harness
   COMMAND ${PROJECT_SOURCE_DIR}/tools/vcan/selftest.sh --mode ${PDR_VCAN_MODE} ${CMAKE_CURRENT_BINARY_DIR})
-# TIMEOUT covers a first run that fetches the kernel package and builds the initramfs.
+# TIMEOUT is a backstop for a first run that fetches the kernel package and builds the initramfs on a
+# loaded host; the harness bounds a hang itself (--timeout-s in guest time, the guest's heartbeat).
 set_tests_properties(vcan.socketcan_bus vcan.harness PROPERTIES
-  LABELS vcan TIMEOUT 600 RESOURCE_LOCK vcan0)
+  LABELS vcan TIMEOUT 3600 RESOURCE_LOCK vcan0)

@@ -9,7 +9,10 @@
 #      and each writable share at its own absolute path (/xfer/writable: "TAG PATH" a line),
 #   3. brings up lo and creates the vcan interfaces of /xfer/params (IFACES="vcan0 vcan1"),
 #   4. runs /xfer/cmd.sh with the host's bash in `chroot /host`, stdout/stderr into /xfer, and writes
-#      its exit status to /xfer/status,
+#      its exit status to /xfer/status; meanwhile it writes a heartbeat (a counter) to /xfer/heartbeat
+#      once per guest second, which run.sh watches to tell a hung guest from a slow one, and stops
+#      the command after TIMEOUT_S seconds of guest time (--timeout-s; the guest's clock is virtual
+#      under -icount, so this limit does not depend on the host's load),
 #   5. powers off. Any harness failure writes /xfer/harness_error and powers off without a status.
 # Everything printed here goes to the guest console (ttyS0), which run.sh keeps in console.log.
 
@@ -81,8 +84,17 @@ done
 
 cp /xfer/cmd.sh /host/tmp/.pdr-vcan-cmd.sh || fail "copy of the command script"
 echo "PDR-VCAN-READY"
-chroot /host /usr/bin/env -i /bin/bash /tmp/.pdr-vcan-cmd.sh < /dev/null > /xfer/stdout 2> /xfer/stderr
+chroot /host /usr/bin/env -i /bin/bash /tmp/.pdr-vcan-cmd.sh < /dev/null > /xfer/stdout 2> /xfer/stderr &
+cmd=$!
+( n=0; while :; do n=$((n + 1)); echo "$n" > /xfer/heartbeat; sleep 1; done ) &
+# SCHED_IDLE (the host's chrt; busybox has none): the heartbeat never delays the command's processes.
+chroot /host /usr/bin/chrt --idle -p 0 $! > /dev/null 2>&1 || echo "vcan guest: heartbeat not SCHED_IDLE"
+( sleep "${TIMEOUT_S:-600}"; : > /timed-out; kill -KILL "$cmd" ) &
+wait "$cmd"
 rc=$?
+if [ -e /timed-out ]; then
+  fail "COMMAND did not finish within --timeout-s ${TIMEOUT_S:-600} s of guest time: stopped"
+fi
 echo "$rc" > /xfer/status
 echo "PDR-VCAN-EXIT: $rc"
 stop

@@ -12,7 +12,8 @@
 #   --writable   qemu: share DIR (absolute, existing) read-write at the same path; repeatable.
 #                Everything else is read-only in the guest, but /run and /dev/shm are tmpfs and
 #                /tmp is a tmpfs over the host's /tmp (the host's files visible, writes private).
-#   --timeout-s  qemu: limit of the whole guest run (default 600); native: only if given
+#   --timeout-s  limit of COMMAND's run: qemu: in guest time (default 600; the guest's clock is
+#                virtual, so host load does not bring it closer); native: wall time, only if given
 #
 # COMMAND runs in the caller's working directory (same absolute path), stdin from /dev/null in the
 # guest, with PATH, HOME and every PDR_* and GTEST_* variable of the caller, plus
@@ -23,7 +24,14 @@
 # Environment: PDR_VCAN_CACHE (default ~/.cache/pdr-vcan: kernel + initramfs, built once),
 # PDR_VCAN_KERNEL_PKG (default: what linux-image-amd64 depends on; e.g. linux-image-rt-amd64),
 # PDR_VCAN_EXTRA_MODULES (more kernel modules for the guest, e.g. "sch_netem can-isotp"),
-# PDR_VCAN_KEEP=1 (keep the run folder with console.log).
+# PDR_VCAN_KEEP=1 (keep the run folder with console.log), PDR_VCAN_STALL_S (qemu: the guest is
+# declared hung when its heartbeat, one per guest second, has not advanced for this many wall
+# seconds; default 600).
+#
+# The guest runs single-threaded TCG with -icount shift=3,sleep=off: its clock advances 8 ns per
+# guest instruction and jumps over idle time, so guest time does not depend on the host's load (a
+# loaded host makes a run take longer, not miss its deadlines). Figures measured in the guest are
+# virtual time, never latency figures of the host.
 set -Eeuo pipefail
 
 readonly kHarnessFailure=125
@@ -333,12 +341,15 @@ if [[ ! -e "$initrd" ]]; then
   done
   (cd "$ird" && find . -print0 | cpio --null -o -H newc -R 0:0 --quiet | gzip -1) > "$tmp/initrd" \
     || die "packing the initramfs failed"
-  rm -f "$cache"/initrd-"$kver"-*.cpio.gz
+  # Other initramfs of this kernel (another checkout's init script) stay: a concurrent run may be
+  # about to boot one. Those nobody used for a week go.
+  find "$cache" -maxdepth 1 -name "initrd-$kver-*.cpio.gz" -mtime +7 -delete 2>/dev/null || true
   mv "$tmp/initrd" "$initrd"
   rm -rf "$tmp"
   trap - EXIT
   note "initramfs built in $(elapsed "$t0") s: ${#mod_order[@]} modules, $initrd"
 fi
+touch "$initrd"  # used: kept (see above)
 flock -u 9
 exec 9>&-
 
@@ -359,8 +370,12 @@ trap cleanup EXIT
 trap 'exit 130' INT
 trap 'exit 143' TERM
 
+timeout_s="${timeout_s:-600}"
+stall_s="${PDR_VCAN_STALL_S:-600}"
+[[ "$stall_s" =~ ^[1-9][0-9]*$ ]] || die "PDR_VCAN_STALL_S must be a positive integer, not '$stall_s'"
 {
   echo "IFACES=\"${ifaces[*]}\""
+  echo "TIMEOUT_S=$timeout_s"
 } > "$run_dir/params"
 virtfs=(-virtfs "local,path=/,mount_tag=host,security_model=none,readonly=on,multidevs=remap"
         -virtfs "local,path=$run_dir,mount_tag=xfer,security_model=none")
@@ -399,17 +414,39 @@ if [[ -s "$kdir/vmlinux" ]]; then
   [[ -r /usr/share/qemu/qboot.rom ]] && boot+=(-bios /usr/share/qemu/qboot.rom)  # a faster firmware than SeaBIOS
 fi
 
-timeout_s="${timeout_s:-600}"
-note "qemu guest, kernel $kver (${ifaces_csv}); guest timing is emulated (TCG): no latency figures come from this guest"
+note "qemu guest, kernel $kver (${ifaces_csv}); one vCPU, -icount shift=3,sleep=off: guest time is virtual (8 ns per guest instruction, independent of host load), so figures from this guest are never latency figures of the host"
 t_boot=$(now)
-timeout --foreground -k 5 "$timeout_s" \
-  qemu-system-x86_64 -machine pc -accel tcg -cpu max -m 1024 -smp 2 \
+# Single-threaded TCG (icount requires it), one vCPU. COMMAND's limit (--timeout-s) is kept by the
+# guest's init in guest time; the host only watches for a guest that stopped making progress.
+qemu-system-x86_64 -machine pc -accel tcg,thread=single -cpu max -m 1024 -smp 1 \
+    -icount shift=3,sleep=off \
     -nographic -nodefaults -no-user-config -no-reboot -net none \
     -serial "file:$run_dir/console.log" -monitor none \
     "${boot[@]}" -initrd "$initrd" \
-    -append "console=ttyS0 quiet panic=-1 mitigations=off" \
+    -append "console=ttyS0 quiet panic=-1 mitigations=off preempt=full transparent_hugepage=never ${PDR_VCAN_APPEND:-}" \
     "${virtfs[@]}" < /dev/null > "$run_dir/qemu.log" 2>&1 &
 qemu_pid=$!
+# Hang detection in wall time, but on progress only: the guest writes a heartbeat once per guest
+# second; when it has not advanced for stall_s wall seconds (boot included), qemu is stopped. A slow,
+# loaded host makes guest seconds longer, not the limit closer (default 600 s per guest second).
+: > "$run_dir/heartbeat"
+(
+  last="" since=$SECONDS
+  while kill -0 "$qemu_pid" 2>/dev/null; do
+    sleep 2
+    beat=$(cat "$run_dir/heartbeat" 2>/dev/null || true)
+    if [[ "$beat" != "$last" ]]; then
+      last="$beat" since=$SECONDS
+    elif ((SECONDS - since >= stall_s)); then
+      echo "$((SECONDS - since))" > "$run_dir/stalled"
+      kill "$qemu_pid" 2>/dev/null || true
+      sleep 5
+      kill -KILL "$qemu_pid" 2>/dev/null || true
+      break
+    fi
+  done
+) &
+tail_pids+=($!)
 # COMMAND's output, live: the guest writes it straight into the shared files.
 tail -n +1 -F -s 0.2 --pid="$qemu_pid" "$run_dir/stdout" 2>/dev/null &
 tail_pids+=($!)
@@ -437,8 +474,8 @@ if [[ -s "$run_dir/status" ]]; then
   exit "${rc:-$kHarnessFailure}"
 fi
 show_console
-if ((qemu_rc == 124 || qemu_rc == 137)); then
-  die "the guest run timed out after ${timeout_s} s (--timeout-s)"
+if [[ -s "$run_dir/stalled" ]]; then
+  die "the guest made no progress for $(cat "$run_dir/stalled") s of wall time (heartbeat stalled; PDR_VCAN_STALL_S=$stall_s): qemu stopped"
 elif [[ -s "$run_dir/harness_error" ]]; then
   die "in the guest: $(cat "$run_dir/harness_error")"
 fi

@@ -45,10 +45,9 @@ out="$1"; shift
   echo x > /tmp/selftest && echo "tmp=writable"
   candump -n 1 vcan0 > /tmp/candump.txt &
   dump=$!
-  for _ in $(seq 50); do  # until candump, once it has bound, got one (at most 10 s)
-    cansend vcan0 123#DEADBEEF
+  while kill -0 "$dump" 2>/dev/null; do  # until candump, once it has bound, got one (no time limit
+    cansend vcan0 123#DEADBEEF             # but the harness's --timeout-s, which ends a hang)
     sleep 0.2
-    kill -0 "$dump" 2>/dev/null || break
   done
   kill "$dump" 2>/dev/null
   wait "$dump"
