@@ -1,4 +1,5 @@
-// CsvSampleWriter: the header, one row per sample with the documented columns, and errors.
+// CsvSampleWriter: the header, one row per sample with the documented columns, rows across many
+// blocks (the writer thread), and errors.
 #include "plant_emulator/sample_csv.hpp"
 
 #include <gtest/gtest.h>
@@ -39,6 +40,38 @@ TEST(CsvSampleWriterTest, WritesTheHeaderAndOneRowPerSample) {
   EXPECT_EQ(lines[0], "t_s,u_applied,spool_percent,d,y_true_rad_s,y_reported_rad_s,position_counts,fail_safe");
   EXPECT_EQ(lines[1], "0,0,0,0,0,0,0,1");
   EXPECT_EQ(lines[2], "0.001,5,50,-0.25,1.23456789,1.2346,-123456,0");
+  std::filesystem::remove(path);
+}
+
+TEST(CsvSampleWriterTest, RowsAcrossManyBlocksComeOutCompleteAndInOrder) {
+  // Far more rows than the block pool holds: the writer thread writes blocks while rows are
+  // recorded; none is lost, duplicated or reordered, whatever the threads' timing.
+  const auto path = temp_path("blocks.csv");
+  constexpr int kRows = 200000;  // about 40 blocks
+  {
+    CsvSampleWriter w(path.string());
+    for (int i = 0; i < kRows; ++i) w.record(PlantSample{i * 1e-3, 0.0, 0.0, 0.0, 0.0, 0.0, i, false});
+    EXPECT_EQ(w.rows(), static_cast<std::size_t>(kRows));
+    w.close();
+  }
+  const auto lines = lines_of(path);
+  ASSERT_EQ(lines.size(), static_cast<std::size_t>(kRows) + 1);
+  for (int i = 0; i < kRows; ++i) {
+    const std::string& l = lines[static_cast<std::size_t>(i) + 1];
+    ASSERT_EQ(l.substr(l.rfind(',', l.size() - 3) + 1), std::to_string(i) + ",0") << "row " << i;
+  }
+  std::filesystem::remove(path);
+}
+
+TEST(CsvSampleWriterTest, DestructorWithoutCloseWritesEverything) {
+  const auto path = temp_path("dtor.csv");
+  {
+    CsvSampleWriter w(path.string());
+    w.record(PlantSample{0.5, 1.0, 10.0, 0.0, 0.0, 0.0, 7, false});
+  }
+  const auto lines = lines_of(path);
+  ASSERT_EQ(lines.size(), 2u);
+  EXPECT_EQ(lines[1], "0.5,1,10,0,0,0,7,0");
   std::filesystem::remove(path);
 }
 

@@ -43,8 +43,16 @@ constexpr std::string_view kUsage =
     "  --duration-s N  run for N s of plant time (overrides duration_s; 0 = until SIGTERM/SIGINT)\n"
     "  --check         validate the configuration and build the models, open no socket, exit\n";
 
-// In sync timing the loop naps this long whenever the bus is empty.
-constexpr timespec kSyncNap{0, 100'000};
+// In sync timing the loop naps whenever the bus is empty: a tenth of the sync period, within
+// [kMinSyncNapNs, kMaxSyncNapNs], so a SYNC is answered within about a tenth of pdrd's cycle (100 us
+// at 1 kHz, 400 us at 250 Hz) without waking more often than that needs (in an emulated guest,
+// every wake-up costs the one vCPU that all the processes share).
+constexpr long kMinSyncNapNs = 50'000;
+constexpr long kMaxSyncNapNs = 1'000'000;
+timespec sync_nap(const pdr::config::PlantConfig& pc) {
+  const long ns = std::clamp<long>(static_cast<long>(pc.sync_period_us) * 100, kMinSyncNapNs, kMaxSyncNapNs);
+  return timespec{0, ns};
+}
 // Bus::service() (SocketCAN rebind after a link loss) runs about this often.
 constexpr std::chrono::milliseconds kServicePeriod{100};
 
@@ -169,10 +177,11 @@ LoopStats run_realtime(pdr::plant_emulator::PlantEmulator& emu, pdr::can::Bus& b
 }
 
 // timing: sync. Lockstep: plant time advances only with the SYNCs that poll() handles.
-void run_sync(pdr::plant_emulator::PlantEmulator& emu, pdr::can::Bus& bus, std::uint64_t max_steps) {
+void run_sync(pdr::plant_emulator::PlantEmulator& emu, pdr::can::Bus& bus, std::uint64_t max_steps,
+              const timespec& nap) {
   auto next_service = std::chrono::steady_clock::now() + kServicePeriod;
   while (g_stop == 0 && emu.counters().plant_steps < max_steps) {
-    if (emu.poll() == 0) ::clock_nanosleep(CLOCK_MONOTONIC, 0, &kSyncNap, nullptr);
+    if (emu.poll() == 0) ::clock_nanosleep(CLOCK_MONOTONIC, 0, &nap, nullptr);
     if (const auto now = std::chrono::steady_clock::now(); now >= next_service) {
       next_service = now + kServicePeriod;
       (void)bus.service();
@@ -236,7 +245,7 @@ int run(int argc, char** argv) {
 
   LoopStats st;
   if (pc.timing == config::PlantTiming::Realtime) st = run_realtime(emu, *bus, max_steps);
-  else run_sync(emu, *bus, max_steps);
+  else run_sync(emu, *bus, max_steps, sync_nap(pc));
 
   std::string line = "pdr-plant: " + emu.summary();
   if (pc.timing == config::PlantTiming::Realtime) {
