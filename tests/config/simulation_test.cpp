@@ -4,13 +4,17 @@
 
 #include <gtest/gtest.h>
 
+#include <unistd.h>
+
 #include <cmath>
+#include <cstdio>
 #include <filesystem>
 #include <iterator>
 #include <string>
 #include <vector>
 
 #include "config/scenario_loader.hpp"
+#include "offline_sim/trace_import.hpp"
 #include "scenario_files.hpp"
 
 namespace {
@@ -160,6 +164,65 @@ TEST(SimulationTest, ThreadPoolGivesTheSequentialResultsWithTheRetuner) {
       }
     }
   }
+}
+
+TEST(SimulationTest, HoldSamplesStartLikePdrdBumplessly) {
+  // pdrd holds the controller on the safe command until its encoder is online, then steps; C's
+  // integrator is aligned so that the first command equals the held one (no proportional kick).
+  const auto sc = scenario("c_manipulator", {"sample_rate_hz=250", "duration_s=10", "metrics.to_s=10",
+                                             "metrics.steady_from_s=5"});
+  RunOptions o = fast();
+  o.trace = true;
+  const RunResult plain = simulate(sc, ControllerKind::Proposed, o);
+  o.hold_samples = 20;
+  o.hold_u = 0.0;
+  const RunResult held = simulate(sc, ControllerKind::Proposed, o);
+  ASSERT_TRUE(held.trace && plain.trace);
+  for (std::size_t k = 0; k < 20; ++k) EXPECT_EQ(held.trace->u[k], 0.0) << k;
+  EXPECT_NEAR(held.trace->u[20], 0.0, 1e-12) << "the first step's command equals the held one";
+  EXPECT_GT(held.trace->u[21], 0.0);
+  EXPECT_GT(plain.trace->u[0], 4.0) << "without the hold the controller kicks with Kp r at k = 0";
+  EXPECT_EQ(held.hold_samples, 20U);
+  EXPECT_NE(held.metrics.ise, plain.metrics.ise);
+  o.hold_samples = 0;
+  EXPECT_EQ(simulate(sc, ControllerKind::Proposed, o).metrics.ise, plain.metrics.ise) << "0 = the default";
+}
+
+TEST(SimulationTest, ImportedPdrdTraceOfTheSameLoopHasThePredictedMetricsAndStart) {
+  // A trace in pdrd's format of exactly the loop pdr-sim simulates (cycle i stamped (i + 1) Ts, the
+  // first 20 cycles safe, then controlled): import_trace maps each row to its cycle, finds the start
+  // and gives the simulation's metrics (to the trace's 6 printed digits).
+  const auto sc = scenario("c_manipulator", {"sample_rate_hz=250", "duration_s=20", "metrics.to_s=10",
+                                             "metrics.steady_from_s=10"});
+  RunOptions o = fast();
+  o.trace = true;
+  o.hold_samples = 20;
+  const RunResult sim = simulate(sc, ControllerKind::Astrom, o);
+  char name[] = "/tmp/pdr-trace-import-XXXXXX";
+  const int fd = ::mkstemp(name);
+  ASSERT_GE(fd, 0);
+  ::close(fd);
+  {
+    std::FILE* f = std::fopen(name, "w");
+    ASSERT_NE(f, nullptr);
+    std::fprintf(f, "t_s,r,y,u,spool_percent,e,y_3,u_2,tau_s,faults,flags,wake_latency_us,exec_us\n");
+    const pdr::sim::Trace& tr = *sim.trace;
+    for (std::size_t k = 0; k < tr.size(); ++k) {
+      const unsigned flags = k < 20 ? (k == 0 ? 2U : 3U) : 17U;
+      std::fprintf(f, "%.6f,%.6g,%.6g,%.6g,%.4f,%.6g,%.6g,%.6g,%.6g,%u,%u,%.1f,%.1f\n", (double(k) + 1) * sc.ts_s(),
+                   tr.r[k], tr.y[k], tr.u[k], 10.0 * tr.u[k], tr.e[k], tr.y_3[k], tr.u_2[k], 0.0, 0U, flags, 30.0, 100.0);
+    }
+    std::fclose(f);
+  }
+  const RunResult imported = pdr::sim::import_trace(name, ControllerKind::Astrom, sc);
+  std::filesystem::remove(name);
+  EXPECT_EQ(imported.hold_samples, 20U);
+  EXPECT_EQ(imported.hold_u, 0.0);
+  EXPECT_EQ(imported.samples, sim.samples);
+  EXPECT_EQ(imported.metrics.steady_samples, sim.metrics.steady_samples);
+  EXPECT_NEAR(imported.metrics.ise, sim.metrics.ise, 1e-5 * sim.metrics.ise);
+  EXPECT_NEAR(imported.metrics.itae, sim.metrics.itae, 1e-5 * sim.metrics.itae);
+  EXPECT_NEAR(imported.metrics.ripple_rms, sim.metrics.ripple_rms, 1e-5 * sim.metrics.ripple_rms);
 }
 
 }  // namespace

@@ -5,11 +5,15 @@
 //              [--predict] [--plot FILE.png] [--json FILE]
 //
 // The scenario gives the metric windows, Ts and (for --predict) the plant and disturbance the
-// emulator ran. Exit status: 0; 2 bad input (CLI, scenario, trace); 1 output failures.
+// emulator ran (tools/e2e/pair.sh runs pdr-plant at the loop's rate, one plant step per SYNC, so its
+// disturbance is the very realization pdr-sim generates); each prediction holds the controller for
+// as many samples as pdrd did before its encoder was online. Exit status: 0; 2 bad input (CLI, scenario, trace); 1 output failures.
 #include <cmath>
+#include <exception>
 #include <fstream>
 #include <iostream>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include "config/scenario_loader.hpp"
@@ -24,7 +28,8 @@ constexpr const char* kUsage =
     "usage: pdr-report SCENARIO.yaml --run KIND=TRACE.csv [--run KIND=TRACE.csv]... [--set key=value]...\n"
     "                  [--predict] [--plot FILE.png] [--json FILE]\n"
     "  --run      a pdrd --trace file (one row per cycle) and the controller kind it ran\n"
-    "  --predict  also simulate the scenario with the same kinds (pdr-sim) and print both ripple factors\n";
+    "  --predict  also simulate the scenario with the same kinds (pdr-sim), each starting like its recorded\n"
+    "             run (controller held until pdrd's first controlled cycle), and print both ripple factors\n";
 
 const pdr::sim::RunResult* find(const std::vector<pdr::sim::RunResult>& runs, pdr::control::ControllerKind k) {
   for (const auto& r : runs)
@@ -42,11 +47,12 @@ double factor(const std::vector<pdr::sim::RunResult>& runs) {
 
 std::string metrics_json(const pdr::sim::RunResult& r) {
   const auto& m = r.metrics;
-  char buf[512];
+  char buf[600];
   std::snprintf(buf, sizeof buf,
                 "{\"ise\": %.6g, \"iae\": %.6g, \"itae\": %.6g, \"ripple_rms\": %.6g, \"ripple_halfpp\": %.6g, "
-                "\"ripple_mean\": %.6g, \"samples\": %zu, \"steady_samples\": %zu}",
-                m.ise, m.iae, m.itae, m.ripple_rms, m.ripple_halfpp, m.ripple_mean, r.samples, m.steady_samples);
+                "\"ripple_mean\": %.6g, \"samples\": %zu, \"steady_samples\": %zu, \"hold_samples\": %zu}",
+                m.ise, m.iae, m.itae, m.ripple_rms, m.ripple_halfpp, m.ripple_mean, r.samples, m.steady_samples,
+                r.hold_samples);
   return buf;
 }
 
@@ -109,13 +115,34 @@ int main(int argc, char** argv) {
             << " s, ripple from " << sc.metrics.steady_from_s << " s):\n";
   pdr::sim::print_table(std::cout, measured);
   if (predict) {
-    std::vector<pdr::control::ControllerKind> kinds;
-    for (const auto& [kind, path] : runs_in) kinds.push_back(kind);
-    pdr::sim::RunOptions o;
-    o.certificate = false;
-    predicted = pdr::sim::simulate_all(sc, kinds, o, 0);
-    std::cout << "\npredicted by pdr-sim for the same scenario:\n";
+    // Each prediction starts the way its recorded run did: pdrd holds the controller on the safe
+    // command until the encoder has delivered safety.recovery_cycles frames, then steps bumplessly
+    // (C's integrator aligned with the held command). pdr-sim does the same for as many samples.
+    predicted.resize(measured.size());
+    std::vector<std::exception_ptr> errors(measured.size());
+    std::vector<std::thread> workers;
+    for (std::size_t i = 0; i < measured.size(); ++i) {
+      workers.emplace_back([&, i] {
+        try {
+          pdr::sim::RunOptions o;
+          o.certificate = false;
+          o.hold_samples = measured[i].hold_samples;
+          o.hold_u = measured[i].hold_u;
+          predicted[i] = pdr::sim::simulate(sc, measured[i].kind, o);
+        } catch (...) {
+          errors[i] = std::current_exception();
+        }
+      });
+    }
+    for (std::thread& w : workers) w.join();
+    for (const std::exception_ptr& e : errors)
+      if (e) std::rethrow_exception(e);
+    std::cout << "\npredicted by pdr-sim for the same scenario, each starting like its recorded run:\n";
     pdr::sim::print_table(std::cout, predicted);
+    for (const auto& m : measured)
+      std::cout << "  " << m.controller << ": controller held on u = " << m.hold_u << " for the first "
+                << m.hold_samples << " samples (" << static_cast<double>(m.hold_samples) * sc.ts_s()
+                << " s), as pdrd did before the encoder was online\n";
   }
   const double fm = factor(measured), fp = predict ? factor(predicted) : std::nan("");
   if (std::isfinite(fm)) {

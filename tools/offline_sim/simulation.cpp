@@ -135,7 +135,8 @@ RunResult simulate(const config::Scenario& sc, control::ControllerKind kind, con
     const auto k = static_cast<std::int64_t>(i);
     while (k >= ref_k[next_ref]) r = ref_v[next_ref++];
     const double y = plant.output();
-    const control::Controller::Signals& s = ctl->step(r, y);
+    if (i < options.hold_samples) ctl->hold(options.hold_u);
+    const control::Controller::Signals& s = i < options.hold_samples ? ctl->signals() : ctl->step(r, y);
     const double d = dist.step();
     plant.update(s.u + d);
 
@@ -198,6 +199,8 @@ RunResult simulate(const config::Scenario& sc, control::ControllerKind kind, con
     res.events = std::move(merged);
   }
   res.metrics = acc.result();
+  res.hold_samples = std::min(options.hold_samples, n);
+  res.hold_u = options.hold_u;
   res.max_abs_u = max_abs_u;
   res.saturated_samples = saturated;
   return res;

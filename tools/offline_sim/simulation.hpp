@@ -3,6 +3,7 @@
 /// The offline simulation engine: one scenario, one controller kind, a plain fixed-step loop.
 ///
 ///   per sample k (t = k Ts):   y = P.output();  s = controller.step(r(t), y);  P.update(s.u + d(t))
+///   (controller.hold(u0) instead of step() for k < RunOptions::hold_samples: pdrd's start-up)
 ///
 /// P is the scenario's true plant, discretized exactly (control::PlantModel::zoh: ZOH with the
 /// fractional dead time by the modified z-transform); the controller is the same
@@ -33,6 +34,12 @@ struct RunOptions {
   bool certificate_in_parallel = true;  ///< sweep on a second thread, on a copy of the controller,
                                         ///< while the loop runs (simulate_all turns it off when it
                                         ///< already runs several simulations at once)
+  /// Start-up as pdrd does it (runtime::ControlLoop): for samples k < hold_samples the plant gets
+  /// hold_u and the controller runs Controller::hold(hold_u) instead of step() (pdrd's safe state
+  /// until the encoder has delivered safety.recovery_cycles frames); from k = hold_samples on,
+  /// step() resumes bumplessly. 0: the controller steps from k = 0 (the paper's simulations).
+  std::size_t hold_samples = 0;
+  double hold_u = 0.0;  ///< the command applied while holding (pdrd: the valve's safe set-point)
 };
 
 /// Decimated time series of one run: columns of equal length.
@@ -67,6 +74,9 @@ struct RunResult {
   control::RobustnessCertificate certificate;  ///< max |H| and admissible |Δ| (eq. 33)
   control::Controller::Summary summary;        ///< the design as built: C(s), Kp, Ki, M, checks
   std::optional<Trace> trace;      ///< when RunOptions::trace
+  std::size_t hold_samples = 0;    ///< the controller held before it stepped (RunOptions; for an
+                                   ///< imported trace: the rows before the first controlled cycle)
+  double hold_u = 0.0;             ///< the command applied while held
   double loop_wall_s = 0.0;        ///< wall time of the sample loop alone
   double loop_cpu_s = 0.0;         ///< CPU time of the sample loop (its thread)
   double certificate_wall_s = 0.0; ///< wall time of the certificate sweep

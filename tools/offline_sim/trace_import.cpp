@@ -1,5 +1,6 @@
 #include "offline_sim/trace_import.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <fstream>
 #include <limits>
@@ -12,7 +13,8 @@ namespace pdr::sim {
 
 namespace {
 
-constexpr unsigned kSaturatedFlag = 1U << 2;  // runtime::kCycleSaturated
+constexpr unsigned kSaturatedFlag = 1U << 2;   // runtime::kCycleSaturated
+constexpr unsigned kControlledFlag = 1U << 4;  // runtime::kCycleControlled
 
 std::vector<std::string> split(const std::string& line) {
   std::vector<std::string> out;
@@ -45,6 +47,7 @@ RunResult import_trace(const std::string& path, control::ControllerKind kind, co
   Trace tr;
   std::size_t lineno = 1;
   double last_t = -std::numeric_limits<double>::infinity();
+  bool controlled = false;
   while (std::getline(in, line)) {
     ++lineno;
     if (line.empty()) continue;
@@ -62,9 +65,19 @@ RunResult import_trace(const std::string& path, control::ControllerKind kind, co
     const double t = num(c_t), r = num(c_r), y = num(c_y), u = num(c_u);
     if (!(t > last_t)) throw TraceError(path + ":" + std::to_string(lineno) + ": t_s does not increase");
     last_t = t;
-    const auto k = static_cast<std::int64_t>(std::llround(t / ts));
+    // pdrd stamps cycle i with t = (i + 1)·period (its first deadline is one period after the start),
+    // and cycle i reads y sampled at i·period and commands the plant over [i, i + 1)·period: cycle i
+    // is pdr-sim's sample i.
+    const auto k = static_cast<std::int64_t>(std::llround(t / ts)) - 1;
+    if (k < 0) throw TraceError(path + ":" + std::to_string(lineno) + ": t_s = " + cells[c_t] +
+                                " is before pdrd's first cycle (t = one period)");
     acc.add(k, r - y);
     const auto flags = static_cast<unsigned>(num(c_flags));
+    if (!controlled && (flags & kControlledFlag)) {
+      controlled = true;
+      res.hold_samples = static_cast<std::size_t>(std::max<std::int64_t>(0, k));
+    }
+    if (!controlled) res.hold_u = u;
     res.max_abs_u = std::max(res.max_abs_u, std::abs(u));
     res.saturated_samples += (flags & kSaturatedFlag) ? 1 : 0;
     ++res.samples;
@@ -80,6 +93,7 @@ RunResult import_trace(const std::string& path, control::ControllerKind kind, co
     tr.saturated.push_back((flags & kSaturatedFlag) ? 1 : 0);
   }
   if (res.samples == 0) throw TraceError(path + ": no rows");
+  if (!controlled) res.hold_samples = static_cast<std::size_t>(std::llround(last_t / ts));
   for (std::vector<double>* c : {&tr.d, &tr.y_m, &tr.y_1, &tr.u_1, &tr.u_m, &tr.q, &tr.u_requested})
     c->assign(tr.t_s.size(), std::numeric_limits<double>::quiet_NaN());
   res.tau_s = tr.tau_s.back();
