@@ -2,18 +2,23 @@
 # End-to-end over real SocketCAN (issue 5): pdr-plant + pdrd on vcan, natively where vcan exists,
 # else in the qemu guest (tools/vcan/run.sh). The processes run in tools/e2e/guest_runs.sh; this
 # script judges what they left behind, against pdr-sim's prediction and the configured limits:
-#   1. the loop tracks the reference step (both controllers settle on r = 0.8 rad/s);
-#   2. proposed reduces the steady ripple against astrom by at least half the factor pdr-sim
-#      predicts for the same scenario and rate;
+#   0. each run was the discrete system it is compared with (tools/e2e/judge_run.sh: every cycle
+#      run, every encoder answer in time, no safe state after start-up); a run spoiled by timing
+#      FAILs as such and its figures are not judged as the product's;
+#   1. the loop tracks the reference step (both controllers settle on r = 0.8 rad/s), and the
+#      disturbance pdr-plant applied is the realization pdr-sim simulates (same samples);
+#   2. proposed reduces the steady ripple against astrom by at least 0.9 of the factor pdr-sim
+#      predicts for the same scenario, rate and start-up;
 #   3. with tau_s: auto the retuner finds f0 = 0.23 Hz (within 1 %) and switches the compensation on;
 #   4. killing pdr-plant gives the safe valve command within safety.encoder_timeout_ms of the last
 #      valid encoder frame (counted in the daemon's own cycles), and restarting it recovers;
-#   5. garbage frames, an error frame and ip link down/up are survived and counted in the statistics;
+#   5. garbage frames (remote frames on the encoder id included), an error frame and ip link down/up
+#      are survived and counted in the statistics;
 #   6. candump (an independent peer) sees 0x080, 0x190 and 0x220 at the configured rate (one loop
 #      running alone, so that an emulated guest keeps up).
 #   tests/e2e/check_e2e.sh BUILD [DURATION_S] [RATE_HZ]
 set -u
-build=$1
+build=$(cd "$1" && pwd) || { echo "FAIL: no build directory '$1'"; exit 1; }  # absolute: the guest shares it
 duration=${2:-90}
 rate=${3:-250}
 root=$(cd "$(dirname "$0")/../.." && pwd)
@@ -27,14 +32,42 @@ num() { grep -o "\"$2\": [-0-9.e+]*" "$1" | head -1 | awk '{print $2}'; }  # fir
 ge() { awk -v a="$1" -v b="$2" 'BEGIN { exit !(a + 0 >= b + 0) }'; }
 
 echo "e2e: $duration s per controller at $rate Hz; results in $out"
-if ! "$root/tools/vcan/run.sh" --ifaces vcan0,vcan1,vcan2,vcan3 --writable "$out" --timeout-s 1200 -- \
+t0=$SECONDS
+# --timeout-s bounds a hang: in the qemu guest it is guest time, which host load does not consume.
+if ! "$root/tools/vcan/run.sh" --ifaces vcan0,vcan1,vcan2,vcan3 --writable "$out" --timeout-s $((duration * 3 + 300)) -- \
   "$root/tools/e2e/guest_runs.sh" e2e "$build" "$out" "$duration" "$rate"; then
   echo "FAIL: the vcan harness did not run the processes"
   exit 1
 fi
+where=$(cat "$out/harness" 2>/dev/null || echo "?")
+echo "e2e: the runs took $((SECONDS - t0)) s of wall time ($where)"
+[[ $where == qemu ]] && echo "e2e: in the qemu guest time is virtual (-icount): the figures below are guest time, not latency figures of this host"
 for r in astrom proposed auto faults rate; do
   if grep -q "exit 0" "$out/$r.rc" 2>/dev/null; then pass "$r: pdrd exited 0"; else fail "$r: $(cat "$out/$r.rc" 2>/dev/null || echo 'no exit status')"; tail -5 "$out/$r.pdrd.log" 2>/dev/null; fi
 done
+
+# 0: was each run the loop it is judged as? A spoiled run is a failure of the run, not a result.
+spoiled=0
+judge() {  # [--faults] NAME DURATION_S
+  local opt=()
+  [[ $1 == --faults ]] && { opt=(--faults); shift; }
+  local line
+  if line=$("$root/tools/e2e/judge_run.sh" "${opt[@]}" "$out/$1" "$rate" "$2" "$1"); then
+    pass "$line"
+  else
+    fail "$line"
+    spoiled=1
+  fi
+}
+judge astrom "$duration"
+judge proposed "$duration"
+judge auto "$((duration - 10))"
+judge rate 14
+judge --faults faults 0
+if ((spoiled)); then
+  echo "SPOILED: at least one run was not the loop it is compared with (figures above); the checks below"
+  echo "SPOILED: judge those runs anyway, but their failures are the run's, not necessarily the product's."
+fi
 
 # 1-2: metrics of the recorded runs, and pdr-sim's prediction for the same scenario and rate.
 steady=$((duration / 2))
@@ -49,13 +82,29 @@ if "$build/tools/offline_sim/pdr-report" "$root/config/scenarios/c_manipulator.y
   done
   fm=$(grep -o '"ripple_factor": {"measured": [0-9.e+-]*' "$out/report.json" | awk '{print $NF}')
   fp=$(grep -o '"predicted": [0-9.e+-]*}}' "$out/report.json" | tr -d '}' | awk '{print $NF}')
-  if [[ -n $fm && -n $fp ]] && ge "$fm" "$(awk -v p="$fp" 'BEGIN { print p / 2 }')"; then
-    pass "ripple astrom/proposed: measured ${fm}x >= half of pdr-sim's ${fp}x"
+  if [[ -n $fm && -n $fp ]] && ge "$fm" "$(awk -v p="$fp" 'BEGIN { print 0.9 * p }')"; then
+    pass "ripple astrom/proposed: measured ${fm}x >= 0.9 of pdr-sim's ${fp}x"
   else
-    fail "ripple astrom/proposed: measured '${fm}'x, predicted '${fp}'x (need >= half)"
+    fail "ripple astrom/proposed: measured '${fm}'x, predicted '${fp}'x (need >= 0.9 of it)"
   fi
 else
   fail "pdr-report: $(tail -3 "$out/report.txt")"
+fi
+# The like-with-like premise of 2: pdr-plant (one plant step per SYNC at the loop's rate) applied
+# exactly the disturbance samples d(k) pdr-sim generates for the scenario (same seed and rate), the
+# random part included. Column d: 4th of the plant's CSV, 5th of pdr-sim's.
+if "$build/tools/offline_sim/pdr-sim" "$root/config/scenarios/c_manipulator.yaml" --controller astrom \
+     --set sample_rate_hz="$rate" --set duration_s="$duration" --csv "$out/sim.csv" >/dev/null 2>&1; then
+  read -r nd dmax <<<"$(awk -F, 'FNR == 1 { next } NR == FNR { d[FNR] = $5; next }
+                          (FNR in d) { n++; x = $4 - d[FNR]; if (x < 0) x = -x; if (x > m) m = x }
+                          END { printf "%d %.3g\n", n, m }' "$out/sim.csv" "$out/astrom.plant.csv")"
+  if [[ ${nd:-0} -ge $((duration * rate - 1)) ]] && awk -v m="$dmax" 'BEGIN { exit !(m < 1e-7) }'; then
+    pass "pdr-plant's disturbance is pdr-sim's realization: $nd samples, max |d_plant - d_sim| = $dmax"
+  else
+    fail "pdr-plant's disturbance differs from pdr-sim's: $nd samples compared, max |difference| $dmax"
+  fi
+else
+  fail "pdr-sim --csv failed"
 fi
 
 # 3: the retuner found the gear fundamental.
@@ -105,9 +154,9 @@ if [[ -n $killed && ${after:-0} -gt 0 ]]; then pass "candump saw $after safe val
 rec=$(num "$s" recoveries)
 if ge "${rec:-0}" 1; then pass "recoveries counted: $rec"; else fail "recoveries '${rec}'"; fi
 
-# 5: what was survived, as the statistics say it.
-# (Remote frames on the encoder id never reach pdrd: its exact kernel filter includes the RTR bit.)
-for reason in DlcTooShort:10 OutOfRange:5; do
+# 5: what was survived, as the statistics say it. Remote frames on the encoder id pass pdrd's kernel
+# filter (it matches the id and its format, not the RTR bit) and are rejected by reason RemoteFrame.
+for reason in DlcTooShort:10 OutOfRange:5 RemoteFrame:5; do
   n=$(num "$s" "${reason%:*}")
   if ge "${n:-0}" "${reason#*:}"; then pass "garbage: $n frames rejected as ${reason%:*}"; else fail "garbage: '$n' rejected as ${reason%:*} (${reason#*:} sent)"; fi
 done
