@@ -5,6 +5,7 @@
 
 #include <gtest/gtest.h>
 #include <signal.h>
+#include <sys/resource.h>
 #include <time.h>
 #include <unistd.h>
 
@@ -27,7 +28,17 @@ namespace {
 using namespace std::chrono_literals;
 using pdr::test::NotifyListener;
 
-constexpr auto kTimeout = 2000ms;
+// A datagram on an AF_UNIX socket is queued when sendmsg returns, so these waits never wait in a
+// passing run: the bound only ends a hang (on a loaded host, 2 s could be a margin).
+constexpr auto kTimeout = 30000ms;
+
+/// Voluntary context switches of the calling thread so far: a call that blocks sleeps, and each
+/// sleep is one; preemption by other work (a loaded host) counts elsewhere (ru_nivcsw).
+long voluntary_switches() {
+  rusage ru{};
+  ::getrusage(RUSAGE_THREAD, &ru);
+  return ru.ru_nvcsw;
+}
 
 /// Sets (or, with nullptr, unsets) an environment variable for the scope and restores it after.
 class ScopedEnv {
@@ -361,11 +372,13 @@ TEST(SdNotifierTest, FullQueueFailsWithEagainInsteadOfBlocking) {
   SdNotifier notifier(listener.path());
   int sent = 0;
   bool failed = false;
-  const auto start = std::chrono::steady_clock::now();
-  for (; sent < 1'000'000 && !failed; ++sent) failed = !notifier.status(std::string(1024, 's'));
+  const std::string text(1024, 's');
+  const long before = voluntary_switches();
+  for (; sent < 1'000'000 && !failed; ++sent) failed = !notifier.status(text);
+  const long slept = voluntary_switches() - before;
   EXPECT_TRUE(failed) << "the receive queue never filled after " << sent << " datagrams";
   EXPECT_EQ(notifier.last_error(), EAGAIN);
-  EXPECT_LT(std::chrono::steady_clock::now() - start, 10s);
+  EXPECT_LT(slept, 10) << "a send that waited for room would sleep (" << sent << " sends)";
   ASSERT_TRUE(listener.receive(kTimeout));  // room again
   EXPECT_TRUE(notifier.watchdog());
 }

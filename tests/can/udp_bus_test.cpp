@@ -4,6 +4,7 @@
 
 #include <arpa/inet.h>
 #include <netinet/in.h>
+#include <sys/resource.h>
 #include <sys/socket.h>
 #include <unistd.h>
 
@@ -39,9 +40,27 @@ UdpBus::Config local_config() {
   return c;
 }
 
-/// Polls receive() until it returns something other than Empty, for at most `timeout` (loopback
-/// delivery is normally done when sendto returns; this only guards against a slow softirq).
-RxStatus receive_within(Bus& bus, can_frame& f, RxInfo& info, std::chrono::milliseconds timeout = 1000ms) {
+/// Bound of a wait for something that must happen: it only ends a hang, it is not a margin.
+constexpr std::chrono::milliseconds kWait = 30s;
+
+/// Voluntary context switches of the calling thread so far: a call that blocks sleeps, and each
+/// sleep is one; preemption by other work (a loaded host) counts elsewhere (ru_nivcsw).
+long voluntary_switches() {
+  rusage ru{};
+  ::getrusage(RUSAGE_THREAD, &ru);
+  return ru.ru_nvcsw;
+}
+
+/// CLOCK_REALTIME now, the clock of the kernel's receive timestamps.
+std::chrono::nanoseconds realtime_now() {
+  std::timespec now{};
+  ::clock_gettime(CLOCK_REALTIME, &now);
+  return std::chrono::seconds(now.tv_sec) + std::chrono::nanoseconds(now.tv_nsec);
+}
+
+/// Polls receive() until it returns something other than Empty (loopback delivery is normally done
+/// when sendto returns; a softirq deferred on a loaded host may take longer: `timeout` ends a hang).
+RxStatus receive_within(Bus& bus, can_frame& f, RxInfo& info, std::chrono::milliseconds timeout = kWait) {
   const auto deadline = std::chrono::steady_clock::now() + timeout;
   for (;;) {
     const RxStatus s = bus.receive(f, info);
@@ -64,7 +83,7 @@ class RawPeer {
     socklen_t n = sizeof(a);
     ::getsockname(fd_, reinterpret_cast<sockaddr*>(&a), &n);
     port_ = ntohs(a.sin_port);
-    timeval tv{1, 0};
+    timeval tv{kWait.count() / 1000, 0};  // a datagram that must come: the bound only ends a hang
     ::setsockopt(fd_, SOL_SOCKET, SO_RCVTIMEO, &tv, sizeof(tv));
   }
   ~RawPeer() { ::close(fd_); }
@@ -121,10 +140,9 @@ TEST(UdpBusTest, RoundTripsFramesBetweenTwoBuses) {
       make_frame(0x1234567 | CAN_EFF_FLAG, 2, {0xAB, 0xCD}),
       make_frame(0x220 | CAN_RTR_FLAG, 4),
   };
+  const auto before = realtime_now();
   for (const can_frame& f : frames) ASSERT_EQ(a.send(f), TxStatus::Sent);
 
-  std::timespec now{};
-  ::clock_gettime(CLOCK_REALTIME, &now);
   for (const can_frame& f : frames) {
     can_frame got{};
     RxInfo info{};
@@ -135,8 +153,9 @@ TEST(UdpBusTest, RoundTripsFramesBetweenTwoBuses) {
       for (unsigned i = 0; i < f.len; ++i) EXPECT_EQ(got.data[i], f.data[i]);
     }
     EXPECT_EQ(info.clock, RxClock::KernelRealtime);
-    EXPECT_LT(std::chrono::abs(info.timestamp - (std::chrono::seconds(now.tv_sec) + std::chrono::nanoseconds(now.tv_nsec))),
-              std::chrono::seconds(5));
+    // Stamped by the kernel between the send and this read (1 ms for a clock step).
+    EXPECT_GE(info.timestamp, before - 1ms);
+    EXPECT_LE(info.timestamp, realtime_now() + 1ms);
     EXPECT_EQ(info.flags, 0U);
   }
   can_frame got{};
@@ -169,9 +188,10 @@ TEST(UdpBusTest, ReceiveOnAnEmptySocketReturnsEmptyWithoutBlocking) {
   UdpBus bus(local_config());
   can_frame f{};
   RxInfo info{};
-  const auto t0 = std::chrono::steady_clock::now();
+  ASSERT_EQ(bus.receive(f, info), RxStatus::Empty);  // code and socket warm
+  const long before = voluntary_switches();
   for (int i = 0; i < 1000; ++i) ASSERT_EQ(bus.receive(f, info), RxStatus::Empty);
-  EXPECT_LT(std::chrono::steady_clock::now() - t0, 500ms);
+  EXPECT_LT(voluntary_switches() - before, 10) << "a receive that waited would sleep in (nearly) every call";
   EXPECT_EQ(bus.stats().rx_discarded, 0U);
 }
 

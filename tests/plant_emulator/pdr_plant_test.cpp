@@ -1,5 +1,8 @@
 // The pdr-plant executable: exit codes and messages, and end-to-end runs over UDP loopback in which
-// this test plays pdrd (a UdpBus sending SYNCs and valve RPDOs to a pdr-plant process).
+// this test plays pdrd (a UdpBus sending SYNCs and valve RPDOs to a pdr-plant process). No check
+// depends on how fast the host is: the test waits for the plant to say its bus is open before the
+// first SYNC, waits for each reply that must come (kWait only ends a hang), and counts replies
+// against the plant's own summary instead of waiting a while for stragglers.
 #include <fcntl.h>
 #include <signal.h>
 #include <sys/socket.h>
@@ -37,6 +40,9 @@ namespace {
 
 using namespace std::chrono_literals;
 namespace fs = std::filesystem;
+
+/// Bound of a wait for something that must happen: it only ends a hang, it is not a margin.
+constexpr std::chrono::milliseconds kWait = 30s;
 
 std::string source(const std::string& rel) { return (fs::path(PDR_SOURCE_DIR) / rel).string(); }
 
@@ -174,19 +180,18 @@ class Daemon {
       }
     }
   }
-  /// Sends SYNCs until the plant answers one (it may still be starting), then collects stray
-  /// replies, so that replies() is exactly the number of SYNCs the plant has handled.
-  bool handshake(std::chrono::milliseconds budget = 20s) {
-    const auto deadline = std::chrono::steady_clock::now() + budget;
-    while (std::chrono::steady_clock::now() < deadline) {
-      send_sync();
-      if (receive(200ms)) {
-        while (receive(300ms)) {
-        }
-        return true;
-      }
+  /// Waits until `plant` has opened its bus (pdr-plant prints its description line, "... udp
+  /// 127.0.0.1:PORT -> ...", after that), then sends one SYNC and waits for its reply: replies() is
+  /// then exactly the number of SYNCs the plant has handled (1). A SYNC sent before the plant is
+  /// listening would be lost, and waiting "long enough" for stray replies is a margin load breaks.
+  bool handshake(const pdr::test::ChildProcess& plant) {
+    const auto deadline = std::chrono::steady_clock::now() + kWait;
+    while (plant.out().find("udp 127.0.0.1:") == std::string::npos) {
+      if (std::chrono::steady_clock::now() > deadline) return false;
+      std::this_thread::sleep_for(5ms);
     }
-    return false;
+    send_sync();
+    return receive(kWait).has_value();
   }
   std::uint64_t replies() const { return replies_; }
 
@@ -215,14 +220,14 @@ TEST(PdrPlantTest, SyncLockstepOverUdpMatchesTheAnalyticStepResponse) {
                "bus.udp.local=127.0.0.1:" + std::to_string(plant_port), "--set",
                "bus.udp.peer=127.0.0.1:" + std::to_string(daemon.port()), "--csv", csv.string()});
   daemon.set_peer(plant_port);
-  ASSERT_TRUE(daemon.handshake()) << plant.err();
+  ASSERT_TRUE(daemon.handshake(plant)) << plant.err();
   const std::uint64_t h = daemon.replies();  // SYNCs handled before the first command: plant time h · 10 ms
   const int n = 200;                         // 2 s of plant time, past L
   const double u = 5.0;                      // 50 % spool
   for (int i = 1; i <= n; ++i) {
     daemon.send_valve(50.0);
     daemon.send_sync();
-    const auto f = daemon.receive(5000ms);
+    const auto f = daemon.receive(kWait);
     ASSERT_TRUE(f) << "no reply to SYNC " << i;
     const pdr::can::EncoderReading r = pdr::can::decode_encoder(*f, pdr::can::EncoderLayout{});
     ASSERT_EQ(r.status, pdr::can::CodecStatus::Ok);
@@ -230,7 +235,7 @@ TEST(PdrPlantTest, SyncLockstepOverUdpMatchesTheAnalyticStepResponse) {
     ASSERT_NEAR(r.velocity_rad_s, step_response(u, i * 0.01), 0.5e-4 + 1e-9) << "SYNC " << i;
   }
   plant.signal(SIGTERM);
-  ASSERT_EQ(plant.wait(10s), std::optional<int>(0)) << plant.err();
+  ASSERT_EQ(plant.wait(kWait), std::optional<int>(0)) << plant.err();
   const std::string out = plant.out();
   EXPECT_NE(out.find("SYNCs answered " + std::to_string(h + n) + " "), std::string::npos) << out;
   EXPECT_NE(out.find("valve frames applied " + std::to_string(n) + " / rejected 0"), std::string::npos) << out;
@@ -272,7 +277,7 @@ TEST(PdrPlantTest, SyncLockstepProcessIsBitIdenticalToTheInProcessEmulator) {
   for (const std::string& s : sets) args.insert(args.end(), {"--set", s});
   Plant plant(args);
   daemon.set_peer(plant_port);
-  ASSERT_TRUE(daemon.handshake()) << plant.err();
+  ASSERT_TRUE(daemon.handshake(plant)) << plant.err();
   const std::uint64_t h = daemon.replies();
   const int n = 800;
   auto spool_at = [](int i) { return 60.0 * std::sin(0.01 * i) + (i % 97 == 0 ? 100.0 : 0.0); };
@@ -280,12 +285,12 @@ TEST(PdrPlantTest, SyncLockstepProcessIsBitIdenticalToTheInProcessEmulator) {
   for (int i = 0; i < n; ++i) {
     if (i < 500 || i > 600) daemon.send_valve(std::min(100.0, spool_at(i)));  // a gap: the timeout fires
     daemon.send_sync();
-    const auto f = daemon.receive(5000ms);
+    const auto f = daemon.receive(kWait);
     ASSERT_TRUE(f) << "no reply to SYNC " << i;
     got.push_back(*f);
   }
   plant.signal(SIGINT);
-  ASSERT_EQ(plant.wait(10s), std::optional<int>(0)) << plant.err();
+  ASSERT_EQ(plant.wait(kWait), std::optional<int>(0)) << plant.err();
   EXPECT_NE(plant.out().find("timeouts 1)"), std::string::npos) << plant.out();
 
   pdr::can::FakeBus bus(pdr::can::FakeBus::Config{.rx_capacity = 64, .tx_capacity = 2048,
@@ -323,10 +328,10 @@ TEST(PdrPlantTest, RealtimeOverUdpAnswersEverySyncAndStopsAfterDuration) {
                "bus.udp.local=127.0.0.1:" + std::to_string(plant_port), "--set",
                "bus.udp.peer=127.0.0.1:" + std::to_string(daemon.port())});
   daemon.set_peer(plant_port);
-  ASSERT_TRUE(daemon.handshake(4s)) << plant.err();
+  ASSERT_TRUE(daemon.handshake(plant)) << plant.err();
   const std::uint64_t h = daemon.replies();
-  // 200 SYNCs about 2 ms apart; each is answered once (no assertion on when).
-  std::uint64_t before = daemon.replies();
+  // 200 SYNCs about 2 ms apart; each the plant receives is answered once (no assertion on when:
+  // on a loaded host some may even come after its 6 s).
   for (int i = 0; i < 200; ++i) {
     daemon.send_valve(20.0);
     daemon.send_sync();
@@ -334,13 +339,20 @@ TEST(PdrPlantTest, RealtimeOverUdpAnswersEverySyncAndStopsAfterDuration) {
     }
     std::this_thread::sleep_for(2ms);
   }
-  while (daemon.replies() - before < 200 && daemon.receive(1000ms)) {
-  }
-  EXPECT_EQ(daemon.replies() - before, 200u);
   // It ends by itself after 6 s of plant time (= wall time in realtime timing).
-  ASSERT_EQ(plant.wait(20s), std::optional<int>(0)) << plant.err();
+  ASSERT_EQ(plant.wait(kWait), std::optional<int>(0)) << plant.err();
   const std::string out = plant.out();
-  EXPECT_NE(out.find("SYNCs answered " + std::to_string(h + 200) + " "), std::string::npos) << out;
+  unsigned long long answered = 0, received = 0;
+  const auto at = out.find("SYNCs answered ");
+  ASSERT_NE(at, std::string::npos) << out;
+  ASSERT_EQ(std::sscanf(out.c_str() + at, "SYNCs answered %llu (received %llu", &answered, &received), 2) << out;
+  EXPECT_EQ(answered, received) << "every SYNC it received was answered";
+  EXPECT_GT(answered, h) << "SYNCs after the handshake were answered";
+  while (daemon.replies() < answered && daemon.receive(kWait)) {
+  }
+  EXPECT_EQ(daemon.replies(), answered) << "each answered exactly once";
+  std::printf("[ INFO     ] %llu of the %d SYNCs after the handshake came within the plant's 6 s\n",
+              answered - h, 200);
   EXPECT_NE(out.find("plant t = 6.000 s (6000 steps)"), std::string::npos) << out;
   EXPECT_EQ(out.find("stopped by signal"), std::string::npos) << out;
 }

@@ -6,7 +6,10 @@
 // SIGSYS handler that records it. What seccomp cannot see — an uncontended lock, a malloc served
 // from the arena — is covered by the allocation counter (around the whole run() here, and around
 // run_cycle() in control_loop_test) and by the code having no lock at all.
-// Real sockets: UdpBus on loopback, with the plant answering SYNC from another thread.
+// Real sockets: UdpBus on loopback, with the plant answering SYNC from another thread. Nothing here
+// depends on how fast the host is: the loop runs until its telemetry shows it has controlled for
+// kControlledCycles cycles (the loop and the plant are not real-time threads in a test, so a loaded
+// host only makes that take longer), and the plant's last valve frame is awaited, not slept for.
 #include <linux/audit.h>
 #include <linux/filter.h>
 #include <linux/seccomp.h>
@@ -90,7 +93,7 @@ TEST(ControlLoopSyscallsTest, ACycleMakesOnlyNonBlockingIoAndTheAbsoluteSleep) {
   LoopSettings s;
   s.period = 1ms;
   s.reference = {{0.0, 0.8}};
-  s.encoder_timeout = 100ms;
+  s.encoder_timeout = 10s;  // once online, a plant thread starved by a loaded host never trips it
   s.steady_after = 100ms;
   Telemetry telemetry(1 << 12, 1 << 10);
   ParamMailbox<TuningRequest> tunings;
@@ -128,19 +131,42 @@ TEST(ControlLoopSyscallsTest, ACycleMakesOnlyNonBlockingIoAndTheAbsoluteSleep) {
   bool filtered = false;
   std::size_t rt_allocations = 1;
   std::atomic<bool> stop{false};
+  std::atomic<bool> rt_done{false};
   std::thread rt([&] {
     filtered = install_filter();
-    if (!filtered) return;
-    g_recording = true;
-    {
-      test::AllocationCounter count;
-      loop.run(stop, 1500);  // 1.5 s: start, waiting for the encoder, control, stop, safe command
-      rt_allocations = count.allocations() + count.deallocations();
+    if (filtered) {
+      g_recording = true;
+      {
+        test::AllocationCounter count;
+        loop.run(stop, 0);  // start, waiting for the encoder, control, stop, safe command
+        rt_allocations = count.allocations() + count.deallocations();
+      }
+      g_recording = false;
     }
-    g_recording = false;
+    rt_done = true;
   });
+  // The loop's own account of its cycles, read as the daemon's supervisor reads it.
+  constexpr std::uint64_t kControlledCycles = 500;
+  std::uint64_t controlled = 0;
+  std::uint32_t last_flags = 0;
+  auto drain = [&] {
+    while (const CycleRecord* r = telemetry.cycles.front()) {
+      if ((r->flags & kCycleControlled) != 0) ++controlled;
+      last_flags = r->flags;
+      telemetry.cycles.pop();
+    }
+    while (telemetry.events.front() != nullptr) telemetry.events.pop();
+  };
+  while (controlled < kControlledCycles && !rt_done.load()) {
+    drain();
+    std::this_thread::sleep_for(1ms);
+  }
+  stop = true;
   rt.join();
-  std::this_thread::sleep_for(50ms);  // the plant reads what is left on its socket
+  drain();
+  // The plant reads what is left on its socket: the safe valve frame sent at stop.
+  for (int i = 0; i < 30000 && !(last_spool.load() == 0.0 && last_word.load() == 0u); ++i)
+    std::this_thread::sleep_for(1ms);  // 30 s: ends a hang only
   stop_plant = true;
   plant.join();
   ASSERT_TRUE(filtered) << "seccomp filter could not be installed";
@@ -150,8 +176,10 @@ TEST(ControlLoopSyscallsTest, ACycleMakesOnlyNonBlockingIoAndTheAbsoluteSleep) {
     trapped += std::to_string(g_numbers[static_cast<std::size_t>(i)].load()) + " ";
   EXPECT_EQ(g_trapped.load(), 0) << "syscalls outside the RT allow-list (x86-64 numbers): " << trapped;
   // The run was real: it controlled, and the loop ran its cycles over the sockets.
-  EXPECT_EQ(loop.stats().cycles, 1500u);
-  EXPECT_GT(loop.stats().encoder_frames, 1000u);
+  EXPECT_GE(controlled, kControlledCycles);
+  EXPECT_GE(loop.stats().cycles, kControlledCycles);
+  EXPECT_GE(loop.stats().encoder_frames, kControlledCycles);
+  EXPECT_NE(last_flags & kCycleControlled, 0u) << "it was controlling when told to stop";
   EXPECT_FALSE(loop.in_safe_state()) << "it was controlling when told to stop";
   EXPECT_EQ(rt_allocations, 0u) << "allocations on the RT thread during run()";
   // A controlling loop that stops leaves the valve with the safe command.

@@ -32,29 +32,39 @@ TEST(CycleClockTest, FirstDeadlineIsOnePeriodAfterStart) {
   EXPECT_EQ(clock.next_deadline() - clock.start_time(), 1ms);
 }
 
-// Functional checks only, with periods long enough that a loaded CI host cannot turn them into
-// latency assertions; the loop's timing figures belong to the benchmark (issue 4).
+// Functional checks only, and none that a loaded host can break: where the thread may be
+// descheduled (before the call, after the sleep), the checks bracket the clock's decision between
+// readings of the same clock taken before and after, instead of assuming it runs on time. The
+// loop's timing figures belong to the benchmark (issue 4); the skip arithmetic to the pure
+// cycles_to_skip() test below.
 TEST(CycleClockTest, LatencyIsWakeMinusDeadline) {
   CycleClock clock(50ms);
   clock.start();
   const auto deadline = clock.next_deadline();
   const auto wake = clock.wait_next();
-  EXPECT_EQ(wake.deadline, deadline);
+  const auto after = MonotonicClock::now();
+  EXPECT_EQ(wake.deadline, deadline + clock.period() * static_cast<std::int64_t>(wake.skipped));
   EXPECT_GE(wake.latency, 0ns);
-  EXPECT_EQ(wake.skipped, 0u);
+  EXPECT_LE(wake.deadline + wake.latency, after) << "the latency is measured when the sleep ends";
 }
 
-TEST(CycleClockTest, StallOfFiveAndAHalfPeriodsSkipsFiveCyclesOnGrid) {
+TEST(CycleClockTest, StallOfFiveAndAHalfPeriodsSkipsThePassedCyclesOnGrid) {
   CycleClock clock(20ms);
   clock.start();
   const auto first = clock.wait_next();
-  ASSERT_EQ(first.skipped, 0u);
-  // Deliberate stall: until 5.5 periods after the deadline just served.
+  // Deliberate stall: until 5.5 periods after the deadline just served (at least; a loaded host
+  // may add to it, and the clock must then skip what passed, no more and no less).
   sleep_until(first.deadline + 110ms);
+  const auto before = MonotonicClock::now();
   const auto wake = clock.wait_next();
-  EXPECT_EQ(wake.skipped, 5u);
-  EXPECT_EQ(clock.skipped_total(), 5u);
-  EXPECT_EQ(wake.deadline - first.deadline, 120ms);
+  const auto after = MonotonicClock::now();
+  EXPECT_GE(wake.skipped, 5u) << "5.5 periods late at least: the 5 passed deadlines are skipped";
+  EXPECT_EQ(clock.skipped_total(), first.skipped + wake.skipped);
+  EXPECT_EQ(wake.deadline - first.deadline, clock.period() * static_cast<std::int64_t>(1 + wake.skipped));
+  // Only passed deadlines are skipped: the one served was still ahead when the clock decided
+  // (after `before`), and the one before it had passed by then (before `after`).
+  EXPECT_GT(wake.deadline, before);
+  EXPECT_LE(wake.deadline - clock.period(), after);
   const auto since_start = clock.next_deadline() - clock.start_time();
   EXPECT_EQ(since_start % clock.period(), 0ns) << since_start.count() << " ns";
 }
