@@ -130,11 +130,12 @@ RunResult simulate(const config::Scenario& sc, control::ControllerKind kind, con
     const auto k = static_cast<std::int64_t>(i);
     const double r = reference.at(k);
     const double y = plant.output();
-    const control::Controller::Signals& s = ctl->step(r, y);
+    if (i < options.hold_samples) ctl->hold(options.hold_u);
+    const control::Controller::Signals& s = i < options.hold_samples ? ctl->signals() : ctl->step(r, y);
     const double d = dist.step();
     plant.update(s.u + d);
 
-    if (retuner) {
+    if (retuner && i >= options.hold_samples) {  // as pdrd: only controlled cycles feed the retuner
       retuner->push(s.e, s.saturated);
       const double t_s = static_cast<double>(i) * ts;
       if (auto t = retuner->poll(t_s)) {
@@ -194,6 +195,8 @@ RunResult simulate(const config::Scenario& sc, control::ControllerKind kind, con
     std::stable_sort(res.events.begin(), res.events.end(), [](const auto& a1, const auto& b1) { return a1.t_s < b1.t_s; });
   }
   res.metrics = acc.result();
+  res.hold_samples = std::min(options.hold_samples, n);
+  res.hold_u = options.hold_u;
   res.max_abs_u = max_abs_u;
   res.saturated_samples = saturated;
   return res;
