@@ -87,16 +87,7 @@ bool U2Path::fill_shadow(const DelayLine& e) noexcept {
   return fill_behind_ == 0;
 }
 
-U2Path::Output U2Path::step_branch(Branch& b, const DelayLine& e) noexcept {
-  Output o;
-  if (!p_.available || !b.tuning.compensation) return o;
-  o.y_3 = e.read(b.tau_samples);
-  o.q = b.q.step(p_.lead_s != 0.0 ? e.read(b.tap_samples) : o.y_3);
-  o.u_2 = b.inverse.step(o.q);
-  return o;
-}
-
-U2Path::Output U2Path::step(const DelayLine& e) noexcept {
+U2Path::Output U2Path::step_switching(const DelayLine& e) noexcept {
   Output out = step_branch(branch_[active_], e);
   switch (phase_) {
     case Phase::Steady: break;

@@ -99,7 +99,11 @@ class U2Path {
 
   /// One sample, after e(k) was pushed into `e`: the active branch's y_3, q, u_2, cross-faded with
   /// the shadow during a switch (which this advances). RT-safe: wait-free (bounded work).
-  Output step(const DelayLine& e) noexcept;
+  Output step(const DelayLine& e) noexcept {
+    // Inline: the structures without a U2 path (and a steady one) pay no call for it.
+    if (phase_ == Phase::Steady) return step_branch(branch_[active_], e);
+    return step_switching(e);
+  }
 
   /// Applies a validated tuning at once with fresh path state (start-up, tests); ends a running
   /// switch. RT-safe: wait-free.
@@ -136,7 +140,16 @@ class U2Path {
 
   void configure(Branch& b, const Tuning& t) noexcept;
   /// y_3, q, u_2 of one branch for this sample (zeros when it does not compensate).
-  Output step_branch(Branch& b, const DelayLine& e) noexcept;
+  Output step_branch(Branch& b, const DelayLine& e) noexcept {
+    Output o;
+    if (!p_.available || !b.tuning.compensation) return o;
+    o.y_3 = e.read(b.tau_samples);
+    o.q = b.q.step(p_.lead_s != 0.0 ? e.read(b.tap_samples) : o.y_3);
+    o.u_2 = b.inverse.step(o.q);
+    return o;
+  }
+  /// step() while a switch runs: Filling, Preroll or Fading.
+  Output step_switching(const DelayLine& e) noexcept;
   /// Rebuilds up to kWarmChunk values of the shadow comb's history; true when it is complete.
   bool fill_shadow(const DelayLine& e) noexcept;
 
