@@ -12,8 +12,15 @@ endif()
 add_library(pdr_sanitizers INTERFACE)
 add_library(pdr::sanitizers ALIAS pdr_sanitizers)
 if(PDR_SANITIZER)
+  # ASan and TSan cannot share a process; UBSan goes with ASan (tools/test.sh builds both trees).
+  if(NOT PDR_SANITIZER MATCHES "^(address;undefined|undefined;address|address|undefined|thread)$")
+    message(FATAL_ERROR "PDR_SANITIZER='${PDR_SANITIZER}': expected '', 'address;undefined' or 'thread'")
+  endif()
   string(REPLACE ";" "," _pdr_san "${PDR_SANITIZER}")
-  target_compile_options(pdr_sanitizers INTERFACE -fsanitize=${_pdr_san} -fno-omit-frame-pointer)
+  # -fno-sanitize-recover=all: the first UBSan report aborts the process instead of printing and
+  # going on, so every report fails the test that triggered it (ASan and TSan options: tools/test.sh).
+  target_compile_options(pdr_sanitizers INTERFACE -fsanitize=${_pdr_san} -fno-sanitize-recover=all
+                         -fno-omit-frame-pointer)
   target_link_options(pdr_sanitizers INTERFACE -fsanitize=${_pdr_san})
 endif()
 
