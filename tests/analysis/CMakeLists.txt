@@ -3,5 +3,10 @@
 file(GLOB _analysis_tests CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*_test.cpp)
 foreach(_t ${_analysis_tests})
   get_filename_component(_name ${_t} NAME_WE)
-  pdr_add_test(${_name} ${_t} LIBS pdr::analysis)
+  if(_name STREQUAL "spectrum_test")
+    # FFT plans made from several threads at once (FFTW's planner lock): TSan too.
+    pdr_add_test(${_name} ${_t} LIBS pdr::analysis THREADED)
+  else()
+    pdr_add_test(${_name} ${_t} LIBS pdr::analysis)
+  endif()
 endforeach()

@@ -1,9 +1,11 @@
 # pdr::can tests. All of these run on any Linux host: the codecs need no socket, UdpBus runs over
 # loopback, FakeBus is in-process, and socketcan_bus_test only checks what needs no kernel CAN.
 foreach(_t signal_codec encoder_codec valve_codec sync_codec error_frame_codec cannelloni_codec
-           udp_bus fake_bus socketcan_bus)
+           udp_bus socketcan_bus)
   pdr_add_test(${_t}_test ${_t}_test.cpp LIBS pdr::can)
 endforeach()
+# FakeBus: set_link()/service() from a supervisor thread while the RT thread cycles (TSan too).
+pdr_add_test(fake_bus_test fake_bus_test.cpp LIBS pdr::can THREADED)
 
 # socketcan_vcan_test needs kernel CAN, an up vcan interface (vcan0, or $PDR_VCAN_IF) and root (it runs
 # `ip link` and `tc`). ctest runs it through the vcan harness (tools/vcan/run.sh, docs/vcan_harness.md):

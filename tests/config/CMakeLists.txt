@@ -7,13 +7,15 @@ pdr_add_test(plant_disturbance_test disturbance_test.cpp LIBS pdr::plant)
 
 if(TARGET pdr_offline_sim)
   pdr_add_test(sim_metrics_test metrics_test.cpp LIBS pdr::offline_sim)
-  pdr_add_test(sim_simulation_test simulation_test.cpp LIBS pdr::offline_sim)
+  # Labelled threaded (TSan too): simulate_all's thread pool and the certificate thread.
+  pdr_add_test(sim_simulation_test simulation_test.cpp LIBS pdr::offline_sim THREADED)
   target_compile_definitions(sim_simulation_test PRIVATE PDR_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
   pdr_add_test(sim_report_test report_test.cpp LIBS pdr::offline_sim)
 endif()
 
 if(TARGET pdr_offline_sim)
-  pdr_add_test(sim_retuning_test retuning_test.cpp LIBS pdr::offline_sim)
+  # Labelled threaded (TSan too): the retuner's FFT plans next to the certificate thread.
+  pdr_add_test(sim_retuning_test retuning_test.cpp LIBS pdr::offline_sim THREADED)
   target_compile_definitions(sim_retuning_test PRIVATE PDR_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 endif()
 

@@ -1,4 +1,5 @@
-# Checks of the systemd unit, the sysusers entry and the install layout (label unit). They run
+# Checks of the systemd unit, the sysusers entry and the install layout (label systemd: they check
+# files and the install rules, not pdr's code, so they run in the Release tree only). They run
 # offline, with no systemd as PID 1, but need systemd-analyze and systemd-sysusers from the Debian
 # package systemd (tools/install-deps.sh installs it); without them they fail and say so.
 # Each check prints a "FAIL: ..." line when it fails; the *_is_enforced tests run a check on a
@@ -32,7 +33,7 @@ foreach(_case "2.0;PASS: exposure 2.0 <= 2.0" "2.1;FAIL: exposure 2.1 is above 2
            COMMAND ${BASH_PROGRAM} ${_check_unit} security ${_layout} 2.0)
   set_tests_properties(systemd_unit_security_exposure_${_name}_against_2_0 PROPERTIES
     ENVIRONMENT "PDR_SYSTEMD_ANALYZE=${CMAKE_CURRENT_SOURCE_DIR}/fake_systemd_analyze.sh;PDR_FAKE_EXPOSURE=${_exposure}"
-    PASS_REGULAR_EXPRESSION "${_expect}" LABELS unit TIMEOUT 120)
+    PASS_REGULAR_EXPRESSION "${_expect}" LABELS systemd TIMEOUT 120)
 endforeach()
 
 # (c) cmake --install into a temporary DESTDIR, prefixes /usr and /opt/pdr.
@@ -43,4 +44,4 @@ add_test(NAME systemd_install_layout
 add_test(NAME systemd_sysusers COMMAND ${BASH_PROGRAM} ${_check_install} sysusers ${PROJECT_SOURCE_DIR})
 
 set_tests_properties(systemd_unit_verify systemd_unit_verify_is_enforced systemd_unit_security
-  systemd_unit_security_is_enforced systemd_install_layout systemd_sysusers PROPERTIES LABELS unit TIMEOUT 120)
+  systemd_unit_security_is_enforced systemd_install_layout systemd_sysusers PROPERTIES LABELS systemd TIMEOUT 120)
