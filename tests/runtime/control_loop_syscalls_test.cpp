@@ -76,7 +76,9 @@ bool install_filter() {
 }
 
 
-TEST(ControlLoopSyscallsTest, ACycleMakesOnlyNonBlockingIoAndTheAbsoluteSleep) {
+// The loop on UdpBus over loopback for 1.5 s, the plant on another thread; with `filter`, the loop
+// thread runs under the allow-list and every trapped syscall fails the test.
+void run_over_udp(bool filter) {
   struct sigaction sa{};
   sa.sa_sigaction = on_sigsys;
   sa.sa_flags = SA_SIGINFO;
@@ -129,9 +131,11 @@ TEST(ControlLoopSyscallsTest, ACycleMakesOnlyNonBlockingIoAndTheAbsoluteSleep) {
   std::size_t rt_allocations = 1;
   std::atomic<bool> stop{false};
   std::thread rt([&] {
-    filtered = install_filter();
-    if (!filtered) return;
-    g_recording = true;
+    if (filter) {
+      filtered = install_filter();
+      if (!filtered) return;
+      g_recording = true;
+    }
     {
       test::AllocationCounter count;
       loop.run(stop, 1500);  // 1.5 s: start, waiting for the encoder, control, stop, safe command
@@ -143,12 +147,13 @@ TEST(ControlLoopSyscallsTest, ACycleMakesOnlyNonBlockingIoAndTheAbsoluteSleep) {
   std::this_thread::sleep_for(50ms);  // the plant reads what is left on its socket
   stop_plant = true;
   plant.join();
-  ASSERT_TRUE(filtered) << "seccomp filter could not be installed";
-
-  std::string trapped;
-  for (int i = 0; i < std::min<int>(g_trapped.load(), static_cast<int>(g_numbers.size())); ++i)
-    trapped += std::to_string(g_numbers[static_cast<std::size_t>(i)].load()) + " ";
-  EXPECT_EQ(g_trapped.load(), 0) << "syscalls outside the RT allow-list (x86-64 numbers): " << trapped;
+  if (filter) {
+    ASSERT_TRUE(filtered) << "seccomp filter could not be installed";
+    std::string trapped;
+    for (int i = 0; i < std::min<int>(g_trapped.load(), static_cast<int>(g_numbers.size())); ++i)
+      trapped += std::to_string(g_numbers[static_cast<std::size_t>(i)].load()) + " ";
+    EXPECT_EQ(g_trapped.load(), 0) << "syscalls outside the RT allow-list (x86-64 numbers): " << trapped;
+  }
   // The run was real: it controlled, and the loop ran its cycles over the sockets.
   EXPECT_EQ(loop.stats().cycles, 1500u);
   EXPECT_GT(loop.stats().encoder_frames, 1000u);
@@ -159,6 +164,20 @@ TEST(ControlLoopSyscallsTest, ACycleMakesOnlyNonBlockingIoAndTheAbsoluteSleep) {
   EXPECT_EQ(last_spool.load(), 0.0);
   EXPECT_EQ(last_word.load(), 0u);
 }
+
+TEST(ControlLoopSyscallsTest, ACycleMakesOnlyNonBlockingIoAndTheAbsoluteSleep) {
+#if defined(__SANITIZE_ADDRESS__) || defined(__SANITIZE_THREAD__)
+  // The sanitizer runtimes make syscalls of their own on the loop thread (mmap for their allocator
+  // and ASan's fake stacks, open of the report file, exit_group on a report), which the allow-list
+  // traps: the kernel check is the Release tree's. The next test runs the same loop unfiltered.
+  GTEST_SKIP() << "seccomp allow-list not applicable under ASan/TSan (their runtime's own syscalls)";
+#endif
+  run_over_udp(true);
+}
+
+// The same run without the filter: the loop thread and the plant thread over real sockets, the
+// allocation count, the safe command at stop (what the sanitizer trees check of this file).
+TEST(ControlLoopSyscallsTest, LoopAndPlantThreadOverUdpControlAndStopSafe) { run_over_udp(false); }
 
 }  // namespace
 }  // namespace pdr::runtime
