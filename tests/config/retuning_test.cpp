@@ -183,4 +183,27 @@ TEST(RetuningTest, CompensationGoesOffWhenThePeriodicPartStops) {
   EXPECT_TRUE(std::isnan(r.tau_s)) << "compensation still on at the end, tau " << r.tau_s;
 }
 
+// pdr-sim with one controller and tau_s: auto: the certificate sweep runs on its own thread, on a
+// copy of the controller, while the sample loop runs the retuner and retunes the original (the
+// threaded path that the TSan stage checks). The run must not notice the sweep, and the sweep must
+// give what it gives alone.
+TEST(RetuningTest, CertificateThreadNextToTheRetunerChangesNothing) {
+  const auto sc = scenario("a_auto", {"duration_s=80", "metrics.steady_from_s=60"});
+  RunOptions parallel = options();
+  parallel.certificate = true;
+  ASSERT_TRUE(parallel.certificate_in_parallel);
+  RunOptions sequential = parallel;
+  sequential.certificate_in_parallel = false;
+  const RunResult with = simulate(sc, ControllerKind::Proposed, parallel);
+  const RunResult alone = simulate(sc, ControllerKind::Proposed, options());
+  const RunResult inline_sweep = simulate(sc, ControllerKind::Proposed, sequential);
+  ASSERT_TRUE(with.has_certificate);
+  ASSERT_GE(count(with, RetuneEvent::Action::Engage), 1u) << "the retuner must act while the sweep runs";
+  EXPECT_EQ(with.metrics.ise, alone.metrics.ise);
+  EXPECT_EQ(with.events.size(), alone.events.size());
+  EXPECT_EQ(with.tau_s, alone.tau_s);
+  EXPECT_EQ(with.certificate.max_abs_h, inline_sweep.certificate.max_abs_h);
+  EXPECT_EQ(with.certificate.admissible_delta, inline_sweep.certificate.admissible_delta);
+}
+
 }  // namespace
