@@ -2,8 +2,11 @@
 
 #include <unsupported/Eigen/MatrixFunctions>
 #include <cmath>
+#include <limits>
 #include <stdexcept>
 #include <string>
+
+#include "common/format.hpp"
 
 namespace pdr::control {
 
@@ -58,6 +61,11 @@ ZohDelayed discretize_zoh(const TransferFunction& g, double dead_time_s, double 
   // Snap a delay that is a whole number of samples up to rounding.
   const double nearest = std::round(delay_samples);
   if (std::abs(delay_samples - nearest) < 1e-9) delay_samples = nearest;
+  // The whole samples are an int: a longer delay would overflow the conversion (undefined behaviour).
+  if (!(delay_samples < static_cast<double>(std::numeric_limits<int>::max())))
+    throw std::invalid_argument("discretize_zoh: dead time " + format_number(dead_time_s) + " s is " +
+                                format_number(delay_samples) + " samples; it must be fewer than " +
+                                std::to_string(std::numeric_limits<int>::max()));
   z.d = static_cast<int>(std::floor(delay_samples));
   z.theta_s = (delay_samples - z.d) * ts_s;
   const auto [phi, gamma] = exp_and_integral(ss, ts_s);

@@ -250,6 +250,11 @@ TEST(ScenarioLoaderTest, RejectsOutOfRangeValuesWithoutClamping) {
                                        "kind: tf, num: [1, 1], den: [1, 1]"));
   EXPECT_EQ(tf.key(), "plant.num");
   expect_mentions(tf, {"strictly proper"});
+  // A dead time of more samples than an int holds is a bad value, not a crash (UBSan found the
+  // conversion overflow).
+  const ConfigError long_delay = error_of(with("dead_time_s: 0.8342", "dead_time_s: 1e19"));
+  EXPECT_EQ(long_delay.key(), "plant");
+  expect_mentions(long_delay, {"dead time", "samples"});
 }
 
 TEST(ScenarioLoaderTest, SetOverridesApplyBeforeValidation) {

@@ -161,6 +161,14 @@ TEST(DiscretizeTest, ZohRejectsInvalidArguments) {
   EXPECT_NE(message([&] { (void)discretize_zoh({{2.0, 1.0}, {1.0, 1.0}}, 0.1, 1e-3); }).find("strictly proper"),
             std::string::npos);
   EXPECT_NE(message([&] { (void)discretize_tustin(g, -1e-3); }).find("sample time"), std::string::npos);
+  // More whole samples than an int holds: refused (was a double -> int conversion out of range,
+  // undefined behaviour, that UBSan caught from a config with dead_time_s: 1e19).
+  for (double l : {1e19 * 1e-3, 1e308, 4294967296.0 * 1e-3})
+    EXPECT_NE(message([&] { (void)discretize_zoh(g, l, 1e-3); }).find("samples; it must be fewer than 2147483647"),
+              std::string::npos) << l;
+  // At the boundary, with whole numbers (Ts = 1 s): INT_MAX samples is refused, one less is not.
+  EXPECT_NE(message([&] { (void)discretize_zoh(g, 2147483647.0, 1.0); }).find("must be fewer than"), std::string::npos);
+  EXPECT_EQ(discretize_zoh(g, 2147483646.0, 1.0).d, 2147483646);
 }
 
 TEST(DiscretizeTest, TustinMatchesTheBilinearSubstitution) {
