@@ -47,16 +47,16 @@ step_wall=()
 step_cpu=()
 step_status=()
 
-children_cpu() {  # user+sys CPU seconds of this shell's finished children so far
-  local out
-  out=$(mktemp)
-  times >"$out"
-  awk 'NR == 2 {
-         t = 0
-         for (i = 1; i <= 2; ++i) { split($i, p, "m"); sub("s", "", p[2]); t += p[1] * 60 + p[2] }
-         printf "%.1f", t
-       }' "$out"
-  rm -f "$out"
+# Sets cpu_s to the user+sys CPU seconds of this shell's finished children so far. `times` must run
+# in this shell (not in a $(...) subshell, which has no children of its own yet).
+times_file=$(mktemp)
+cpu_now() {
+  times >"$times_file"
+  cpu_s=$(awk 'NR == 2 {
+                 t = 0
+                 for (i = 1; i <= 2; ++i) { split($i, p, "m"); sub("s", "", p[2]); t += p[1] * 60 + p[2] }
+                 printf "%.1f", t
+               }' "$times_file")
 }
 
 # step NAME COMMAND...: runs COMMAND, records its times and status; never exits the script.
@@ -67,11 +67,13 @@ step() {
   echo "=== test.sh: $name: $*"
   local t0 c0 rc=0
   t0=$EPOCHREALTIME
-  c0=$(children_cpu)
+  cpu_now
+  c0=$cpu_s
   "$@" || rc=$?
+  cpu_now
   step_names+=("$name")
   step_wall+=("$(awk -v a="$t0" -v b="$EPOCHREALTIME" 'BEGIN { printf "%.0f", b - a }')")
-  step_cpu+=("$(awk -v a="$c0" -v b="$(children_cpu)" 'BEGIN { printf "%.0f", b - a }')")
+  step_cpu+=("$(awk -v a="$c0" -v b="$cpu_s" 'BEGIN { printf "%.0f", b - a }')")
   step_status+=("$rc")
   if ((rc != 0)); then
     echo "=== test.sh: $name FAILED (status $rc)"
@@ -106,7 +108,7 @@ no_reports() {
 # The Release build's compiler output is also kept, to count its warnings for the summary (the
 # sanitizer builds fail on any: -Werror).
 release_log=$(mktemp)
-trap 'rm -f "$release_log"' EXIT
+trap 'rm -f "$release_log" "$times_file"' EXIT
 release_build() { PDR_BUILD_DIR="$build" "$root/tools/build.sh" --vcan 2>&1 | tee "$release_log"; }
 release_ctest() { ctest --test-dir "$build" --output-on-failure -j "$jobs"; }
 
