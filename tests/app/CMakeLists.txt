@@ -1,18 +1,22 @@
 # src/app tests. sd_notify_test talks to a real AF_UNIX datagram listener (tests/support/notify_listener),
 # so it needs no systemd and runs anywhere; the supervisor's duties run against a real ControlLoop over
 # a FakeBus; pdrd_process_test runs pdrd as a process over UDP on loopback (no kernel CAN needed).
-pdr_add_test(sd_notify_test sd_notify_test.cpp LIBS pdr::app_notify)
-pdr_add_test(watchdog_gate_test watchdog_gate_test.cpp)
+# Labelled threaded (run under TSan too) where pdr's threads run: the notifier is called from the
+# supervisor thread, the watchdog gate is read across it, RtThread and the Supervisor run the RT
+# thread, and in the TSan tree the pdrd that pdrd_process_test starts is a TSan build (its RT thread
+# and supervisor).
+pdr_add_test(sd_notify_test sd_notify_test.cpp LIBS pdr::app_notify THREADED)
+pdr_add_test(watchdog_gate_test watchdog_gate_test.cpp THREADED)
 pdr_add_test(heartbeat_monitor_test heartbeat_monitor_test.cpp)
-pdr_add_test(rt_thread_test rt_thread_test.cpp LIBS pdr::app)
-pdr_add_test(supervisor_test supervisor_test.cpp LIBS pdr::app)
+pdr_add_test(rt_thread_test rt_thread_test.cpp LIBS pdr::app THREADED)
+pdr_add_test(supervisor_test supervisor_test.cpp LIBS pdr::app THREADED)
 target_include_directories(supervisor_test PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/..)
 
-pdr_add_test(pdrd_process_test pdrd_process_test.cpp LIBS pdr::can pdr::control)
+pdr_add_test(pdrd_process_test pdrd_process_test.cpp LIBS pdr::can pdr::control THREADED)
 target_compile_definitions(pdrd_process_test PRIVATE PDRD_BINARY="$<TARGET_FILE:pdrd>" PDR_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 add_dependencies(pdrd_process_test pdrd)
 
 # 24 simulated hours of the supervisor's retuner path, heap use sampled hourly (label soak: a few
-# minutes, in the Release stage of tools/test.sh).
+# minutes, in the Release stage of tools/test.sh only; the sanitizer stages run unit and threaded).
 pdr_add_test(supervisor_soak_test supervisor_soak_test.cpp LIBS pdr::app LABELS soak)
 target_include_directories(supervisor_soak_test PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/..)

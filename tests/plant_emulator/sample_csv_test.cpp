@@ -80,7 +80,7 @@ TEST(CsvSampleWriterTest, ThrowsWhenTheFileCannotBeOpened) {
 }
 
 TEST(CsvSampleWriterTest, ReportsAWriteErrorOnClose) {
-  if (!std::filesystem::exists("/dev/full")) GTEST_SKIP() << "no /dev/full";
+  ASSERT_TRUE(std::filesystem::exists("/dev/full")) << "Linux has /dev/full: writes to it fail with ENOSPC";
   CsvSampleWriter w("/dev/full");
   for (int i = 0; i < 100000; ++i) w.record(PlantSample{});
   EXPECT_THROW(w.close(), std::system_error);

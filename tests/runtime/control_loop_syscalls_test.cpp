@@ -79,7 +79,9 @@ bool install_filter() {
 }
 
 
-TEST(ControlLoopSyscallsTest, ACycleMakesOnlyNonBlockingIoAndTheAbsoluteSleep) {
+// The loop on UdpBus over loopback for 1.5 s, the plant on another thread; with `filter`, the loop
+// thread runs under the allow-list and every trapped syscall fails the test.
+void run_over_udp(bool filter) {
   struct sigaction sa{};
   sa.sa_sigaction = on_sigsys;
   sa.sa_flags = SA_SIGINFO;
@@ -133,16 +135,16 @@ TEST(ControlLoopSyscallsTest, ACycleMakesOnlyNonBlockingIoAndTheAbsoluteSleep) {
   std::atomic<bool> stop{false};
   std::atomic<bool> rt_done{false};
   std::thread rt([&] {
-    filtered = install_filter();
-    if (filtered) {
-      g_recording = true;
-      {
-        test::AllocationCounter count;
-        loop.run(stop, 0);  // start, waiting for the encoder, control, stop, safe command
-        rt_allocations = count.allocations() + count.deallocations();
-      }
-      g_recording = false;
+    if (filter) {
+      filtered = install_filter();
+      if (filtered) g_recording = true;
     }
+    if (!filter || filtered) {
+      test::AllocationCounter count;
+      loop.run(stop, 0);  // start, waiting for the encoder, control, stop, safe command
+      rt_allocations = count.allocations() + count.deallocations();
+    }
+    g_recording = false;
     rt_done = true;
   });
   // The loop's own account of its cycles, read as the daemon's supervisor reads it.
@@ -169,12 +171,13 @@ TEST(ControlLoopSyscallsTest, ACycleMakesOnlyNonBlockingIoAndTheAbsoluteSleep) {
     std::this_thread::sleep_for(1ms);  // 30 s: ends a hang only
   stop_plant = true;
   plant.join();
-  ASSERT_TRUE(filtered) << "seccomp filter could not be installed";
-
-  std::string trapped;
-  for (int i = 0; i < std::min<int>(g_trapped.load(), static_cast<int>(g_numbers.size())); ++i)
-    trapped += std::to_string(g_numbers[static_cast<std::size_t>(i)].load()) + " ";
-  EXPECT_EQ(g_trapped.load(), 0) << "syscalls outside the RT allow-list (x86-64 numbers): " << trapped;
+  if (filter) {
+    ASSERT_TRUE(filtered) << "seccomp filter could not be installed";
+    std::string trapped;
+    for (int i = 0; i < std::min<int>(g_trapped.load(), static_cast<int>(g_numbers.size())); ++i)
+      trapped += std::to_string(g_numbers[static_cast<std::size_t>(i)].load()) + " ";
+    EXPECT_EQ(g_trapped.load(), 0) << "syscalls outside the RT allow-list (x86-64 numbers): " << trapped;
+  }
   // The run was real: it controlled, and the loop ran its cycles over the sockets.
   EXPECT_GE(controlled, kControlledCycles);
   EXPECT_GE(loop.stats().cycles, kControlledCycles);
@@ -187,6 +190,18 @@ TEST(ControlLoopSyscallsTest, ACycleMakesOnlyNonBlockingIoAndTheAbsoluteSleep) {
   EXPECT_EQ(last_spool.load(), 0.0);
   EXPECT_EQ(last_word.load(), 0u);
 }
+
+// The seccomp allow-list check is the Release tree's only: the sanitizer runtimes make syscalls of
+// their own on the loop thread (mmap for their allocator and ASan's fake stacks, open of the report
+// file, exit_group on a report), which the allow-list would trap. It is not built there, rather than
+// built and skipped: a skip must never read as a pass. The next test runs the same loop unfiltered.
+#if !defined(__SANITIZE_ADDRESS__) && !defined(__SANITIZE_THREAD__)
+TEST(ControlLoopSyscallsTest, ACycleMakesOnlyNonBlockingIoAndTheAbsoluteSleep) { run_over_udp(true); }
+#endif
+
+// The same run without the filter: the loop thread and the plant thread over real sockets, the
+// allocation count, the safe command at stop (what the sanitizer trees check of this file).
+TEST(ControlLoopSyscallsTest, LoopAndPlantThreadOverUdpControlAndStopSafe) { run_over_udp(false); }
 
 }  // namespace
 }  // namespace pdr::runtime
