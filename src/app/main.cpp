@@ -103,22 +103,18 @@ int main(int argc, char** argv) {
   pdr::config::DaemonConfig cfg;
   try {
     cfg = pdr::config::load_daemon_config(config_path, opt.overrides);
+    // The controller design is part of the config: build what a start builds (the loop with its
+    // Controller and every stability check, the retuner), so --check and a start refuse alike.
+    pdr::config::check_daemon_setup(cfg);
   } catch (const pdr::config::ConfigError& e) {
     std::fprintf(stderr, "pdrd: invalid config: %s\n", e.what());
     return check ? kExitUsage : kExitConfig;
   }
   if (check) {
-    // The controller design is part of the config: build it (stability checks included).
-    try {
-      const pdr::control::Controller c(cfg.controller);
-      std::printf("%s: valid (%s at %g Hz, %s)\n", config_path.c_str(),
-                  std::string(pdr::control::to_string(cfg.controller.kind)).c_str(), cfg.rate_hz,
-                  pdr::can::describe(cfg.bus).c_str());
-      return 0;
-    } catch (const std::invalid_argument& e) {
-      std::fprintf(stderr, "pdrd: invalid config: %s: controller: %s\n", config_path.c_str(), e.what());
-      return kExitUsage;
-    }
+    std::printf("%s: valid (%s at %g Hz, %s)\n", config_path.c_str(),
+                std::string(pdr::control::to_string(cfg.controller.kind)).c_str(), cfg.rate_hz,
+                pdr::can::describe(cfg.bus).c_str());
+    return 0;
   }
   try {
     return pdr::app::run_daemon(cfg, opt);

@@ -30,4 +30,14 @@ class ConfigError : public std::runtime_error {
   std::string where_, key_, value_, allowed_;
 };
 
+/// The ConfigError for a design refused as a whole (by the Controller, or by the retuner's analysis)
+/// although each key passed its own range, e.g. "not internally stable" for a phi too large for beta.
+/// @param origin where the design came from: the controller section's file:line and every --set
+///               applied (Scenario::design_origin, DaemonConfig::design_origin)
+/// @param key    "controller" or "controller.retuner"
+/// @param kind   the controller kind ("proposed")
+/// @param reason the refusal (std::invalid_argument::what())
+ConfigError design_refused(const std::string& origin, const std::string& key, const std::string& kind,
+                           const std::string& reason);
+
 }  // namespace pdr::config

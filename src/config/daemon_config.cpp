@@ -3,7 +3,11 @@
 #include <cmath>
 #include <limits>
 
+#include "can/fake_bus.hpp"
 #include "config/detail/sections.hpp"
+#include "config/retuner_params.hpp"
+#include "runtime/param_mailbox.hpp"
+#include "runtime/telemetry.hpp"
 #include "config/detail/yaml_reader.hpp"
 
 namespace pdr::config {
@@ -77,6 +81,7 @@ DaemonConfig build(const YAML::Node& root_node, const Loader& ld) {
   for (const ReferenceStep& s : steps) c.loop.reference.push_back({s.at_s, s.value});
   const Field ctl = ld.require(root, "controller", "a map with at least lambda and tau_s");
   c.controller = parse_controller(ld, ctl, ts, model, c.retuner);
+  c.design_origin = ld.where_all(ctl.path, ctl.node);
   if (auto q = Loader::child(ctl, "q")) c.canonical["controller.q"] = canonical_text(q->node);
   for (auto it = ctl.node.begin(); it != ctl.node.end(); ++it)
     c.canonical["controller." + it->first.Scalar()] = canonical_text(it->second);
@@ -152,6 +157,24 @@ DaemonConfig parse_daemon_config(const std::string& yaml_text, const std::string
 
 DaemonConfig load_daemon_config(const std::string& path, const std::vector<std::string>& overrides) {
   return parse_daemon_config(read_file(path, "pdrd config file"), path, overrides);
+}
+
+void check_daemon_setup(const DaemonConfig& c) {
+  const std::string kind(control::to_string(c.controller.kind));
+  try {
+    can::FakeBus bus;
+    runtime::Telemetry telemetry(c.telemetry.cycle_ring, c.telemetry.event_ring);
+    runtime::ParamMailbox<runtime::TuningRequest> tunings;
+    const runtime::ControlLoop loop(c.loop, c.controller, bus, telemetry, tunings);
+  } catch (const std::invalid_argument& ex) {
+    throw design_refused(c.design_origin, "controller", kind, ex.what());
+  }
+  if (!c.retuner.enabled) return;
+  try {
+    const analysis::Retuner retuner(retuner_params(c.retuner, c.controller));
+  } catch (const std::invalid_argument& ex) {
+    throw design_refused(c.design_origin, "controller.retuner", kind, ex.what());
+  }
 }
 
 std::vector<std::string> restart_required(const DaemonConfig& running, const DaemonConfig& reloaded) {

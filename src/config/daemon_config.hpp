@@ -55,6 +55,9 @@ struct DaemonConfig {
   control::Design controller;         ///< kind, model, Ts, tuning, limits (tau_s NaN: auto)
   RetunerSettings retuner;            ///< enabled with controller.tau_s: auto
   TelemetrySettings telemetry;
+  /// Where the controller's design came from, for a refusal of the design as a whole
+  /// (config::design_refused): the controller section's file:line, then every --set applied.
+  std::string design_origin;
   /// Each top-level key (and each controller key as "controller.<key>") in canonical YAML form,
   /// for restart_required().
   std::map<std::string, std::string> canonical;
@@ -68,6 +71,12 @@ DaemonConfig load_daemon_config(const std::string& path, const std::vector<std::
 /// The same from text (tests). @throws ConfigError.
 DaemonConfig parse_daemon_config(const std::string& yaml_text, const std::string& source_name,
                                  const std::vector<std::string>& overrides = {});
+
+/// Builds what pdrd builds from `config` before it opens the bus — the control loop with its
+/// Controller (every stability check), the telemetry rings and, with tau_s: auto, the retuner — so
+/// that `pdrd --check` refuses what a start would. Non-RT.
+/// @throws ConfigError (design_refused(): key "controller" or "controller.retuner" at design_origin).
+void check_daemon_setup(const DaemonConfig& config);
 
 /// Keys whose values differ between the running and a reloaded config and that cannot change
 /// without a restart (everything but controller.tau_s and controller.q with a fixed tau_s).

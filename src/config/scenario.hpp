@@ -52,6 +52,9 @@ struct Scenario {
   std::string name;                 ///< file name without directory and extension
   std::string description;          ///< optional free text
   std::vector<std::string> overrides;  ///< the --set key=value strings applied, in order
+  /// Where the controller's design came from, for a refusal of the design as a whole
+  /// (config::design_refused): the controller section's file:line, then every --set applied.
+  std::string design_origin;
 
   double sample_rate_hz = 1000.0;   ///< 1/Ts of the simulation and of the controller
   double duration_s = 0.0;          ///< simulated time

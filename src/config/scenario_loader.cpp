@@ -51,7 +51,9 @@ Scenario build(const YAML::Node& root_node, const Loader& ld) {
   if (auto d = Loader::child(root, "disturbance")) sc.disturbance = parse_disturbance(ld, *d, ts, sc.duration_s);
   else sc.disturbance.ts_s = ts;
   const control::ModelSpec model = sc.controller.model;
-  sc.controller = parse_controller(ld, ld.require(root, "controller", "a map with at least lambda and tau_s"), ts, model, sc.retuner);
+  const Field ctl = ld.require(root, "controller", "a map with at least lambda and tau_s");
+  sc.controller = parse_controller(ld, ctl, ts, model, sc.retuner);
+  sc.design_origin = ld.where_all(ctl.path, ctl.node);
   sc.metrics = parse_metrics(ld, Loader::child(root, "metrics"), sc.duration_s);
   return sc;
 }

@@ -166,5 +166,36 @@ TEST(DaemonConfigTest, OnlyTheFixedTuningReloadsWithoutARestart) {
   EXPECT_FALSE(restart_required(a, parse_daemon_config(kMinimal, "t.yaml", {"controller.tau_s=auto"})).empty());
 }
 
+// pdrd --check builds what a start builds: the retuner was not built by --check, so a config whose
+// analysis the retuner refuses passed the check and then failed the start (exit 78). A refusal of the
+// design as a whole is a ConfigError naming the section, where it came from and every --set applied.
+TEST(DaemonConfigTest, CheckDaemonSetupBuildsTheLoopAndTheRetunerAndNamesTheOverrides) {
+  const DaemonConfig ok = load_daemon_config(kSource + "/config/pdrd.yaml");
+  EXPECT_NO_THROW(check_daemon_setup(ok));
+  EXPECT_EQ(ok.design_origin, kSource + "/config/pdrd.yaml:42");
+
+  DaemonConfig bad_retuner = load_daemon_config(kSource + "/config/pdrd.yaml", {"model.gain=0.4"});
+  bad_retuner.retuner.segment_s = 1e-9;  // past the loader: the retuner's own check is defence in depth
+  try {
+    check_daemon_setup(bad_retuner);
+    ADD_FAILURE() << "no ConfigError";
+  } catch (const ConfigError& e) {
+    EXPECT_EQ(e.key(), "controller.retuner") << e.what();
+    EXPECT_EQ(e.where(), kSource + "/config/pdrd.yaml:42, after --set model.gain=0.4") << e.what();
+    EXPECT_NE(std::string(e.what()).find("retuner refused: "), std::string::npos) << e.what();
+  }
+
+  const DaemonConfig smith = parse_daemon_config(kMinimal, "t.yaml", {"controller.kind=smith", "model.kind=ipdt"});
+  try {
+    check_daemon_setup(smith);
+    ADD_FAILURE() << "no ConfigError";
+  } catch (const ConfigError& e) {
+    EXPECT_EQ(e.key(), "controller") << e.what();
+    EXPECT_EQ(e.value(), "smith") << e.what();
+    EXPECT_EQ(e.where(), "t.yaml:6, after --set controller.kind=smith, after --set model.kind=ipdt") << e.what();
+    EXPECT_NE(std::string(e.what()).find("design refused: not internally stable"), std::string::npos) << e.what();
+  }
+}
+
 }  // namespace
 }  // namespace pdr::config

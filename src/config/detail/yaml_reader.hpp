@@ -133,6 +133,15 @@ class Loader {
     return source_;
   }
 
+  /// Where a result of the whole document came from (a design depends on the model, the sample rate
+  /// and the controller section together): where(path, node), then every --set it does not name.
+  std::string where_all(const std::string& path, const YAML::Node& node) const {
+    std::string w = where(path, node);
+    for (const Override& o : overrides_)
+      if (w.find("--set " + o.text) == std::string::npos) w += ", after --set " + o.text;
+    return w;
+  }
+
   static std::string text_of(const YAML::Node& node) {
     if (!node.IsDefined()) return "";
     if (node.IsNull()) return "null";
