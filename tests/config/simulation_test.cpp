@@ -57,6 +57,21 @@ TEST(SimulationTest, SmithIsRefusedOnIntegratingPlant) {
   EXPECT_NE(r.refusal.find("not internally stable"), std::string::npos) << r.refusal;
 }
 
+// pdr-sim --check: everything a run builds (the certificate included), no sample simulated.
+TEST(SimulationTest, SetupOnlyBuildsTheRunAndSimulatesNothing) {
+  RunOptions opt;
+  opt.setup_only = true;
+  const RunResult r = simulate(pdr::test::scenario("c_auto"), pdr::control::ControllerKind::Proposed, opt);
+  ASSERT_FALSE(r.refused) << r.refusal;
+  EXPECT_EQ(r.samples, 0u);
+  EXPECT_TRUE(r.has_certificate);
+  EXPECT_GT(r.certificate.max_abs_h, 0.0);
+  EXPECT_TRUE(r.auto_tuned) << "the retuner was built";
+  const RunResult smith = simulate(pdr::test::scenario("a_numerical"), pdr::control::ControllerKind::Smith, opt);
+  EXPECT_TRUE(smith.refused);
+  EXPECT_EQ(smith.refused_key, "controller");
+}
+
 TEST(SimulationTest, ReportsCertificateOfTheController) {
   RunOptions o;
   o.certificate = true;

@@ -1,11 +1,12 @@
 // pdr-sim: offline simulation of a scenario with one or all controller kinds.
 //
 //   pdr-sim SCENARIO.yaml [--controller NAME|all] [--csv FILE] [--json FILE] [--plot FILE.png]
-//           [--set key.path=value]...
+//           [--set key.path=value]... [--check]
 //
 // Exit status: 0 success; 2 bad input (CLI flags, scenario keys, or a single controller that
 // refuses its design); 1 anything else (an output file that cannot be written, gnuplot missing
-// or failing).
+// or failing). --check validates the scenario and builds what the run would build (controllers,
+// retuner, plant, disturbance, certificates) without simulating, with the same exit status.
 #include <iostream>
 #include <optional>
 #include <string>
@@ -25,13 +26,15 @@ constexpr int kExitFailure = 1;
 
 constexpr std::string_view kUsage =
     "usage: pdr-sim SCENARIO.yaml [--controller NAME|all] [--csv FILE] [--json FILE] [--plot FILE.png]\n"
-    "               [--set key.path=value]...\n"
+    "               [--set key.path=value]... [--check]\n"
     "  --controller  pi | smith | astrom | proposed | proposed-lag | all (default: the scenario's controller.kind)\n"
     "  --csv FILE    trace, one row per sample: [controller,]t_s,r,y,u,d,e,u2,y_m,y_1,y_3,u_1,u_m,q,\n"
     "                u_requested,r_minus_y,saturated (the controller column when several runs share the file)\n"
     "  --json FILE   metrics, design and certificate: one object, or a list with --controller all\n"
     "  --plot FILE   PNG of r, y (top) and u (bottom) per controller, drawn by gnuplot\n"
-    "  --set K=V     override a scenario key before validation, e.g. --set controller.lambda=0.6\n";
+    "  --set K=V     override a scenario key before validation, e.g. --set controller.lambda=0.6\n"
+    "  --check       validate the scenario and build the controllers (stability checks, retuner,\n"
+    "                certificate) without simulating: exit 0 valid, 2 invalid\n";
 
 struct Cli {
   std::string scenario;
@@ -39,6 +42,7 @@ struct Cli {
   std::optional<std::string> csv, json, plot;
   std::vector<std::string> overrides;
   bool help = false;
+  bool check = false;
 };
 
 struct CliError {
@@ -52,6 +56,10 @@ Cli parse_cli(int argc, char** argv) {
     std::string arg = args[i];
     if (arg == "-h" || arg == "--help") {
       cli.help = true;
+      continue;
+    }
+    if (arg == "--check") {
+      cli.check = true;
       continue;
     }
     if (arg.rfind("--", 0) != 0 || arg == "--") {
@@ -120,6 +128,27 @@ int run(int argc, char** argv) {
     kinds.push_back(sc.controller.kind);
   }
 
+  sim::RunOptions options;
+  if (cli.check) {
+    // What the run would build, without its sample loop; the same refusals, the same exit status.
+    options.setup_only = true;
+    const std::vector<sim::RunResult> runs = sim::simulate_all(sc, kinds, options, 1);
+    if (!all && runs.front().refused) {
+      std::cerr << "pdr-sim: "
+                << config::design_refused(sc.design_origin, runs.front().refused_key, runs.front().controller,
+                                          runs.front().refusal).what()
+                << "\n";
+      return kExitBadInput;
+    }
+    for (const sim::RunResult& r : runs) {
+      std::cout << "pdr-sim: " << cli.scenario << ": " << r.controller << ": ";
+      if (r.refused) std::cout << "refused: " << r.refusal << "\n";
+      else std::cout << "valid (max |H| = " << r.certificate.max_abs_h << ", admissible |Delta| < "
+                     << r.certificate.admissible_delta << ")\n";
+    }
+    return 0;
+  }
+
   if (cli.plot) {
     try {
       sim::require_gnuplot();
@@ -129,7 +158,6 @@ int run(int argc, char** argv) {
     }
   }
 
-  sim::RunOptions options;
   options.trace = cli.csv || cli.plot;
   // CSV gets every sample; a plot alone needs no more than kMaxPlotPoints per curve.
   const std::size_t n = sc.samples();
@@ -138,7 +166,9 @@ int run(int argc, char** argv) {
   const std::vector<sim::RunResult> runs = sim::simulate_all(sc, kinds, options, all ? 0u : 1u);
 
   if (!all && runs.front().refused) {
-    std::cerr << "pdr-sim: controller " << runs.front().controller << " refused the design: " << runs.front().refusal
+    std::cerr << "pdr-sim: "
+              << config::design_refused(sc.design_origin, runs.front().refused_key, runs.front().controller,
+                                        runs.front().refusal).what()
               << "\n";
     return kExitBadInput;
   }

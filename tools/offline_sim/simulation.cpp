@@ -55,6 +55,7 @@ RunResult simulate(const config::Scenario& sc, control::ControllerKind kind, con
   } catch (const std::invalid_argument& ex) {
     res.refused = true;
     res.refusal = ex.what();
+    res.refused_key = "controller";
     return res;
   }
   res.summary = ctl->summary();
@@ -67,6 +68,7 @@ RunResult simulate(const config::Scenario& sc, control::ControllerKind kind, con
     } catch (const std::invalid_argument& ex) {
       res.refused = true;
       res.refusal = std::string("retuner: ") + ex.what();
+      res.refused_key = "controller.retuner";
       return res;
     }
     res.auto_tuned = true;
@@ -76,7 +78,7 @@ RunResult simulate(const config::Scenario& sc, control::ControllerKind kind, con
   // built controller, in parallel with the sample loop: the two share no state.
   std::optional<control::Controller> cert_ctl;
   std::thread cert_thread;
-  if (options.certificate && !options.certificate_in_parallel) {
+  if (options.certificate && (!options.certificate_in_parallel || options.setup_only)) {
     const auto t0 = std::chrono::steady_clock::now();
     res.certificate = ctl->certificate();
     res.has_certificate = true;
@@ -102,6 +104,7 @@ RunResult simulate(const config::Scenario& sc, control::ControllerKind kind, con
   plant::Disturbance dist(dp);
   MetricsAccumulator acc(MetricsAccumulator::Params{ts, sc.metrics.from_s, sc.metrics.to_s, sc.metrics.steady_from_s});
 
+  if (options.setup_only) return res;
   const std::size_t n = sc.samples();
   res.samples = n;
   // r(t) is piecewise constant: switch at precomputed sample indices instead of searching.

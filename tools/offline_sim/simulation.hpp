@@ -33,6 +33,9 @@ struct RunOptions {
   bool certificate_in_parallel = true;  ///< sweep on a second thread, on a copy of the controller,
                                         ///< while the loop runs (simulate_all turns it off when it
                                         ///< already runs several simulations at once)
+  bool setup_only = false;           ///< build everything a run builds (controller, retuner, plant,
+                                     ///< disturbance, metrics; the certificate when `certificate`,
+                                     ///< on this thread), simulate no sample (pdr-sim --check)
 };
 
 /// Decimated time series of one run: columns of equal length.
@@ -52,6 +55,7 @@ struct RunResult {
   std::string controller;          ///< to_string(kind)
   bool refused = false;            ///< the Controller constructor refused the design
   std::string refusal;             ///< its reason (std::invalid_argument::what())
+  std::string refused_key;         ///< "controller" (the Controller refused) or "controller.retuner"
   Metrics metrics;                 ///< of r - y
   double tau_s = 0.0;              ///< τ at the end of the run (NaN for pi, smith, astrom, or compensation off)
   double sigma_s = 0.0;            ///< σ at the end of the run (NaN likewise)
