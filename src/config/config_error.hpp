@@ -7,7 +7,8 @@
 
 namespace pdr::config {
 
-/// A configuration error: what(), plus its parts for tests and tools.
+/// A configuration error: what(), plus its parts for tests and tools. what() is one printable line
+/// whatever the input held (control bytes and invalid UTF-8 escaped as \n, \xNN; long parts cut).
 class ConfigError : public std::runtime_error {
  public:
   /// @param where  "file:line" or "--set key=value"

@@ -300,6 +300,31 @@ TEST(ScenarioLoaderTest, RejectsSyntaxErrorsAndMissingFiles) {
   EXPECT_THROW((void)pdr::config::load_scenario("/nonexistent/x.yaml"), ConfigError);
 }
 
+// Bad-config mutations found these: a NUL byte cut pdrd's message at the value (printf %s), a block
+// map's value and a multi-line scalar broke it over lines, a megabyte scalar was printed whole.
+TEST(ScenarioLoaderTest, MessagesAreOnePrintableLineWhateverTheFileHolds) {
+  auto one_line = [](const ConfigError& e) {
+    const std::string w = e.what();
+    for (char c : w) EXPECT_TRUE(static_cast<unsigned char>(c) >= 0x20 && c != 0x7F) << w;
+    EXPECT_LT(w.size(), 3000u);
+  };
+  const ConfigError nul = error_of(with("lambda: 0.5", std::string("lambda: 10\x00" "00", 13)));
+  one_line(nul);
+  expect_mentions(nul, {"controller.lambda = 10\\x00", "expected a number; allowed: >"});
+  const ConfigError block = error_of(kValid + "extra:\n  a: 1\n  b: [2, 3]\n");
+  one_line(block);
+  expect_mentions(block, {"extra = {a: 1, b: [2, 3]}: unknown key"});
+  const ConfigError lines = error_of(with("kind: proposed", "kind: \"pro\\nposed\\t\\r\""));
+  one_line(lines);
+  expect_mentions(lines, {"pro\\nposed\\t\\r"});
+  const ConfigError bytes = error_of(with("kind: proposed", "kind: \"pr\xff\xfeo\xc3\xa9\""));
+  one_line(bytes);
+  expect_mentions(bytes, {"pr\\xFF\\xFEo\xc3\xa9"});  // é is UTF-8 and stays
+  const ConfigError huge = error_of(with("kind: proposed", "kind: " + std::string(500000, 'x')));
+  one_line(huge);
+  expect_mentions(huge, {"controller.kind = xxxx", "...: unknown controller kind"});
+}
+
 TEST(ScenarioLoaderTest, LoadsEveryShippedScenario) {
   const std::filesystem::path dir = std::filesystem::path(PDR_SOURCE_DIR) / "config" / "scenarios";
   std::size_t count = 0;

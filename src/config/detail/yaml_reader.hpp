@@ -142,15 +142,45 @@ class Loader {
     return w;
   }
 
+  /// A node's value for a message: a scalar as written, a collection in flow style on one line, cut
+  /// after 60 characters. (ConfigError escapes control bytes and invalid UTF-8 in what is left.)
   static std::string text_of(const YAML::Node& node) {
     if (!node.IsDefined()) return "";
     if (node.IsNull()) return "null";
-    if (node.IsScalar()) return node.Scalar();
-    YAML::Emitter out;
-    out << YAML::Flow << node;
-    std::string s = out.c_str();
+    std::string s;
+    flow_text(node, s, 60);
     if (s.size() > 60) s = s.substr(0, 57) + "...";
     return s;
+  }
+  /// Appends `node` in flow style until `out` exceeds `budget` characters. Each level adds a character
+  /// before it descends, so the work is bounded by the budget, however deep the nesting and even for
+  /// an alias inside its own anchor (`&a [*a]`, a node that contains itself). yaml-cpp's emitter would
+  /// emit a block-style node (as parsed) over several lines.
+  static void flow_text(const YAML::Node& node, std::string& out, std::size_t budget) {
+    if (out.size() > budget) return;
+    if (node.IsScalar()) {
+      out.append(node.Scalar(), 0, budget + 1 - out.size());
+    } else if (node.IsSequence()) {
+      out += '[';
+      for (std::size_t i = 0; i < node.size() && out.size() <= budget; ++i) {
+        if (i) out += ", ";
+        flow_text(node[i], out, budget);
+      }
+      out += ']';
+    } else if (node.IsMap()) {
+      out += '{';
+      bool first = true;
+      for (auto it = node.begin(); it != node.end() && out.size() <= budget; ++it) {
+        if (!first) out += ", ";
+        first = false;
+        flow_text(it->first, out, budget);
+        out += ": ";
+        flow_text(it->second, out, budget);
+      }
+      out += '}';
+    } else {
+      out += "null";
+    }
   }
 
   [[noreturn]] void fail(const Field& f, const std::string& problem, const std::string& allowed) const {
