@@ -325,6 +325,24 @@ TEST(ScenarioLoaderTest, MessagesAreOnePrintableLineWhateverTheFileHolds) {
   expect_mentions(huge, {"controller.kind = xxxx", "...: unknown controller kind"});
 }
 
+// `!!str 1000` is text and `!foo` an application type: read as untagged values, they passed.
+TEST(ScenarioLoaderTest, RejectsTaggedValuesItCannotRead) {
+  for (const char* tagged : {"lambda: !!str 0.5", "lambda: !foo 0.5", "lambda: !!binary aGVsbG8="}) {
+    const ConfigError e = error_of(with("lambda: 0.5", tagged));
+    EXPECT_EQ(e.key(), "controller.lambda") << e.what();
+  }
+  EXPECT_EQ(error_of(with("kind: proposed", "kind: !!binary cHJvcG9zZWQ=")).key(), "controller.kind");
+  EXPECT_EQ(error_of(with("q: {a: 0.25, b: 0.5}", "q: !foo {a: 0.25, b: 0.5}")).key(), "controller.q");
+  EXPECT_EQ(error_of(with("output_limits: [-10, 10]", "output_limits: !!set [-10, 10]")).key(),
+            "controller.output_limits");
+  // The standard tags of the type read: !!float, !!int, !!str, !!map, !!seq.
+  const Scenario sc = parse_scenario(
+      subst(subst(with("lambda: 0.5", "lambda: !!float 0.5"), "kind: proposed", "kind: !!str proposed"),
+            "output_limits: [-10, 10]", "output_limits: !!seq [-10, 10]"),
+      "test.yaml");
+  EXPECT_EQ(sc.controller.lambda_s, 0.5);
+}
+
 TEST(ScenarioLoaderTest, LoadsEveryShippedScenario) {
   const std::filesystem::path dir = std::filesystem::path(PDR_SOURCE_DIR) / "config" / "scenarios";
   std::size_t count = 0;

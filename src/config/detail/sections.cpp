@@ -226,6 +226,7 @@ control::Design parse_controller(const Loader& ld, const Field& f, double ts_s, 
 std::uint64_t parse_integer(const Loader& ld, const Field& f, std::uint64_t lo, std::uint64_t hi) {
   const std::string allowed = "an integer in [" + std::to_string(lo) + ", " + std::to_string(hi) + "] (decimal or 0x hex)";
   if (!f.node.IsScalar() || f.node.Tag() == "!") ld.fail(f, "expected an integer", allowed);
+  ld.check_tag(f, {"int"}, allowed);
   std::string_view s = f.node.Scalar();
   int base = 10;
   if (s.size() > 2 && s[0] == '0' && (s[1] == 'x' || s[1] == 'X')) {
@@ -241,6 +242,7 @@ std::uint64_t parse_integer(const Loader& ld, const Field& f, std::uint64_t lo, 
 
 bool parse_bool(const Loader& ld, const Field& f) {
   if (f.node.IsScalar() && f.node.Tag() != "!") {
+    ld.check_tag(f, {"bool"}, "true or false");
     const std::string& s = f.node.Scalar();
     if (s == "true") return true;
     if (s == "false") return false;

@@ -12,6 +12,7 @@
 #include <cmath>
 #include <cstdint>
 #include <cstdio>
+#include <initializer_list>
 #include <limits>
 #include <optional>
 #include <string>
@@ -183,6 +184,21 @@ class Loader {
     }
   }
 
+  /// Refuses a node whose YAML tag pdr does not read as `expected`: tags change what a value is
+  /// (`!!str 1000` is text, `!!binary` base64 data, `!foo` an application type), so a tagged value
+  /// is never read as an untagged one. Untagged nodes ("?" plain, "!" quoted) pass, and the
+  /// standard tags of `expected` ("str", "int", "float", "bool", "map", "seq").
+  void check_tag(const Field& f, std::initializer_list<std::string_view> expected, const std::string& allowed) const {
+    const std::string& tag = f.node.Tag();
+    if (tag.empty() || tag == "?" || tag == "!") return;
+    constexpr std::string_view kStd = "tag:yaml.org,2002:";
+    if (tag.rfind(kStd, 0) == 0)
+      for (std::string_view e : expected)
+        if (std::string_view(tag).substr(kStd.size()) == e) return;
+    fail(f, "the tag " + (tag.rfind(kStd, 0) == 0 ? "!!" + tag.substr(kStd.size()) : tag) + " is not read here",
+         allowed + " (untagged)");
+  }
+
   [[noreturn]] void fail(const Field& f, const std::string& problem, const std::string& allowed) const {
     throw ConfigError(where(f.path, f.node), f.path, text_of(f.node), problem, allowed);
   }
@@ -194,6 +210,7 @@ class Loader {
   /// Checks that f is a map whose keys are all in `allowed`.
   void expect_map(const Field& f, const std::vector<std::string>& allowed) const {
     if (!f.node.IsMap()) fail(f, "expected a map", "a map with keys " + join(allowed, ", "));
+    check_tag(f, {"map"}, "a map with keys " + join(allowed, ", "));
     std::vector<std::string> seen;
     for (auto it = f.node.begin(); it != f.node.end(); ++it) {
       const std::string key = it->first.IsScalar() ? it->first.Scalar() : text_of(it->first);
@@ -223,6 +240,8 @@ class Loader {
   /// A plain (unquoted) scalar parsed as a double.
   std::optional<double> parse_double(const YAML::Node& n) const {
     if (!n.IsScalar() || n.Tag() == "!") return std::nullopt;
+    if (n.Tag() != "?" && n.Tag() != "tag:yaml.org,2002:float" && n.Tag() != "tag:yaml.org,2002:int")
+      return std::nullopt;
     std::string_view s = n.Scalar();
     if (!s.empty() && s.front() == '+') s.remove_prefix(1);
     double v = 0.0;
@@ -248,6 +267,7 @@ class Loader {
   std::uint64_t unsigned_integer(const Field& f) const {
     const std::string allowed = "an integer in [0, 18446744073709551615]";
     if (!f.node.IsScalar() || f.node.Tag() == "!") fail(f, "expected an integer", allowed);
+    check_tag(f, {"int"}, allowed);
     const std::string& s = f.node.Scalar();
     std::uint64_t v = 0;
     const auto [ptr, ec] = std::from_chars(s.data(), s.data() + s.size(), v);
@@ -257,11 +277,13 @@ class Loader {
 
   std::string string(const Field& f, const std::string& allowed) const {
     if (!f.node.IsScalar()) fail(f, "expected a string", allowed);
+    check_tag(f, {"str"}, allowed);
     return f.node.Scalar();
   }
 
   std::vector<double> numbers(const Field& f, const std::string& allowed) const {
     if (!f.node.IsSequence()) fail(f, "expected a list of numbers", allowed);
+    check_tag(f, {"seq"}, allowed);
     std::vector<double> out;
     for (std::size_t i = 0; i < f.node.size(); ++i) {
       const Field e{f.node[i], f.path + "." + std::to_string(i)};
@@ -272,6 +294,7 @@ class Loader {
 
   std::vector<Field> sequence(const Field& f, const std::string& allowed) const {
     if (!f.node.IsSequence()) fail(f, "expected a list", allowed);
+    check_tag(f, {"seq"}, allowed);
     std::vector<Field> out;
     for (std::size_t i = 0; i < f.node.size(); ++i) out.push_back(Field{f.node[i], f.path + "." + std::to_string(i)});
     return out;
