@@ -166,6 +166,21 @@ TEST(DaemonConfigTest, OnlyTheFixedTuningReloadsWithoutARestart) {
   EXPECT_FALSE(restart_required(a, parse_daemon_config(kMinimal, "t.yaml", {"controller.tau_s=auto"})).empty());
 }
 
+// A NUL cut what C saw (the interface can0\0x was can0, the address 127.0.0.1\0junk 127.0.0.1); control
+// bytes and non-ASCII are no interface name a user typed.
+TEST(DaemonConfigTest, RejectsInterfaceNamesAndAddressesWithUnusualBytes) {
+  for (const std::string& name : {std::string("\"can0\\0x\""), std::string("\"can\\x01\""), std::string("\"can\xff\xfe" "0\""),
+                                  std::string("\"a:b\"")}) {
+    std::string t = kMinimal;
+    t.replace(t.find("interface: vcan0"), 16, "interface: " + name);
+    const ConfigError e = error_of(t);
+    EXPECT_EQ(e.key(), "bus.interface") << name << ": " << e.what();
+  }
+  const ConfigError udp = error_of(kMinimal, {"bus={transport: udp, udp: {local: \"127.0.0.1\\0junk:20000\"}}"});
+  EXPECT_EQ(udp.key(), "bus.udp.local") << udp.what();
+  EXPECT_NE(std::string(udp.what()).find("NUL"), std::string::npos) << udp.what();
+}
+
 // pdrd --check builds what a start builds: the retuner was not built by --check, so a config whose
 // analysis the retuner refuses passed the check and then failed the start (exit 78). A refusal of the
 // design as a whole is a ConfigError naming the section, where it came from and every --set applied.

@@ -340,9 +340,12 @@ can::BusSettings parse_bus(const Loader& ld, const Field& f, std::uint16_t defau
     if (Loader::child(f, "udp")) ld.fail(*Loader::child(f, "udp"), "udp settings with transport: socketcan", "omit udp");
     const Field i = ld.require(f, "interface", "a CAN interface name, e.g. can0 or vcan0");
     b.socketcan.interface = ld.string(i, "a CAN interface name, 1 to 15 characters");
+    // Printable ASCII: the kernel would take other bytes, but a NUL would cut the name that
+    // if_nametoindex() sees (can0\0x is can0), and control bytes are no interface a user typed.
+    const auto unusual = [](char c) { return c <= ' ' || c > '~' || c == '/' || c == ':'; };
     if (b.socketcan.interface.empty() || b.socketcan.interface.size() >= IFNAMSIZ ||
-        b.socketcan.interface.find_first_of("/ \t") != std::string::npos)
-      ld.fail(i, "not an interface name", "1 to 15 characters, no '/' or spaces");
+        std::any_of(b.socketcan.interface.begin(), b.socketcan.interface.end(), unusual))
+      ld.fail(i, "not an interface name", "1 to 15 printable ASCII characters, no '/', ':' or spaces");
     if (auto v = Loader::child(f, "sndbuf_bytes")) b.socketcan.sndbuf_bytes = static_cast<int>(parse_integer(ld, *v, 0, 1 << 24));
     if (auto v = Loader::child(f, "rcvbuf_bytes")) b.socketcan.rcvbuf_bytes = static_cast<int>(parse_integer(ld, *v, 0, 1 << 24));
     if (auto v = Loader::child(f, "require_link_up")) b.socketcan.require_link_up = parse_bool(ld, *v);

@@ -278,6 +278,8 @@ class Loader {
   std::string string(const Field& f, const std::string& allowed) const {
     if (!f.node.IsScalar()) fail(f, "expected a string", allowed);
     check_tag(f, {"str"}, allowed);
+    // A NUL would cut the text wherever it meets C (an address, an interface name, a log line).
+    if (f.node.Scalar().find('\0') != std::string::npos) fail(f, "contains a NUL byte", allowed);
     return f.node.Scalar();
   }
 
