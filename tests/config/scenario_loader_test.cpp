@@ -343,6 +343,24 @@ TEST(ScenarioLoaderTest, RejectsTaggedValuesItCannotRead) {
   EXPECT_EQ(sc.controller.lambda_s, 0.5);
 }
 
+TEST(ScenarioLoaderTest, RejectsAFileLargerThanAMebibyteAndDeepNesting) {
+  const ConfigError big = error_of(kValid + "# " + std::string(1 << 20, 'x') + "\n");
+  EXPECT_EQ(big.key(), "(file)") << big.what();
+  EXPECT_NE(std::string(big.what()).find("larger than 1048576 bytes"), std::string::npos) << big.what();
+  try {
+    (void)pdr::config::load_scenario("/dev/zero");  // was read until memory ran out
+    ADD_FAILURE() << "no ConfigError";
+  } catch (const ConfigError& e) {
+    EXPECT_EQ(e.where(), "/dev/zero") << e.what();
+  }
+  EXPECT_NE(std::string(error_of(kValid, {"description=" + std::string(100000, 'x')}).what()).find("longer than 65536"),
+            std::string::npos);
+  // yaml-cpp refuses deep nesting with "bad file": the message says what it is.
+  const ConfigError deep = error_of(kValid + "extra: " + std::string(10000, '[') + std::string(10000, ']') + "\n");
+  EXPECT_EQ(deep.key(), "(yaml)") << deep.what();
+  expect_mentions(deep, {"test.yaml:19", "nested deeper than"});
+}
+
 TEST(ScenarioLoaderTest, LoadsEveryShippedScenario) {
   const std::filesystem::path dir = std::filesystem::path(PDR_SOURCE_DIR) / "config" / "scenarios";
   std::size_t count = 0;

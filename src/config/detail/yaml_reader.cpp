@@ -1,5 +1,7 @@
 #include "config/detail/yaml_reader.hpp"
 
+#include <yaml-cpp/depthguard.h>
+
 #include <fstream>
 #include <sstream>
 
@@ -7,6 +9,10 @@ namespace pdr::config::detail {
 
 
 Override parse_override(const std::string& text) {
+  if (text.size() > kMaxOverrideBytes)
+    throw ConfigError("--set " + text, text.substr(0, text.find('=')), "",
+                      "longer than " + std::to_string(kMaxOverrideBytes) + " bytes",
+                      "key.path=value of at most " + std::to_string(kMaxOverrideBytes) + " bytes");
   const std::size_t eq = text.find('=');
   if (eq == std::string::npos)
     throw ConfigError("--set " + text, text, "", "expected key.path=value", "e.g. --set controller.lambda=0.6");
@@ -70,9 +76,18 @@ Document parse_document(const std::string& yaml_text, const std::string& source_
                         const std::vector<std::string>& overrides) {
   std::vector<Override> parsed;
   for (const std::string& o : overrides) parsed.push_back(parse_override(o));
+  if (yaml_text.size() > kMaxConfigBytes)
+    throw ConfigError(source_name, "(file)", "", "larger than " + std::to_string(kMaxConfigBytes) + " bytes",
+                      "a YAML config of at most 1 MiB (pdr's are a few KiB)");
   YAML::Node root;
   try {
     root = YAML::Load(yaml_text);
+  } catch (const YAML::DeepRecursion& ex) {
+    // yaml-cpp's parser refuses deep nesting itself (before its recursion can overflow the stack),
+    // with the message "bad file".
+    throw ConfigError(source_name + ":" + std::to_string(ex.mark.line + 1), "(yaml)", "",
+                      "nested deeper than " + std::to_string(ex.depth()) + " levels",
+                      "YAML 1.2 nested a few levels deep");
   } catch (const YAML::Exception& ex) {
     const std::string where =
         ex.mark.is_null() ? source_name : source_name + ":" + std::to_string(ex.mark.line + 1);
@@ -83,11 +98,14 @@ Document parse_document(const std::string& yaml_text, const std::string& source_
 }
 
 std::string read_file(const std::string& path, const std::string& what) {
-  std::ifstream in(path);
+  std::ifstream in(path, std::ios::binary);
   if (!in) throw ConfigError(path, "(file)", "", "cannot open the " + what, "a readable YAML file");
-  std::ostringstream text;
-  text << in.rdbuf();
-  return text.str();
+  // At most one byte more than parse_document() accepts: a huge file (or /dev/zero) is not read whole.
+  std::string text(kMaxConfigBytes + 1, '\0');
+  in.read(text.data(), static_cast<std::streamsize>(text.size()));
+  if (in.bad()) throw ConfigError(path, "(file)", "", "cannot read the " + what, "a readable YAML file");
+  text.resize(static_cast<std::size_t>(in.gcount()));
+  return text;
 }
 
 }  // namespace pdr::config::detail

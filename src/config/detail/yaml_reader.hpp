@@ -308,6 +308,12 @@ class Loader {
 };
 
 
+/// Largest config file read: pdr's configs are hand-written text of a few KiB; the bound keeps
+/// parsing (~0.2 s per MiB) and its memory small whatever file is named.
+inline constexpr std::size_t kMaxConfigBytes = 1 << 20;
+/// Largest `--set key=value` text.
+inline constexpr std::size_t kMaxOverrideBytes = 1 << 16;
+
 /// Parses "key.path=value". @throws ConfigError for a malformed override.
 Override parse_override(const std::string& text);
 /// Applies one override to the YAML tree. @throws ConfigError for a path that cannot be set.
