@@ -293,6 +293,17 @@ TEST(ScenarioLoaderTest, RejectsBadSetNamingTheSet) {
   EXPECT_EQ(partial.where(), "--set model.gain=0.3");
 }
 
+// A range derived from a sibling key names the --set that moved it: the message was about the key
+// whose value came from the file only ("metrics.to_s = 25: out of range; allowed: (1e+308, 120]").
+TEST(ScenarioLoaderTest, ARangeMovedByASiblingOverrideNamesThatOverride) {
+  const ConfigError e = error_of(kValid, {"metrics.from_s=100"});
+  EXPECT_EQ(e.key(), "metrics.to_s") << e.what();
+  EXPECT_EQ(e.where(), "test.yaml:18, after --set metrics.from_s=100") << e.what();
+  // Not a sibling: the value does not depend on it.
+  EXPECT_EQ(error_of(kValid, {"controller.lambda=0.6", "metrics.from_s=100"}).where(),
+            "test.yaml:18, after --set metrics.from_s=100");
+}
+
 TEST(ScenarioLoaderTest, RejectsSyntaxErrorsAndMissingFiles) {
   const ConfigError syntax = error_of("duration_s: [1, 2\nplant: 3\n");
   EXPECT_EQ(syntax.key(), "(yaml)");

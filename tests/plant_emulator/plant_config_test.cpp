@@ -154,7 +154,7 @@ TEST(PlantConfigTest, RejectsOutOfRangeValuesNamingKeyValueRangeAndLine) {
   expect_error(error_of(with("saturation_percent: 100", "saturation_percent: 120")), "valve.saturation_percent", "120",
                "(0, 100]", "plant.yaml:9");
   expect_error(error_of(with("fail_safe_percent: 0", "fail_safe_percent: -30"), {"valve.saturation_percent=20"}),
-               "valve.fail_safe_percent", "-30", "[-20, 20]", "plant.yaml:10");
+               "valve.fail_safe_percent", "-30", "[-20, 20]", "plant.yaml:10, after --set valve.saturation_percent=20");
   expect_error(error_of(with("command_timeout_ms: 100", "command_timeout_ms: 0.5")), "valve.command_timeout_ms", "0.5",
                "[1, 1e+07] (ms, >= one plant step)", "plant.yaml:11");
   expect_error(error_of(with("enable_mask: 0x0001", "enable_mask: 0x10000")), "valve.enable_mask", "0x10000",
@@ -186,7 +186,7 @@ TEST(PlantConfigTest, SyncPeriodMustBeAWholeNumberOfPlantSteps) {
   expect_error(error_of(kValid, {"timing=sync", "sync_period_us=1500"}), "sync_period_us", "1500",
                "whole multiple of the plant step", "--set sync_period_us=1500");
   expect_error(error_of(with("sync_period_us: 1000", "sync_period_us: 2500"), {"timing=sync"}), "sync_period_us",
-               "2500", "1000 us", "plant.yaml:4");
+               "2500", "1000 us", "plant.yaml:4, after --set timing=sync");
   // In sync timing the timeout is at least one sync period.
   expect_error(error_of(kValid, {"timing=sync", "sync_period_us=10000", "valve.command_timeout_ms=5"}),
                "valve.command_timeout_ms", "5", "[10, 1e+07] (ms, >= one sync period)", "--set valve.command_timeout_ms=5");

@@ -114,10 +114,15 @@ class Loader {
       if (common_prefix(it->path, p) == it->path.size()) return "--set " + it->text;
     const YAML::Mark m = node.IsDefined() ? node.Mark() : YAML::Mark::null_mark();
     if (!m.is_null()) {
-      // A map from the file that an override changed inside (2a + b = 1 broken by --set q.b=...).
+      // A map from the file that an override changed inside (2a + b = 1 broken by --set q.b=...), or
+      // a value whose range a sibling override moved (max = 100 is below --set min=1e308).
       std::string after;
-      for (const Override& o : overrides_)
-        if (o.path.size() > p.size() && common_prefix(o.path, p) == p.size()) after += ", after --set " + o.text;
+      for (const Override& o : overrides_) {
+        const std::size_t shared = common_prefix(o.path, p);
+        const bool inside = o.path.size() > p.size() && shared == p.size();
+        const bool sibling = o.path.size() == p.size() && !p.empty() && shared == p.size() - 1;
+        if (inside || sibling) after += ", after --set " + o.text;
+      }
       return source_ + ":" + std::to_string(m.line + 1) + after;
     }
     // A node that an override created (a map made for `--set model.gain=...`): name that override.
