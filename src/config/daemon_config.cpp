@@ -60,8 +60,11 @@ DaemonConfig build(const YAML::Node& root_node, const Loader& ld) {
 
   const Field loop = ld.require(root, "loop", "{rate_hz: 1000}");
   ld.expect_map(loop, {"rate_hz", "max_rx_per_cycle"});
-  const Field rate = ld.require(loop, "rate_hz", "(0, 20000] Hz");
-  c.rate_hz = ld.number(rate, Range{0.0, 20000.0, true, false, "Hz"});
+  // A hydraulic axis is not controlled below 1 Hz, and no CAN bus carries SYNC and two PDOs above
+  // 20 kHz. (rate_hz = 1e-308 made the period infinite: llround(inf) is undefined, and every range
+  // derived from Ts — beta > Ts/2, tau_s >= Ts — refused its own key instead.)
+  const Field rate = ld.require(loop, "rate_hz", "[1, 20000] Hz");
+  c.rate_hz = ld.number(rate, Range{1.0, 20000.0, false, false, "Hz"});
   const double period_ns = 1e9 / c.rate_hz;
   if (std::abs(period_ns - std::round(period_ns)) > 1e-6)
     ld.fail(rate, "the period 1/rate_hz is not a whole number of nanoseconds", "e.g. 1000, 500, 250, 200, 100 Hz");

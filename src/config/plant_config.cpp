@@ -76,7 +76,8 @@ PlantConfig build(const YAML::Node& root_node, const Loader& ld) {
   ld.expect_map(root, kTopKeys);
   PlantConfig pc;
   if (auto d = Loader::child(root, "description")) pc.description = ld.string(*d, "text");
-  pc.sample_rate_hz = ld.number_or(root, "sample_rate_hz", Range{0.0, 1e5, true, false, "Hz"}, pc.sample_rate_hz);
+  // As pdrd's loop: below 1 Hz no axis is integrated, above 100 kHz no emulator keeps real time.
+  pc.sample_rate_hz = ld.number_or(root, "sample_rate_hz", Range{1.0, 1e5, false, false, "Hz"}, pc.sample_rate_hz);
   const double ts = pc.ts_s();
 
   const std::string timings = "realtime, sync";

@@ -13,7 +13,7 @@
 /// The schema (docs/plant_emulator.md has the behaviour behind each key):
 ///
 ///   description: text                      optional
-///   sample_rate_hz: 1000                   (0, 100000] Hz: plant integration rate (Ts = 1/rate)
+///   sample_rate_hz: 1000                   [1, 100000] Hz: plant integration rate (Ts = 1/rate)
 ///   timing: realtime                       realtime | sync
 ///   sync_period_us: 1000                   [1, 10000000]; timing: sync advances the plant this much per
 ///                                          SYNC; must be a whole number of plant steps

@@ -32,7 +32,10 @@ Scenario build(const YAML::Node& root_node, const Loader& ld) {
   ld.expect_map(root, kTopKeys);
   Scenario sc;
   if (auto d = Loader::child(root, "description")) sc.description = ld.string(*d, "text");
-  sc.sample_rate_hz = ld.number_or(root, "sample_rate_hz", Range{0.0, 1e6, true, false, "Hz"}, 1000.0);
+  // Below 1 Hz no hydraulic loop is sampled; up to 1 MHz is simulated (Ts >= 1 us, the shortest
+  // time constant a key accepts). Ranges derived from Ts (beta > Ts/2, tau_s >= Ts, Nyquist) stay
+  // meaningful in between.
+  sc.sample_rate_hz = ld.number_or(root, "sample_rate_hz", Range{1.0, 1e6, false, false, "Hz"}, 1000.0);
   const double ts = sc.ts_s();
   const Field duration = ld.require(root, "duration_s", "> 0 (s)");
   sc.duration_s = ld.number(duration, greater(0.0));

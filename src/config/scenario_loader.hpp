@@ -12,7 +12,7 @@
 /// The schema (units in the key names, seconds unless said otherwise):
 ///
 ///   description: text                      optional
-///   sample_rate_hz: 1000                   (0, 1e6]
+///   sample_rate_hz: 1000                   [1, 1e6] Hz
 ///   duration_s: 120                        > 0
 ///   plant: {kind: fopdt, gain: K, time_constant_s: T, dead_time_s: L}   K/(Ts+1) e^{-Ls}
 ///          {kind: ipdt,  gain: K, time_constant_s: T, dead_time_s: L}   K/(Ts)   e^{-Ls}

@@ -166,6 +166,17 @@ TEST(DaemonConfigTest, OnlyTheFixedTuningReloadsWithoutARestart) {
   EXPECT_FALSE(restart_required(a, parse_daemon_config(kMinimal, "t.yaml", {"controller.tau_s=auto"})).empty());
 }
 
+// loop.rate_hz = 1e-308 passed its range (0, 20000]: the period was infinite (llround(inf) undefined)
+// and the error named controller.beta ("allowed: > 5e+307").
+TEST(DaemonConfigTest, RateBelowOneHertzIsRefusedAtTheRate) {
+  for (const char* v : {"1e-308", "4.9406564584124654e-324", "0.5"}) {
+    const ConfigError e = error_of(kMinimal, {std::string("loop.rate_hz=") + v});
+    EXPECT_EQ(e.key(), "loop.rate_hz") << e.what();
+    EXPECT_EQ(e.allowed(), "[1, 20000] (Hz)") << e.what();
+  }
+  EXPECT_EQ(parse_daemon_config(kMinimal, "t.yaml", {"loop.rate_hz=1"}).loop.period, std::chrono::seconds(1));
+}
+
 // A NUL cut what C saw (the interface can0\0x was can0, the address 127.0.0.1\0junk 127.0.0.1); control
 // bytes and non-ASCII are no interface name a user typed.
 TEST(DaemonConfigTest, RejectsInterfaceNamesAndAddressesWithUnusualBytes) {

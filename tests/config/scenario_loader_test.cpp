@@ -293,6 +293,13 @@ TEST(ScenarioLoaderTest, RejectsBadSetNamingTheSet) {
   EXPECT_EQ(partial.where(), "--set model.gain=0.3");
 }
 
+// sample_rate_hz = 1e-308 passed (0, 1e6] and the error named whatever key Ts moved first.
+TEST(ScenarioLoaderTest, SampleRateBelowOneHertzIsRefusedAtTheRate) {
+  const ConfigError e = error_of(kValid, {"sample_rate_hz=1e-308"});
+  EXPECT_EQ(e.key(), "sample_rate_hz") << e.what();
+  EXPECT_EQ(e.allowed(), "[1, 1e+06] (Hz)") << e.what();
+}
+
 // A range derived from a sibling key names the --set that moved it: the message was about the key
 // whose value came from the file only ("metrics.to_s = 25: out of range; allowed: (1e+308, 120]").
 TEST(ScenarioLoaderTest, ARangeMovedByASiblingOverrideNamesThatOverride) {

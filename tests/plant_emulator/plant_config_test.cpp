@@ -159,8 +159,11 @@ TEST(PlantConfigTest, RejectsOutOfRangeValuesNamingKeyValueRangeAndLine) {
                "[1, 1e+07] (ms, >= one plant step)", "plant.yaml:11");
   expect_error(error_of(with("enable_mask: 0x0001", "enable_mask: 0x10000")), "valve.enable_mask", "0x10000",
                "[0, 65535]", "plant.yaml:12");
-  expect_error(error_of(with("sample_rate_hz: 1000", "sample_rate_hz: 0")), "sample_rate_hz", "0", "(0, 100000]",
+  expect_error(error_of(with("sample_rate_hz: 1000", "sample_rate_hz: 0")), "sample_rate_hz", "0", "[1, 100000]",
                "plant.yaml:2");
+  // 1e-308 passed (0, 100000] and the error named valve.command_timeout_ms ("allowed: [inf, 1e+07]").
+  expect_error(error_of(kValid, {"sample_rate_hz=1e-308"}), "sample_rate_hz", "1e-308", "[1, 100000]",
+               "--set sample_rate_hz=1e-308");
   expect_error(error_of(with("duration_s: 0", "duration_s: -1")), "duration_s", "-1", "[0, 1e+09]", "plant.yaml:5");
   expect_error(error_of(with("counts_per_rev: 1048576", "counts_per_rev: 0")), "encoder.counts_per_rev", "0",
                "[1, 4294967296]", "plant.yaml:18");
