@@ -17,6 +17,8 @@
 ///   plant: {kind: fopdt, gain: K, time_constant_s: T, dead_time_s: L}   K/(Ts+1) e^{-Ls}
 ///          {kind: ipdt,  gain: K, time_constant_s: T, dead_time_s: L}   K/(Ts)   e^{-Ls}
 ///          {kind: tf, num: [..], den: [..], dead_time_s: L}             descending powers of s
+///          |K| in [1e-9, 1e9]; T in [1e-6, 1e6] s; L 0 or [1e-6 s, 2^20 samples]; tf coefficients
+///          0 or |c| in [1e-12, 1e12], poles and zeros at 0 or with 1/|s| in [1e-6, 1e6] s
 ///   model: {...}                           the controller's Pm e^{-Ls}, same form; default: plant
 ///   reference: {value: r, at_s: 0}         or {steps: [{at_s, value}, ...]} (at_s increasing)
 ///   disturbance:                           optional; added at the plant input

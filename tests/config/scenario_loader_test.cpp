@@ -300,6 +300,30 @@ TEST(ScenarioLoaderTest, SampleRateBelowOneHertzIsRefusedAtTheRate) {
   EXPECT_EQ(e.allowed(), "[1, 1e+06] (Hz)") << e.what();
 }
 
+// These passed the loader and failed deep in the design ("IntegralFilter: k_i must be finite",
+// "count_rhp_zeros: inconclusive count 0.5", "PlantModel: dead time split d, theta out of range",
+// "LinearFilter: coefficients must be finite"), naming no key.
+TEST(ScenarioLoaderTest, ModelValuesOutsidePhysicalRangesAreRefusedAtTheirKey) {
+  const std::vector<std::pair<std::string, std::string>> cases = {
+      {"plant.gain=1e-308", "[1e-09, 1e+09]"},           {"plant.gain=-1e308", "[1e-09, 1e+09]"},
+      {"plant.time_constant_s=1e-308", "[1e-06, 1e+06]"}, {"plant.time_constant_s=1e308", "[1e-06, 1e+06]"},
+      {"plant.dead_time_s=1e-308", "0, or [1e-06, 1048.58]"}, {"plant.dead_time_s=2147483647", "0, or [1e-06, 1048.58]"}};
+  for (const auto& [set, allowed] : cases) {
+    const ConfigError e = error_of(kValid, {set});
+    EXPECT_EQ(e.key(), set.substr(0, set.find('='))) << e.what();
+    EXPECT_NE(e.allowed().find(allowed), std::string::npos) << e.what();
+  }
+  EXPECT_EQ(parse_scenario(kValid, "test.yaml", {"plant.dead_time_s=0"}).plant.dead_time_s, 0.0);
+  const std::string tf = with("plant: {kind: fopdt, gain: 0.3103, time_constant_s: 0.8681, dead_time_s: 0.8342}",
+                              "plant: {kind: tf, num: [3.648], den: [0.5, 10, 0], dead_time_s: 0.5}");
+  EXPECT_NO_THROW((void)parse_scenario(tf, "test.yaml"));
+  EXPECT_EQ(error_of(tf, {"plant.den.1=1e-308"}).key(), "plant.den.1");
+  EXPECT_EQ(error_of(tf, {"plant.num.0=1e13"}).key(), "plant.num.0");
+  const ConfigError pole = error_of(tf, {"plant.den.0=1e-9"});  // a pole at -1e10 rad/s
+  EXPECT_EQ(pole.key(), "plant.den") << pole.what();
+  expect_mentions(pole, {"a pole at s = -1e+10", "time constant 1/|s| = 1e-10 s"});
+}
+
 // A range derived from a sibling key names the --set that moved it: the message was about the key
 // whose value came from the file only ("metrics.to_s = 25: out of range; allowed: (1e+308, 120]").
 TEST(ScenarioLoaderTest, ARangeMovedByASiblingOverrideNamesThatOverride) {

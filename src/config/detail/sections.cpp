@@ -3,6 +3,7 @@
 #include <arpa/inet.h>
 
 #include <cmath>
+#include <complex>
 #include <net/if.h>
 
 #include "control/discretize.hpp"
@@ -10,21 +11,61 @@
 
 namespace pdr::config::detail {
 
+double zero_or(const Loader& ld, const Field& f, double lo, double hi, const std::string& unit) {
+  const Range r{lo, hi, false, false, unit};
+  const std::string allowed = "0, or " + r.text();
+  const auto v = ld.parse_double(f.node);
+  if (!v) ld.fail(f, "expected a number", allowed);
+  if (*v != 0.0 && !r.contains(*v)) ld.fail(f, "out of range", allowed);
+  return *v;
+}
+
+namespace {
+
+// |v| within [lo, hi] (either sign), for gains.
+double magnitude_in(const Loader& ld, const Field& f, double lo, double hi, const std::string& what) {
+  const std::string allowed = "|" + what + "| in [" + fmt(lo) + ", " + fmt(hi) + "], either sign";
+  const auto v = ld.parse_double(f.node);
+  if (!v) ld.fail(f, "expected a number", allowed);
+  if (!(std::abs(*v) >= lo && std::abs(*v) <= hi)) ld.fail(f, "out of range", allowed);
+  return *v;
+}
+
+// Roots of a tf model at the origin (an integrator, a differentiator) or with time constants
+// 1/|s| that an fopdt's time_constant_s could have.
+void check_roots(const Loader& ld, const Field& f, const std::vector<std::complex<double>>& roots, const char* what) {
+  for (const std::complex<double>& r : roots) {
+    const double m = std::abs(r);
+    if (m < 1e-12) continue;  // at s = 0 (a trailing zero coefficient)
+    if (!(m >= 1.0 / kMaxTimeConstantS && m <= 1.0 / kMinTimeConstantS))
+      ld.fail(f, std::string("a ") + what + " at s = " + fmt(r.real()) + (r.imag() != 0.0 ? " + " + fmt(r.imag()) + "j" : "") +
+                     ", time constant 1/|s| = " + fmt(1.0 / m) + " s",
+              std::string(what) + "s at s = 0 or with 1/|s| in [" + fmt(kMinTimeConstantS) + ", " +
+                  fmt(kMaxTimeConstantS) + "] s, as an fopdt's time_constant_s");
+  }
+}
+
+}  // namespace
+
 control::ModelSpec parse_model(const Loader& ld, const Field& f, double ts_s) {
   const std::string kinds = "fopdt, ipdt, tf";
   if (!f.node.IsMap()) ld.fail(f, "expected a map", "{kind: fopdt|ipdt|tf, ...}");
   const Field kind_f = ld.require(f, "kind", kinds);
   const std::string kind = ld.string(kind_f, kinds);
   control::ModelSpec m;
-  const Range dead_time = at_least(0.0);
+  // L: 0 (none), or from 1 us (less is no delay at any rate) to what the input history holds.
+  auto dead_time = [&] {
+    const std::string key = "dead_time_s";
+    const Field d = ld.require(f, key, "0, or [" + fmt(kMinTimeConstantS) + ", ...] s");
+    return zero_or(ld, d, kMinTimeConstantS, kMaxDeadTimeSamples * ts_s,
+                   "s, at most 2^20 samples: the model's input history");
+  };
   if (kind == "fopdt" || kind == "ipdt") {
     ld.expect_map(f, {"kind", "gain", "time_constant_s", "dead_time_s"});
     m.kind = kind == "fopdt" ? control::ModelSpec::Kind::Fopdt : control::ModelSpec::Kind::Ipdt;
-    const Field gain = ld.require(f, "gain", "a finite non-zero number");
-    m.gain = ld.number(gain, any());
-    if (m.gain == 0.0) ld.fail(gain, "out of range", "a finite non-zero number");
-    m.time_constant_s = ld.number(f, "time_constant_s", greater(0.0));
-    m.dead_time_s = ld.number(f, "dead_time_s", dead_time);
+    m.gain = magnitude_in(ld, ld.require(f, "gain", "a finite non-zero number"), kMinGain, kMaxGain, "K");
+    m.time_constant_s = ld.number(f, "time_constant_s", Range{kMinTimeConstantS, kMaxTimeConstantS, false, false, "s"});
+    m.dead_time_s = dead_time();
   } else if (kind == "tf") {
     ld.expect_map(f, {"kind", "num", "den", "dead_time_s"});
     m.kind = control::ModelSpec::Kind::Tf;
@@ -42,7 +83,17 @@ control::ModelSpec parse_model(const Loader& ld, const Field& f, double ts_s) {
               "order <= " + std::to_string(control::kMaxOrder));
     if (m.num.size() >= m.den.size())
       ld.fail(num, "G(s) must be strictly proper", "deg num < deg den = " + std::to_string(m.den.size() - 1));
-    m.dead_time_s = ld.number(f, "dead_time_s", dead_time);
+    for (const Field* p : {&num, &den}) {
+      const std::vector<double>& c = p == &num ? m.num : m.den;
+      for (std::size_t i = 0; i < c.size(); ++i)
+        if (c[i] != 0.0 && !(std::abs(c[i]) >= kMinCoefficient && std::abs(c[i]) <= kMaxCoefficient))
+          ld.fail(Field{p->node[i], p->path + "." + std::to_string(i)}, "out of range",
+                  "0, or |c| in [" + fmt(kMinCoefficient) + ", " + fmt(kMaxCoefficient) + "]");
+    }
+    const control::TransferFunction g{m.num, m.den};
+    check_roots(ld, num, g.zeros(), "zero");
+    check_roots(ld, den, g.poles(), "pole");
+    m.dead_time_s = dead_time();
   } else {
     ld.fail(kind_f, "unknown model kind", kinds);
   }

@@ -12,8 +12,35 @@
 
 namespace pdr::config::detail {
 
-/// Largest e history (max_tau_s / Ts) accepted: 1e7 samples, 80 MB.
-inline constexpr double kMaxHistorySamples = 1e7;
+// Physical bounds shared by the sections (each parser says which of its keys use which, and why).
+
+/// Time constants of a hydraulic axis and of its controller's filters (T, lambda, beta, phi, T_F,
+/// gamma, Ti, Td, tau_c), s: a lag under 1 us is none at any sample rate pdr runs (<= 1 MHz), one
+/// over 1e6 s (11.6 days) belongs to no axis. Between them the design's polynomials keep their
+/// coefficients within ~1e±12 of each other, where root finding, the Tustin and ZOH maps and the
+/// argument-principle counts are accurate (1e-308 gave "LinearFilter: coefficients must be finite",
+/// 1e308 "count_rhp_zeros: no convergence").
+inline constexpr double kMinTimeConstantS = 1e-6;
+inline constexpr double kMaxTimeConstantS = 1e6;
+/// |K| of a model and pi.kp, in the config's units: beyond 1e±9 a unit error, and the design's
+/// 1/K (in C, M and Pm^-1) and K·u products come near the double range.
+inline constexpr double kMinGain = 1e-9;
+inline constexpr double kMaxGain = 1e9;
+/// |value| of signals in the config's units (references, disturbances, limits, full scales):
+/// beyond 1e9 a unit error; the loop's sums (C's integrator, ISE) stay far from overflow.
+inline constexpr double kMaxSignal = 1e9;
+/// A tf model's coefficients: 0, or |c| in [1e-12, 1e12] (products of two stay within 1e±24).
+inline constexpr double kMinCoefficient = 1e-12;
+inline constexpr double kMaxCoefficient = 1e12;
+/// A model's dead time in samples: its input history (the plant's and the delayed internal model's
+/// delay lines) holds L/Ts doubles; 2^20 is 8 MiB each.
+inline constexpr double kMaxDeadTimeSamples = 1 << 20;
+/// The Controller's e history in samples (tau, eight comb periods for the warm start, a chunk): at
+/// most 2^24 doubles, 128 MiB (the daemon locks it in memory).
+inline constexpr double kMaxHistorySamples = 1 << 24;
+
+/// Reads a value that is 0 (off) or within [lo, hi]. @throws ConfigError naming both.
+double zero_or(const Loader& ld, const Field& f, double lo, double hi, const std::string& unit);
 
 /// {kind: fopdt|ipdt|tf, ...}, checked to discretize at ts_s.
 control::ModelSpec parse_model(const Loader& ld, const Field& f, double ts_s);
