@@ -83,7 +83,7 @@ DaemonConfig build(const YAML::Node& root_node, const Loader& ld) {
   c.loop.reference.clear();
   for (const ReferenceStep& s : steps) c.loop.reference.push_back({s.at_s, s.value});
   const Field ctl = ld.require(root, "controller", "a map with at least lambda and tau_s");
-  c.controller = parse_controller(ld, ctl, ts, model, c.retuner);
+  c.controller = parse_controller(ld, ctl, ts, model, "model", c.retuner);
   c.design_origin = ld.where_all(ctl.path, ctl.node);
   if (auto q = Loader::child(ctl, "q")) c.canonical["controller.q"] = canonical_text(q->node);
   for (auto it = ctl.node.begin(); it != ctl.node.end(); ++it)

@@ -55,7 +55,7 @@ Scenario build(const YAML::Node& root_node, const Loader& ld) {
   else sc.disturbance.ts_s = ts;
   const control::ModelSpec model = sc.controller.model;
   const Field ctl = ld.require(root, "controller", "a map with at least lambda and tau_s");
-  sc.controller = parse_controller(ld, ctl, ts, model, sc.retuner);
+  sc.controller = parse_controller(ld, ctl, ts, model, sc.model_is_plant ? "plant" : "model", sc.retuner);
   sc.design_origin = ld.where_all(ctl.path, ctl.node);
   sc.metrics = parse_metrics(ld, Loader::child(root, "metrics"), sc.duration_s);
   return sc;

@@ -7,7 +7,7 @@
 /// names the key path, the value, the allowed range and where the value came from (`file:line`,
 /// or `--set key=value` for an override):
 ///
-///   c.yaml:14: controller.lambda = -0.5: out of range; allowed: > 0 (seconds)
+///   c.yaml:14: controller.lambda = -0.5: out of range; allowed: [1e-06, 1e+06] (s, C = Pm^-1/(lambda s), eq. 9)
 ///
 /// The schema (units in the key names, seconds unless said otherwise):
 ///
@@ -27,16 +27,17 @@
 ///     noise: {rms: σn, bandwidth_hz: f_b, seed: n}
 ///   controller:
 ///     kind: proposed                       pi | smith | astrom | proposed | proposed-lag
-///     lambda: 0.5                          λ, s (required)
-///     beta: 1.0                            β, s (default 1)
-///     phi: 0.5                             φ, s (default 0.5)
+///     lambda: 0.5                          λ, s (required); [1e-6, 1e6]
+///     beta: 1.0                            β, s (default 1); (Ts/2, 1e6]
+///     phi: 0.5                             φ, s (default 0.5); 0 or [1e-6, 1e6]
 ///     tau_s: 3.5136                        τ, s (required; `auto` is not implemented yet)
 ///     q: {a: 0.25, b: 0.5, sigma_s: σ}     2a + b = 1; σ defaults to (L + τ)/2 (eq. 32)
 ///     lowpass_time_constant_s: 0.2         T_F of F_LP (default 0.2; 0 = none)
 ///     output_limits: [lo, hi]              default: none
 ///     rate_limit_per_s: r                  default: none
 ///     derivative_filter_s: γ               default: automatic
-///     max_tau_s: t                         e-history size; default max(2(L + τ), 10, τ + 1)
+///     max_tau_s: t                         e-history size; default max(2(L + τ), 10, τ + 1); the
+///                                          history (τ + 8 comb periods) is at most 2^24 samples
 ///     pi: {kp, ti_s, td_s, tau_c_s}        the pi baseline; default SIMC from the model
 ///   metrics: {from_s: 0, to_s: 25, steady_from_s: 60}   defaults 0, duration, duration/2
 

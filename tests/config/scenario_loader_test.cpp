@@ -163,7 +163,7 @@ TEST(ScenarioLoaderTest, RejectsNegativeLambdaNamingKeyValueRangeAndLine) {
   EXPECT_EQ(e.key(), "controller.lambda");
   EXPECT_EQ(e.value(), "-0.5");
   EXPECT_EQ(e.where(), "test.yaml:11");
-  expect_mentions(e, {"test.yaml:11", "controller.lambda", "-0.5", "> 0"});
+  expect_mentions(e, {"test.yaml:11", "controller.lambda", "-0.5", "[1e-06, 1e+06]"});
 }
 
 TEST(ScenarioLoaderTest, RejectsUnknownKey) {
@@ -271,7 +271,7 @@ TEST(ScenarioLoaderTest, RejectsBadSetNamingTheSet) {
   const ConfigError range = error_of(kValid, {"controller.lambda=-1"});
   EXPECT_EQ(range.where(), "--set controller.lambda=-1");
   EXPECT_EQ(range.key(), "controller.lambda");
-  expect_mentions(range, {"--set controller.lambda=-1", "-1", "> 0"});
+  expect_mentions(range, {"--set controller.lambda=-1", "-1", "[1e-06, 1e+06]"});
 
   const ConfigError unknown = error_of(kValid, {"controller.lamda=1"});
   EXPECT_EQ(unknown.where(), "--set controller.lamda=1");
@@ -324,6 +324,33 @@ TEST(ScenarioLoaderTest, ModelValuesOutsidePhysicalRangesAreRefusedAtTheirKey) {
   expect_mentions(pole, {"a pole at s = -1e+10", "time constant 1/|s| = 1e-10 s"});
 }
 
+// These passed the loader and then failed in the design routines, naming no key: lambda = 1e-308
+// "LinearFilter: coefficients must be finite", beta = 1e308 and phi = 1e308 "count_rhp_zeros: no
+// convergence", T_F = 1e-308 "LinearFilter: ...". max_tau_s = 1e4 s passed "<= 1e7 samples" and then
+// DelayLine refused the e history it needs (9e7 samples, 690 MiB): the bound is now that history's.
+TEST(ScenarioLoaderTest, ControllerValuesOutsidePhysicalRangesAreRefusedAtTheirKey) {
+  for (const char* set : {"controller.lambda=1e-308", "controller.beta=1e308", "controller.phi=1e-308",
+                          "controller.phi=1e308", "controller.lowpass_time_constant_s=1e-308",
+                          "controller.derivative_filter_s=1e308", "controller.rate_limit_per_s=1e308",
+                          "controller.output_limits=[-1e308, 1e308]", "controller.pi.kp=1e308",
+                          "controller.pi.td_s=1e-308", "controller.max_tau_s=10000", "controller.tau_s=1e308"}) {
+    const ConfigError e = error_of(kValid, {set});
+    const std::string key = std::string(set).substr(0, std::string(set).find('='));
+    EXPECT_EQ(e.key(), key) << e.what();
+  }
+  EXPECT_EQ(parse_scenario(kValid, "test.yaml", {"controller.phi=0"}).controller.phi_s, 0.0);
+  EXPECT_EQ(parse_scenario(kValid, "test.yaml", {"controller.lowpass_time_constant_s=0"}).controller.lowpass_time_constant_s, 0.0);
+  const ConfigError history = error_of(kValid, {"controller.max_tau_s=10000"});
+  expect_mentions(history, {"2^24 samples (128 MiB)", "L = plant.dead_time_s = 0.8342 s"});
+  // The default max_tau_s = 2 (L + tau_s) follows the dead time: the message names it.
+  const ConfigError from_l = error_of(kValid, {"plant.dead_time_s=1000"});
+  EXPECT_EQ(from_l.key(), "controller.tau_s") << from_l.what();
+  expect_mentions(from_l, {"L = plant.dead_time_s = 1000 s", "max_tau_s <= 975.215 s"});
+  // proposed-lag reads e at tau - T_F: refused by the loader for the configured kind.
+  const ConfigError lag = error_of(kValid, {"controller.kind=proposed-lag", "controller.lowpass_time_constant_s=5"});
+  EXPECT_EQ(lag.key(), "controller.tau_s") << lag.what();
+}
+
 // A range derived from a sibling key names the --set that moved it: the message was about the key
 // whose value came from the file only ("metrics.to_s = 25: out of range; allowed: (1e+308, 120]").
 TEST(ScenarioLoaderTest, ARangeMovedByASiblingOverrideNamesThatOverride) {
@@ -352,7 +379,7 @@ TEST(ScenarioLoaderTest, MessagesAreOnePrintableLineWhateverTheFileHolds) {
   };
   const ConfigError nul = error_of(with("lambda: 0.5", std::string("lambda: 10\x00" "00", 13)));
   one_line(nul);
-  expect_mentions(nul, {"controller.lambda = 10\\x00", "expected a number; allowed: >"});
+  expect_mentions(nul, {"controller.lambda = 10\\x00", "expected a number; allowed: [1e-06"});
   const ConfigError block = error_of(kValid + "extra:\n  a: 1\n  b: [2, 3]\n");
   one_line(block);
   expect_mentions(block, {"extra = {a: 1, b: [2, 3]}: unknown key"});

@@ -6,6 +6,7 @@
 #include <complex>
 #include <net/if.h>
 
+#include "control/controller.hpp"
 #include "control/discretize.hpp"
 #include "control/plant_model.hpp"
 
@@ -198,8 +199,30 @@ RetunerSettings parse_retuner(const Loader& ld, const Field& f, double ts_s) {
   return r;
 }
 
+namespace {
+
+// The e history as Controller's constructor sizes it (controller.cpp): tau plus kWarmTerms comb
+// periods 2 max_sigma for the warm start, plus a chunk; in samples, as DelayLine counts them.
+double history_samples(double max_tau_s, double l_s, double ts_s) {
+  const double max_sigma = 0.5 * (l_s + max_tau_s) + ts_s;
+  const double s = max_tau_s + control::Controller::kWarmTerms * 2.0 * max_sigma +
+                   (control::Controller::kWarmChunk + 4) * ts_s;
+  return std::ceil(s / ts_s) + 3.0;
+}
+
+// The largest max_tau_s whose e history fits in kMaxHistorySamples (a sample of margin for ceil).
+double max_tau_fitting(double l_s, double ts_s) {
+  constexpr double k = control::Controller::kWarmTerms;
+  constexpr double chunk = control::Controller::kWarmChunk + 4;
+  return ((kMaxHistorySamples - 5.0) * ts_s - k * l_s - (2.0 * k + chunk) * ts_s) / (1.0 + k);
+}
+
+std::string mib(double samples) { return fmt(samples * 8.0 / (1 << 20)) + " MiB"; }
+
+}  // namespace
+
 control::Design parse_controller(const Loader& ld, const Field& f, double ts_s, const control::ModelSpec& model,
-                                 RetunerSettings& retuner) {
+                                 const std::string& model_key, RetunerSettings& retuner) {
   ld.expect_map(f, {"kind", "lambda", "beta", "phi", "tau_s", "q", "lowpass_time_constant_s", "output_limits",
                     "rate_limit_per_s", "derivative_filter_s", "max_tau_s", "pi", "retuner"});
   control::Design d;
@@ -211,9 +234,16 @@ control::Design parse_controller(const Loader& ld, const Field& f, double ts_s, 
     if (!kind) ld.fail(*k, "unknown controller kind", kinds);
     d.kind = *kind;
   }
-  d.lambda_s = ld.number(f, "lambda", greater(0.0, "s, C = Pm^-1/(lambda s), eq. 9"));
-  d.beta_s = ld.number_or(f, "beta", greater(0.5 * ts_s, "s, > Ts/2, eq. 14"), 1.0);
-  d.phi_s = ld.number_or(f, "phi", at_least(0.0, "s, eq. 16"), 0.5);
+  // lambda, beta, phi, T_F, gamma and the pi times are time constants of the loop's filters: the
+  // physical bounds of sections.hpp (kMinTimeConstantS..kMaxTimeConstantS); phi, T_F and td_s may be
+  // 0 (the filter is left out), a positive value below 1 us is none at any sample rate but puts a
+  // pole at -1/phi that the design's Tustin map cannot represent.
+  const Range time_constant{kMinTimeConstantS, kMaxTimeConstantS, false, false, "s"};
+  d.lambda_s = ld.number(f, "lambda", Range{kMinTimeConstantS, kMaxTimeConstantS, false, false,
+                                            "s, C = Pm^-1/(lambda s), eq. 9"});
+  d.beta_s = ld.number_or(f, "beta", Range{0.5 * ts_s, kMaxTimeConstantS, true, false, "s, > Ts/2, eq. 14"}, 1.0);
+  if (auto phi = Loader::child(f, "phi")) d.phi_s = zero_or(ld, *phi, kMinTimeConstantS, kMaxTimeConstantS, "s, eq. 16");
+  else d.phi_s = 0.5;
 
   const Range tau_range = at_least(ts_s, "s, >= Ts; eq. 26: k/f0 - L");
   const Field tau = ld.require(f, "tau_s", tau_range.text());
@@ -245,31 +275,55 @@ control::Design parse_controller(const Loader& ld, const Field& f, double ts_s, 
                 "[" + fmt(want - 0.5 * ts_s) + ", " + fmt(want + 0.5 * ts_s) + "] s, or omit it");
     }
   }
-  d.lowpass_time_constant_s = ld.number_or(f, "lowpass_time_constant_s", at_least(0.0, "s, 0 = no F_LP"), 0.2);
+  const auto lowpass = Loader::child(f, "lowpass_time_constant_s");
+  d.lowpass_time_constant_s =
+      lowpass ? zero_or(ld, *lowpass, kMinTimeConstantS, kMaxTimeConstantS, "s, 0 = no F_LP") : 0.2;
   if (auto lim = Loader::child(f, "output_limits")) {
-    const std::string allowed = "[lo, hi] with finite lo < hi";
+    const std::string allowed = "[lo, hi] with lo < hi, each within ±" + fmt(kMaxSignal) + " (controller units)";
     const auto v = ld.numbers(*lim, allowed);
-    if (v.size() != 2 || !(v[0] < v[1])) ld.fail(*lim, "invalid limits", allowed);
+    if (v.size() != 2 || !(v[0] < v[1]) || !(std::abs(v[0]) <= kMaxSignal && std::abs(v[1]) <= kMaxSignal))
+      ld.fail(*lim, "invalid limits", allowed);
     d.limits.u_min = v[0];
     d.limits.u_max = v[1];
   }
-  if (auto r = Loader::child(f, "rate_limit_per_s")) d.limits.rate_max_per_s = ld.number(*r, greater(0.0, "units/s"));
-  if (auto g = Loader::child(f, "derivative_filter_s")) d.derivative_filter_s = ld.number(*g, greater(0.0));
+  // A rate limit below 1e-9 units/s freezes the output for good, one above 1e12 units/s is none.
+  if (auto r = Loader::child(f, "rate_limit_per_s"))
+    d.limits.rate_max_per_s = ld.number(*r, Range{1e-9, 1e12, false, false, "units/s"});
+  if (auto g = Loader::child(f, "derivative_filter_s")) d.derivative_filter_s = ld.number(*g, time_constant);
 
-  const double history_max_s = kMaxHistorySamples * ts_s;
+  // The e history is sized from max_tau_s (or its default from L and tau_s): bounded in memory,
+  // and the message names the model's dead time, which the history also holds eight times.
+  const double l = model.dead_time_s;
+  const double fit = max_tau_fitting(l, ts_s);
+  const std::string with_l = " with L = " + model_key + ".dead_time_s = " + fmt(l) + " s at Ts = " + fmt(ts_s) + " s";
+  const std::string bound = "an e history (tau and 8 comb periods for the warm start) of at most 2^24 samples (" +
+                            mib(kMaxHistorySamples) + ")";
   if (auto mt = Loader::child(f, "max_tau_s")) {
-    d.max_tau_s = ld.number(*mt, Range{automatic ? ts_s : d.tau_s, history_max_s, false, false,
-                                       "s, >= tau_s, <= 1e7 samples"});
-  } else if (d.max_tau_or_default() > history_max_s) {
-    ld.fail(tau, "needs an e history of " + fmt(d.max_tau_or_default()) + " s, more than 1e7 samples",
-            "tau_s <= " + fmt(0.5 * history_max_s - model.dead_time_s) + " s");
+    d.max_tau_s = ld.number(*mt, Range{automatic ? ts_s : d.tau_s, fit, false, false,
+                                       "s, >= tau_s; " + bound + with_l});
+  } else if (const double need = history_samples(d.max_tau_or_default(), l, ts_s); need > kMaxHistorySamples) {
+    ld.fail(tau, "the default max_tau_s = max(2 (L + tau_s), 10 s, tau_s + 1 s) = " + fmt(d.max_tau_or_default()) +
+                     " s needs an e history of " + fmt(need) + " samples (" + mib(need) + ")" + with_l,
+            bound + (fit >= ts_s ? ": max_tau_s <= " + fmt(fit) + " s (set it, or a smaller tau_s)"
+                                 : ": a shorter " + model_key + ".dead_time_s or a lower sample rate"));
+  }
+  // The kind configured here (pdr-sim --controller may substitute another, whose refusal is a row of
+  // its table): proposed-lag reads e at tau - T_F, so tau must reach T_F, and the retuner looks for
+  // tau in [T_F + Ts, max_tau_s].
+  if (d.kind == control::ControllerKind::ProposedLag) {
+    if (!automatic && d.tau_s < d.lowpass_time_constant_s)
+      ld.fail(tau, "proposed-lag reads e at tau_s - lowpass_time_constant_s",
+              ">= lowpass_time_constant_s = " + fmt(d.lowpass_time_constant_s) + " s");
+    if (automatic && !(d.lowpass_time_constant_s + ts_s < d.max_tau_or_default()))
+      ld.fail(lowpass ? *lowpass : f, "proposed-lag with tau_s: auto looks for tau in [T_F + Ts, max_tau_s]",
+              "lowpass_time_constant_s < max_tau_s - Ts = " + fmt(d.max_tau_or_default() - ts_s) + " s");
   }
   if (auto pi = Loader::child(f, "pi")) {
     ld.expect_map(*pi, {"kp", "ti_s", "td_s", "tau_c_s"});
-    d.pi.kp = ld.number_or(*pi, "kp", greater(0.0, ""), d.pi.kp);
-    d.pi.ti_s = ld.number_or(*pi, "ti_s", greater(0.0), d.pi.ti_s);
-    d.pi.td_s = ld.number_or(*pi, "td_s", at_least(0.0), d.pi.td_s);
-    d.pi.tau_c_s = ld.number_or(*pi, "tau_c_s", greater(0.0), d.pi.tau_c_s);
+    d.pi.kp = ld.number_or(*pi, "kp", Range{kMinGain, kMaxGain, false, false, ""}, d.pi.kp);
+    d.pi.ti_s = ld.number_or(*pi, "ti_s", time_constant, d.pi.ti_s);
+    if (auto td = Loader::child(*pi, "td_s")) d.pi.td_s = zero_or(ld, *td, kMinTimeConstantS, kMaxTimeConstantS, "s");
+    d.pi.tau_c_s = ld.number_or(*pi, "tau_c_s", time_constant, d.pi.tau_c_s);
   }
   return d;
 }

@@ -52,9 +52,10 @@ plant::Disturbance::Params parse_disturbance(const Loader& ld, const Field& f, d
                                              const std::vector<std::string>& extra_keys = {});
 /// controller.retuner.
 RetunerSettings parse_retuner(const Loader& ld, const Field& f, double ts_s);
-/// controller: kind, lambda, beta, phi, tau_s (or auto), q, T_F, limits, pi, retuner.
+/// controller: kind, lambda, beta, phi, tau_s (or auto), q, T_F, limits, pi, retuner. `model_key`
+/// is where `model` came from ("model", or a scenario's "plant"), for messages about its dead time.
 control::Design parse_controller(const Loader& ld, const Field& f, double ts_s, const control::ModelSpec& model,
-                                 RetunerSettings& retuner);
+                                 const std::string& model_key, RetunerSettings& retuner);
 
 /// An integer written in decimal or as 0x… hex, within [lo, hi]. @throws ConfigError.
 std::uint64_t parse_integer(const Loader& ld, const Field& f, std::uint64_t lo, std::uint64_t hi);
