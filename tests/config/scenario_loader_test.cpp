@@ -324,6 +324,29 @@ TEST(ScenarioLoaderTest, ModelValuesOutsidePhysicalRangesAreRefusedAtTheirKey) {
   expect_mentions(pole, {"a pole at s = -1e+10", "time constant 1/|s| = 1e-10 s"});
 }
 
+// These passed the loader and then failed in the retuner (pdrd --check did not build it; pdrd refused
+// to start, pdr-sim refused the run): "FFT length must be >= 2" for segment_s = 1e-308, an FFT length
+// that overflowed to 0 (or "FFTW could not allocate 2.7e11 points") for window_s = 1e308, "analysis:
+// need ... max_frequency_hz <= 0.45 rate (11.25 Hz)" for 100 Hz.
+TEST(ScenarioLoaderTest, RetunerValuesOutsideWhatTheAnalysisCanDoAreRefusedAtTheirKey) {
+  const std::string automatic = with("tau_s: 3.5136", "tau_s: auto");
+  for (const char* set : {"controller.retuner.window_s=1e308", "controller.retuner.segment_s=1e-308",
+                          "controller.retuner.segment_s=1e308", "controller.retuner.min_window_s=1e308",
+                          "controller.retuner.max_frequency_hz=100", "controller.retuner.min_frequency_hz=1e308",
+                          "controller.retuner.fade_s=1e308", "controller.retuner.update_period_s=1e308",
+                          "controller.retuner.settle_s=1e308"}) {
+    const ConfigError e = error_of(automatic, {set});
+    EXPECT_NE(std::string(e.what()).find(std::string(set).substr(0, std::string(set).find('='))), std::string::npos)
+        << e.what();
+  }
+  const ConfigError f = error_of(automatic, {"controller.retuner.max_frequency_hz=100"});
+  EXPECT_NE(f.allowed().find("0.45 x the analysis rate; the analysis runs at 25 Hz"), std::string::npos) << f.what();
+  // With decimation 1 the analysis runs at 1 kHz: 100 Hz is within it, and 2^20 samples are 1048.58 s.
+  EXPECT_NO_THROW((void)parse_scenario(automatic, "t.yaml", {"controller.retuner={decimation: 1, max_frequency_hz: 100}"}));
+  EXPECT_NE(error_of(automatic, {"controller.retuner={decimation: 1, window_s: 2000}"}).allowed().find("1048.58"),
+            std::string::npos);
+}
+
 // These passed the loader and then failed in the design routines, naming no key: lambda = 1e-308
 // "LinearFilter: coefficients must be finite", beta = 1e308 and phi = 1e308 "count_rhp_zeros: no
 // convergence", T_F = 1e-308 "LinearFilter: ...". max_tau_s = 1e4 s passed "<= 1e7 samples" and then

@@ -180,14 +180,34 @@ RetunerSettings parse_retuner(const Loader& ld, const Field& f, double ts_s) {
     if (v < 1 || v > 100000) ld.fail(*d, "out of range", "an integer from 1 to 100000");
     r.decimation = static_cast<int>(v);
   }
-  r.segment_s = ld.number_or(f, "segment_s", greater(0.0, "s"), r.segment_s);
-  r.min_window_s = ld.number_or(f, "min_window_s", at_least(r.segment_s, "s, >= segment_s"), r.min_window_s);
-  r.window_s = ld.number_or(f, "window_s", at_least(r.min_window_s, "s, >= min_window_s"), r.window_s);
-  r.update_period_s = ld.number_or(f, "update_period_s", at_least(ts_s, "s"), r.update_period_s);
-  r.settle_s = ld.number_or(f, "settle_s", at_least(0.0, "s"), r.settle_s);
-  r.fade_s = ld.number_or(f, "fade_s", at_least(ts_s, "s"), r.fade_s);
-  r.min_frequency_hz = ld.number_or(f, "min_frequency_hz", greater(0.0, "Hz"), r.min_frequency_hz);
-  r.max_frequency_hz = ld.number_or(f, "max_frequency_hz", greater(r.min_frequency_hz, "Hz, > min_frequency_hz"), 0.0);
+  // The analysis runs at the sample rate / decimation (by default to ~25 Hz, as retuner_params()
+  // derives it); its buffers are sized in those samples. A Welch segment needs 16 samples to have a
+  // spectrum, and the longest window is 2^20 samples: its periodogram is zero-padded 4x, a 2^22-point
+  // FFT (~100 MiB with the window's copy). window_s = 1e308 overflowed that size to 0 ("FFT length
+  // must be >= 2" at best), segment_s = 1e-308 gave a 0-point FFT.
+  const int decimation = r.decimation > 0 ? r.decimation : std::max(1, static_cast<int>(std::lround(1.0 / (ts_s * 25.0))));
+  const double rate = 1.0 / (ts_s * decimation);
+  constexpr double kMaxWindowSamples = 1 << 20;
+  const double longest = kMaxWindowSamples / rate;
+  const std::string at = "the analysis runs at " + fmt(rate) + " Hz (sample rate / decimation)";
+  r.segment_s = ld.number_or(f, "segment_s", Range{16.0 / rate, longest, false, false, "s, 16 to 2^20 analysis samples; " + at}, r.segment_s);
+  r.min_window_s = ld.number_or(f, "min_window_s", Range{r.segment_s, longest, false, false, "s, >= segment_s, <= 2^20 analysis samples"}, r.min_window_s);
+  r.window_s = ld.number_or(f, "window_s", Range{r.min_window_s, longest, false, false, "s, >= min_window_s, <= 2^20 analysis samples (the periodogram's FFT is 4x that); " + at}, r.window_s);
+  // At least one analysis per window, else data are dropped unanalysed.
+  r.update_period_s = ld.number_or(f, "update_period_s", Range{ts_s, r.window_s, false, false, "s, from Ts to window_s"}, r.update_period_s);
+  // A settling or a cross-fade of more than an hour would never end in a run of the axis.
+  r.settle_s = ld.number_or(f, "settle_s", Range{0.0, 3600.0, false, false, "s"}, r.settle_s);
+  r.fade_s = ld.number_or(f, "fade_s", Range{ts_s, 3600.0, false, false, "s"}, r.fade_s);
+  // Lines are looked for up to 0.45 x the analysis rate (the estimator's limit: the decimator's
+  // transition band is above); max_frequency_hz defaults to 0.4 x.
+  const double top = 0.45 * rate;
+  const auto max_f = Loader::child(f, "max_frequency_hz");
+  r.min_frequency_hz = ld.number_or(
+      f, "min_frequency_hz",
+      Range{0.0, max_f ? top : 0.4 * rate, true, true,
+            "Hz, below max_frequency_hz" + std::string(max_f ? "" : " (default 0.4 x the analysis rate)") + "; " + at},
+      r.min_frequency_hz);
+  r.max_frequency_hz = ld.number_or(f, "max_frequency_hz", Range{r.min_frequency_hz, top, true, false, "Hz, > min_frequency_hz, <= 0.45 x the analysis rate; " + at}, 0.0);
   r.line_threshold = ld.number_or(f, "line_threshold", greater(1.0, "x the local noise floor"), r.line_threshold);
   r.min_confidence = ld.number_or(f, "min_confidence", Range{0.0, 1.0, true, false, ""}, r.min_confidence);
   r.residual_target = ld.number_or(f, "residual_target", Range{0.0, 1.0, true, false, ""}, r.residual_target);
