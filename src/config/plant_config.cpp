@@ -113,7 +113,9 @@ PlantConfig build(const YAML::Node& root_node, const Loader& ld) {
   pc.valve = parse_valve(ld, Loader::child(root, "valve"), min_timeout_ms,
                          sync ? "one sync period" : "one plant step", pc.frames.valve);
 
-  const double window_end_s = pc.duration_s > 0.0 ? pc.duration_s : kInf;
+  // Without a duration, windows end within the longest run duration_s allows (1e9 s): a start at
+  // 1e308 s overflowed the sample index the disturbance computes from it.
+  const double window_end_s = pc.duration_s > 0.0 ? pc.duration_s : 1e9;
   if (auto d = Loader::child(root, "disturbance")) {
     pc.disturbance = parse_disturbance(ld, *d, ts, window_end_s, {"speed_proportional"});
     if (d->node.IsMap()) {

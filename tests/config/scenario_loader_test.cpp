@@ -324,6 +324,17 @@ TEST(ScenarioLoaderTest, ModelValuesOutsidePhysicalRangesAreRefusedAtTheirKey) {
   expect_mentions(pole, {"a pole at s = -1e+10", "time constant 1/|s| = 1e-10 s"});
 }
 
+// reference.value = 1e308 loaded; the run's u, e and ISE were inf. Signals are bounded like gains.
+TEST(ScenarioLoaderTest, SignalsBeyondAUnitErrorAreRefused) {
+  for (const char* set : {"reference.value=1e308", "disturbance.harmonics.0.amplitude=1e308",
+                          "disturbance.steps.0.value=-1e308", "disturbance.noise.rms=1e308"}) {
+    const ConfigError e = error_of(kValid, {set});
+    EXPECT_EQ(e.key(), std::string(set).substr(0, std::string(set).find('='))) << e.what();
+    EXPECT_NE(e.allowed().find("1e+09"), std::string::npos) << e.what();
+  }
+  EXPECT_NO_THROW((void)parse_scenario(kValid, "t.yaml", {"reference.value=-1e9"}));
+}
+
 // These passed the loader and then failed in the retuner (pdrd --check did not build it; pdrd refused
 // to start, pdr-sim refused the run): "FFT length must be >= 2" for segment_s = 1e-308, an FFT length
 // that overflowed to 0 (or "FFTW could not allocate 2.7e11 points") for window_s = 1e308, "analysis:

@@ -164,6 +164,9 @@ TEST(PlantConfigTest, RejectsOutOfRangeValuesNamingKeyValueRangeAndLine) {
   // 1e-308 passed (0, 100000] and the error named valve.command_timeout_ms ("allowed: [inf, 1e+07]").
   expect_error(error_of(kValid, {"sample_rate_hz=1e-308"}), "sample_rate_hz", "1e-308", "[1, 100000]",
                "--set sample_rate_hz=1e-308");
+  // Without a duration a window starting at 1e308 s overflowed the disturbance's sample index.
+  expect_error(error_of(kValid, {"disturbance.harmonics.0.from_s=1e308"}), "disturbance.harmonics.0.from_s", "1e308",
+               "[0, 1e+09]", "--set disturbance.harmonics.0.from_s=1e308");
   expect_error(error_of(with("duration_s: 0", "duration_s: -1")), "duration_s", "-1", "[0, 1e+09]", "plant.yaml:5");
   expect_error(error_of(with("counts_per_rev: 1048576", "counts_per_rev: 0")), "encoder.counts_per_rev", "0",
                "[1, 4294967296]", "plant.yaml:18");

@@ -110,6 +110,9 @@ control::ModelSpec parse_model(const Loader& ld, const Field& f, double ts_s) {
 std::vector<ReferenceStep> parse_reference(const Loader& ld, const Field& f, double duration_s) {
   ld.expect_map(f, {"value", "at_s", "steps"});
   const Range at = Range{0.0, duration_s, false, true, "s, within the simulation"};
+  // Plant-output units: beyond 1e9 a unit error (and r - y, C's integrator, ISE overflow long before
+  // the double range: r = 1e308 made u and the metrics inf).
+  const Range signal{-kMaxSignal, kMaxSignal, false, false, "plant-output units"};
   std::vector<ReferenceStep> out;
   if (auto steps = Loader::child(f, "steps")) {
     if (Loader::child(f, "value") || Loader::child(f, "at_s"))
@@ -118,14 +121,14 @@ std::vector<ReferenceStep> parse_reference(const Loader& ld, const Field& f, dou
     if (items.empty()) ld.fail(*steps, "empty list", "a non-empty list of {at_s, value}");
     for (const Field& item : items) {
       ld.expect_map(item, {"at_s", "value"});
-      ReferenceStep s{ld.number(item, "at_s", at), ld.number(item, "value", any())};
+      ReferenceStep s{ld.number(item, "at_s", at), ld.number(item, "value", signal)};
       if (!out.empty() && !(s.at_s > out.back().at_s))
         ld.fail(*Loader::child(item, "at_s"), "not after the previous step's " + fmt(out.back().at_s) + " s",
                 "strictly increasing at_s");
       out.push_back(s);
     }
   } else {
-    out.push_back(ReferenceStep{ld.number_or(f, "at_s", at, 0.0), ld.number(f, "value", any())});
+    out.push_back(ReferenceStep{ld.number_or(f, "at_s", at, 0.0), ld.number(f, "value", signal)});
   }
   return out;
 }
@@ -143,7 +146,8 @@ plant::Disturbance::Params parse_disturbance(const Loader& ld, const Field& f, d
     for (const Field& item : ld.sequence(*h, "a list of {amplitude, frequency_hz, phase_rad, from_s, to_s}")) {
       ld.expect_map(item, {"amplitude", "frequency_hz", "phase_rad", "from_s", "to_s"});
       plant::Disturbance::Harmonic x;
-      x.amplitude = ld.number(item, "amplitude", Range{0.0, kInf, false, false, "plant-input units; phase_rad: 3.14159 flips the sign"});
+      // Plant-input units, as the steps and the noise: up to 1e9 (the reference's bound).
+      x.amplitude = ld.number(item, "amplitude", Range{0.0, kMaxSignal, false, false, "plant-input units; phase_rad: 3.14159 flips the sign"});
       x.frequency_hz = ld.number(item, "frequency_hz", Range{0.0, nyquist, true, true, "Hz, below Nyquist"});
       x.phase_rad = ld.number_or(item, "phase_rad", any("rad"), 0.0);
       x.from_s = ld.number_or(item, "from_s", Range{0.0, duration_s, false, false, "s, start of the active window"}, 0.0);
@@ -156,13 +160,13 @@ plant::Disturbance::Params parse_disturbance(const Loader& ld, const Field& f, d
       ld.expect_map(item, {"at_s", "value"});
       plant::Disturbance::Step x;
       x.at_s = ld.number(item, "at_s", Range{0.0, duration_s, false, false, "s, within the simulation"});
-      x.value = ld.number(item, "value", any("plant-input units"));
+      x.value = ld.number(item, "value", Range{-kMaxSignal, kMaxSignal, false, false, "plant-input units"});
       d.steps.push_back(x);
     }
   }
   if (auto n = Loader::child(f, "noise")) {
     ld.expect_map(*n, {"rms", "bandwidth_hz", "seed"});
-    d.noise.rms = ld.number(*n, "rms", at_least(0.0, "plant-input units"));
+    d.noise.rms = ld.number(*n, "rms", Range{0.0, kMaxSignal, false, false, "plant-input units"});
     d.noise.bandwidth_hz = ld.number(*n, "bandwidth_hz", Range{0.0, nyquist, true, false, "Hz, up to Nyquist"});
     if (auto seed = Loader::child(*n, "seed")) d.noise.seed = ld.unsigned_integer(*seed);
   }
