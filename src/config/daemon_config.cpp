@@ -93,8 +93,9 @@ DaemonConfig build(const YAML::Node& root_node, const Loader& ld) {
 
   if (auto v = Loader::child(root, "valve")) {
     ld.expect_map(*v, {"full_scale_units", "safe_percent", "control_word_enable", "control_word_safe"});
-    c.loop.valve_full_scale_units =
-        ld.number_or(*v, "full_scale_units", greater(0.0, "controller units at 100 % spool"), c.loop.valve_full_scale_units);
+    c.loop.valve_full_scale_units = ld.number_or(
+        *v, "full_scale_units", Range{kMinGain, kMaxSignal, false, false, "controller units at 100 % spool"},
+        c.loop.valve_full_scale_units);
     c.loop.safe_spool_percent = ld.number_or(*v, "safe_percent", Range{-100.0, 100.0, false, false, "% spool"}, 0.0);
     if (auto w = Loader::child(*v, "control_word_enable")) c.loop.control_word_enable = static_cast<std::uint16_t>(parse_integer(ld, *w, 0, 0xFFFF));
     if (auto w = Loader::child(*v, "control_word_safe")) c.loop.control_word_safe = static_cast<std::uint16_t>(parse_integer(ld, *w, 0, 0xFFFF));
@@ -132,7 +133,9 @@ DaemonConfig build(const YAML::Node& root_node, const Loader& ld) {
   if (auto t = Loader::child(root, "telemetry")) {
     ld.expect_map(*t, {"status_period_s", "cycle_ring", "event_ring"});
     c.telemetry.status_period_s = ld.number_or(*t, "status_period_s", Range{0.05, 3600.0, false, false, "s"}, 1.0);
-    if (auto v = Loader::child(*t, "cycle_ring")) c.telemetry.cycle_ring = parse_integer(ld, *v, 16, 1 << 24);
+    // Records in flight from the RT thread, allocated and locked in memory at start: 2^20 cycle records
+    // are 52 s at 20 kHz, 96 MiB (2^24 were 1.5 GiB, and pdrd --check did not allocate them).
+    if (auto v = Loader::child(*t, "cycle_ring")) c.telemetry.cycle_ring = parse_integer(ld, *v, 16, 1 << 20);
     if (auto v = Loader::child(*t, "event_ring")) c.telemetry.event_ring = parse_integer(ld, *v, 16, 1 << 20);
   }
   return c;

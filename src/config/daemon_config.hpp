@@ -18,7 +18,7 @@
 ///               output_limits, rate_limit_per_s, max_tau_s, retuner: {...}); Ts = 1/loop.rate_hz
 ///   valve:     {full_scale_units: 10, safe_percent: 0, control_word_enable: 0x000F, control_word_safe: 0x0000}
 ///   safety:    {encoder_timeout_ms: 50, recovery_cycles: 20, diagnostic_hold_ms: 1000}
-///   telemetry: {status_period_s: 1, cycle_ring: 16384, event_ring: 1024}
+///   telemetry: {status_period_s: 1, cycle_ring: 16384, event_ring: 1024}   rings of 16 to 2^20 records
 ///
 /// On SIGHUP the daemon reloads the file; only the tuning (controller.tau_s and controller.q, with a
 /// fixed tau_s) may change while running — restart_required() lists any other key that changed.

@@ -177,6 +177,18 @@ TEST(DaemonConfigTest, RateBelowOneHertzIsRefusedAtTheRate) {
   EXPECT_EQ(parse_daemon_config(kMinimal, "t.yaml", {"loop.rate_hz=1"}).loop.period, std::chrono::seconds(1));
 }
 
+// spool.scale = 1e308 loaded: every command encoded to 0 counts. A 2^24-record cycle ring (1.5 GiB,
+// locked in memory at start) passed --check, which did not allocate it.
+TEST(DaemonConfigTest, FrameResolutionValveScaleAndRingsAreBounded) {
+  const ConfigError coarse = error_of(kMinimal, {"frames.valve.spool.scale=1e308"});
+  EXPECT_EQ(coarse.key(), "frames.valve.spool.scale") << coarse.what();
+  EXPECT_NE(std::string(coarse.what()).find("into 2e-306 counts"), std::string::npos) << coarse.what();
+  EXPECT_EQ(error_of(kMinimal, {"frames.encoder.velocity.scale=10"}).key(), "frames.encoder.velocity.scale");
+  EXPECT_EQ(error_of(kMinimal, {"telemetry.cycle_ring=16777216"}).key(), "telemetry.cycle_ring");
+  EXPECT_EQ(error_of(kMinimal, {"valve.full_scale_units=1e308"}).key(), "valve.full_scale_units");
+  EXPECT_NO_THROW((void)parse_daemon_config(kMinimal, "t.yaml", {"telemetry.cycle_ring=1048576"}));
+}
+
 // A NUL cut what C saw (the interface can0\0x was can0, the address 127.0.0.1\0junk 127.0.0.1); control
 // bytes and non-ASCII are no interface name a user typed.
 TEST(DaemonConfigTest, RejectsInterfaceNamesAndAddressesWithUnusualBytes) {

@@ -437,6 +437,12 @@ void parse_signal(const Loader& ld, const Field& f, can::SignalSpec& s, bool phy
   if (can::validate(s) != can::CodecStatus::Ok)
     ld.fail(f, "the field cannot hold [min, max] with this scale and offset, or does not fit in 8 bytes",
             "byte_offset + length_bytes <= 8, and min/max encodable in the field");
+  // A servo signal resolves its range into 100 steps at least: coarser, and every spool command (or
+  // velocity) encodes to the same few counts — scale = 1e308 sent 0 counts for every command.
+  if (const double counts = (s.max - s.min) / std::abs(s.scale); !(counts >= 100.0))
+    ld.fail(Loader::child(f, "scale").value_or(f),
+            "resolves [min, max] = [" + fmt(s.min) + ", " + fmt(s.max) + "] into " + fmt(counts) + " counts",
+            "|scale| <= (max - min)/100 = " + fmt((s.max - s.min) / 100.0) + " (physical units per count)");
 }
 
 // id/extended of one message; returns the CanId.
