@@ -38,7 +38,8 @@ PlantValveSettings parse_valve(const Loader& ld, const std::optional<Field>& f, 
   if (!f) return v;
   ld.expect_map(*f, {"full_scale_units", "saturation_percent", "fail_safe_percent", "command_timeout_ms",
                      "enable_mask"});
-  v.full_scale_units = ld.number_or(*f, "full_scale_units", greater(0.0, "valve units at +100 % spool"),
+  v.full_scale_units = ld.number_or(*f, "full_scale_units",
+                                    Range{kMinGain, kMaxSignal, false, false, "valve units at +100 % spool"},
                                     v.full_scale_units);
   v.saturation_percent = ld.number_or(*f, "saturation_percent", Range{0.0, 100.0, true, false, "%"},
                                       v.saturation_percent);
@@ -58,13 +59,16 @@ PlantValveSettings parse_valve(const Loader& ld, const std::optional<Field>& f, 
   return v;
 }
 
-PlantEncoderSettings parse_encoder(const Loader& ld, const std::optional<Field>& f) {
+PlantEncoderSettings parse_encoder(const Loader& ld, const std::optional<Field>& f, const can::EncoderLayout& layout) {
   PlantEncoderSettings e;
   if (!f) return e;
   ld.expect_map(*f, {"counts_per_rev", "velocity_quantum_rad_s"});
   if (auto c = Loader::child(*f, "counts_per_rev")) e.counts_per_rev = parse_integer(ld, *c, 1, 4294967296ULL);
-  e.velocity_quantum_rad_s = ld.number_or(*f, "velocity_quantum_rad_s", at_least(0.0, "rad/s, 0 = frame scale only"),
-                                          e.velocity_quantum_rad_s);
+  // A quantum finer than the frame's scale changes nothing, and 1e-308 made y/quantum overflow: every
+  // encoder frame was dropped as unencodable. Up to the reference's 1e9.
+  if (auto q = Loader::child(*f, "velocity_quantum_rad_s"))
+    e.velocity_quantum_rad_s = zero_or(ld, *q, std::abs(layout.velocity.scale), kMaxSignal,
+                                       "rad/s, from frames.encoder.velocity.scale; 0 = that scale only");
   return e;
 }
 
@@ -123,13 +127,14 @@ PlantConfig build(const YAML::Node& root_node, const Loader& ld) {
         ld.expect_map(*sp, {"reference_speed_rad_s"});
         pc.speed_proportional.enabled = true;
         pc.speed_proportional.reference_speed_rad_s =
-            ld.number(*sp, "reference_speed_rad_s", greater(0.0, "rad/s: |y| at which the harmonics have their amplitude"));
+            ld.number(*sp, "reference_speed_rad_s",
+                      Range{kMinGain, kMaxSignal, false, false, "rad/s: |y| at which the harmonics have their amplitude"});
       }
     }
   } else {
     pc.disturbance.ts_s = ts;
   }
-  pc.encoder = parse_encoder(ld, Loader::child(root, "encoder"));
+  pc.encoder = parse_encoder(ld, Loader::child(root, "encoder"), pc.frames.encoder);
   pc.bus = parse_bus(ld, ld.require(root, "bus", "{transport: socketcan|udp, ...}"), kDefaultLocalPort,
                      kDefaultPeerPort);
   return pc;

@@ -22,7 +22,7 @@
 ///                                          input u in valve units, output angular velocity rad/s;
 ///                                          order <= 5 (the encoder's angle integrates it: G(s)/s)
 ///   valve:                                 optional (defaults shown)
-///     full_scale_units: 10                 > 0: u at +100 % spool
+///     full_scale_units: 10                 [1e-9, 1e9]: u at +100 % spool
 ///     saturation_percent: 100              (0, 100] %: the spool saturates at ±this
 ///     fail_safe_percent: 0                 [-saturation_percent, saturation_percent] %
 ///     command_timeout_ms: 100              [one plant step (timing: sync: one sync period), 1e7] ms
@@ -31,10 +31,10 @@
 ///     harmonics: [{amplitude, frequency_hz, phase_rad, from_s, to_s}]
 ///     steps: [{at_s, value}]
 ///     noise: {rms, bandwidth_hz, seed}
-///     speed_proportional: {reference_speed_rad_s: 0.8}   > 0; the periodic part scales with |y|/this
+///     speed_proportional: {reference_speed_rad_s: 0.8}   [1e-9, 1e9]; the periodic part scales with |y|/this
 ///   encoder:                               optional
 ///     counts_per_rev: 1048576              [1, 4294967296]
-///     velocity_quantum_rad_s: 0            >= 0; 0 = the frame's velocity scale only
+///     velocity_quantum_rad_s: 0            0 = the frame's velocity scale only, or [that scale, 1e9]
 ///   bus: {transport: socketcan, interface: vcan0}          required (see parse_bus: sndbuf_bytes, ...)
 ///        {transport: udp, udp: {local: "127.0.0.1:20001", peer: "127.0.0.1:20000"}}
 ///   frames: {sync, encoder, valve}         optional; the daemon's schema (default CANopen-style layout)

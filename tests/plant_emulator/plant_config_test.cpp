@@ -164,6 +164,12 @@ TEST(PlantConfigTest, RejectsOutOfRangeValuesNamingKeyValueRangeAndLine) {
   // 1e-308 passed (0, 100000] and the error named valve.command_timeout_ms ("allowed: [inf, 1e+07]").
   expect_error(error_of(kValid, {"sample_rate_hz=1e-308"}), "sample_rate_hz", "1e-308", "[1, 100000]",
                "--set sample_rate_hz=1e-308");
+  // A quantum of 1e-308 rad/s made y/quantum overflow: every encoder frame was dropped as unencodable.
+  expect_error(error_of(kValid, {"encoder.velocity_quantum_rad_s=1e-308"}), "encoder.velocity_quantum_rad_s",
+               "1e-308", "0, or [0.0001, 1e+09]", "--set encoder.velocity_quantum_rad_s=1e-308");
+  expect_error(error_of(kValid, {"disturbance.speed_proportional.reference_speed_rad_s=1e-308"}),
+               "disturbance.speed_proportional.reference_speed_rad_s", "1e-308", "[1e-09, 1e+09]",
+               "--set disturbance.speed_proportional.reference_speed_rad_s=1e-308");
   // Without a duration a window starting at 1e308 s overflowed the disturbance's sample index.
   expect_error(error_of(kValid, {"disturbance.harmonics.0.from_s=1e308"}), "disturbance.harmonics.0.from_s", "1e308",
                "[0, 1e+09]", "--set disturbance.harmonics.0.from_s=1e308");
@@ -171,7 +177,7 @@ TEST(PlantConfigTest, RejectsOutOfRangeValuesNamingKeyValueRangeAndLine) {
   expect_error(error_of(with("counts_per_rev: 1048576", "counts_per_rev: 0")), "encoder.counts_per_rev", "0",
                "[1, 4294967296]", "plant.yaml:18");
   expect_error(error_of(with("reference_speed_rad_s: 0.8", "reference_speed_rad_s: 0")),
-               "disturbance.speed_proportional.reference_speed_rad_s", "0", "> 0", "plant.yaml:16");
+               "disturbance.speed_proportional.reference_speed_rad_s", "0", "[1e-09, 1e+09]", "plant.yaml:16");
   expect_error(error_of(with("timing: realtime", "timing: fast")), "timing", "fast", "realtime, sync", "plant.yaml:3");
 }
 
