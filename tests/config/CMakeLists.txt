@@ -19,3 +19,10 @@ endif()
 
 pdr_add_test(config_daemon_config_test daemon_config_test.cpp LIBS pdr::config)
 target_compile_definitions(config_daemon_config_test PRIVATE PDR_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+
+if(TARGET pdr-sim)
+  # pdr-sim as a process: --check, and what it refuses before a run.
+  pdr_add_test(sim_exe_test pdr_sim_exe_test.cpp)
+  target_compile_definitions(sim_exe_test PRIVATE PDR_SOURCE_DIR="${PROJECT_SOURCE_DIR}" PDR_SIM_EXE="$<TARGET_FILE:pdr-sim>")
+  add_dependencies(sim_exe_test pdr-sim)
+endif()

@@ -7,6 +7,7 @@
 // refuses its design); 1 anything else (an output file that cannot be written, gnuplot missing
 // or failing). --check validates the scenario and builds what the run would build (controllers,
 // retuner, plant, disturbance, certificates) without simulating, with the same exit status.
+#include <cstdio>
 #include <iostream>
 #include <optional>
 #include <string>
@@ -23,6 +24,9 @@ namespace {
 
 constexpr int kExitBadInput = 2;
 constexpr int kExitFailure = 1;
+// --csv keeps every sample's trace in memory (15 doubles and a flag, 121 bytes) until the file is
+// written: 1e7 samples are 1.1 GiB. A scenario may ask for 1e9 (std::bad_alloc, exit 1).
+constexpr double kMaxCsvSamples = 1e7;
 
 constexpr std::string_view kUsage =
     "usage: pdr-sim SCENARIO.yaml [--controller NAME|all] [--csv FILE] [--json FILE] [--plot FILE.png]\n"
@@ -126,6 +130,16 @@ int run(int argc, char** argv) {
     kinds.push_back(*k);
   } else {
     kinds.push_back(sc.controller.kind);
+  }
+
+  if (cli.csv && static_cast<double>(sc.samples()) > kMaxCsvSamples) {
+    char bytes[32];
+    std::snprintf(bytes, sizeof bytes, "%.3g", static_cast<double>(sc.samples()) * 121.0 / (1 << 30));
+    std::cerr << "pdr-sim: --csv " << *cli.csv << ": duration_s * sample_rate_hz = " << sc.samples()
+              << " samples, whose trace the CSV keeps in memory (" << bytes
+              << " GiB); allowed: at most 1e7 samples with --csv (a shorter duration_s or a lower sample_rate_hz; "
+                 "--plot and --json keep no such trace)\n";
+    return kExitBadInput;
   }
 
   sim::RunOptions options;
