@@ -108,18 +108,38 @@ DaemonConfig build(const YAML::Node& root_node, const Loader& ld) {
     ld.fail_missing(ctl, "output_limits", allowed);
   }
   {
-    // Every command the loop can send must be encodable in the valve frame (nothing is clamped).
+    // Every command the loop can send must be encodable in the valve frame (nothing is clamped). The
+    // message says which part does not fit: the spool set-point (named with the spool's range, whose
+    // keys may be what was changed) or the control word.
     const auto vf = Loader::child(root, "valve");
     const Field valve = vf ? *vf : root;
+    const can::SignalSpec& spool = c.loop.frames.valve.spool;
+    const std::string spool_range = "frames.valve.spool.min = " + fmt(spool.min) + " and frames.valve.spool.max = " +
+                                    fmt(spool.max) + " %";
+    std::optional<Field> spool_field;
+    if (auto fr = Loader::child(root, "frames"))
+      if (auto v = Loader::child(*fr, "valve")) spool_field = Loader::child(*v, "spool");
+    const auto in_spool = [&](double percent) { return percent >= spool.min && percent <= spool.max; };
     can_frame probe{};
-    if (can::encode_valve(c.loop.safe_spool_percent, c.loop.control_word_safe, c.loop.frames.valve, probe) != can::CodecStatus::Ok)
-      ld.fail(Loader::child(valve, "safe_percent").value_or(valve), "the safe command cannot be encoded in the valve frame",
-              "safe_percent within frames.valve.spool [min, max] and control_word_safe within the control word's width");
+    if (can::encode_valve(c.loop.safe_spool_percent, c.loop.control_word_safe, c.loop.frames.valve, probe) != can::CodecStatus::Ok) {
+      if (!in_spool(c.loop.safe_spool_percent))
+        ld.fail(Loader::child(valve, "safe_percent").value_or(spool_field.value_or(valve)),
+                "the safe command is outside the valve frame's spool range, " + spool_range,
+                "safe_percent within frames.valve.spool [min, max]");
+      ld.fail(Loader::child(valve, "control_word_safe").value_or(valve), "the safe control word cannot be encoded",
+              "control_word_safe within the control word's width");
+    }
     for (double u : {c.controller.limits.u_min, c.controller.limits.u_max}) {
-      if (can::encode_valve(runtime::spool_of(u, fs), c.loop.control_word_enable, c.loop.frames.valve, probe) != can::CodecStatus::Ok)
-        ld.fail(Loader::child(valve, "control_word_enable").value_or(valve),
-                "the command at the output limit " + fmt(u) + " cannot be encoded in the valve frame",
-                "control_word_enable within the control word's width, and frames.valve.spool covering ±100 %");
+      const double percent = runtime::spool_of(u, fs);
+      if (can::encode_valve(percent, c.loop.control_word_enable, c.loop.frames.valve, probe) == can::CodecStatus::Ok)
+        continue;
+      if (!in_spool(percent))
+        ld.fail(spool_field.value_or(Loader::child(ctl, "output_limits").value_or(ctl)),
+                "the command at the output limit " + fmt(u) + " is spool " + fmt(percent) + " %, outside " + spool_range,
+                "frames.valve.spool covering the output limits at valve.full_scale_units (±100 % for ±full scale)");
+      ld.fail(Loader::child(valve, "control_word_enable").value_or(valve),
+              "the enabling control word cannot be encoded in the valve frame",
+              "control_word_enable within the control word's width");
     }
   }
   if (auto s = Loader::child(root, "safety")) {

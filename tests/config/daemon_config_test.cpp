@@ -131,6 +131,16 @@ TEST(DaemonConfigTest, EveryCommandTheLoopCanSendMustBeEncodable) {
                                               "frames: {valve: {dlc: 3, control_word: {length_bytes: 1}, spool: {byte_offset: 1}}}\n");
     EXPECT_EQ(e.key(), "valve.control_word_enable");
   }
+  // A spool range that no longer covers the limits is blamed on the spool, not on
+  // control_word_enable (which the error named), and the message says the range.
+  {
+    const ConfigError e = error_of(kMinimal, {"frames.valve.spool.min=0"});
+    EXPECT_EQ(e.key(), "frames.valve.spool") << e.what();
+    EXPECT_EQ(e.where(), "--set frames.valve.spool.min=0") << e.what();
+    const ConfigError safe = error_of(kMinimal, {"frames.valve.spool.min=1e-308"});
+    EXPECT_EQ(safe.key(), "frames.valve.spool") << safe.what();  // kMinimal has no valve.safe_percent
+    EXPECT_NE(std::string(safe.what()).find("frames.valve.spool.min = 1e-308"), std::string::npos) << safe.what();
+  }
   // u = ±full scale is ±100 % even where 100 u / full scale rounds above 100.
   const DaemonConfig c = parse_daemon_config(kMinimal, "t.yaml", {"valve.full_scale_units=5.27", "controller.output_limits=[-5.27, 5.27]"});
   EXPECT_EQ(runtime::spool_of(5.27, 5.27), 100.0);
