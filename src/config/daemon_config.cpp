@@ -175,7 +175,7 @@ control::Controller::Tuning DaemonConfig::tuning() const {
 
 DaemonConfig parse_daemon_config(const std::string& yaml_text, const std::string& source_name,
                                  const std::vector<std::string>& overrides) {
-  const Document doc = parse_document(yaml_text, source_name, overrides);
+  const Document doc = parse_document(yaml_text, source_name, overrides, {"loop.rate_hz"});
   DaemonConfig c = build(doc.root, doc.loader);
   c.path = source_name;
   return c;

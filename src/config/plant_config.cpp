@@ -152,7 +152,8 @@ std::int64_t PlantConfig::steps_per_sync() const {
 
 PlantConfig parse_plant_config(const std::string& yaml_text, const std::string& source_name,
                                const std::vector<std::string>& overrides) {
-  const Document doc = parse_document(yaml_text, source_name, overrides);
+  const Document doc =
+      parse_document(yaml_text, source_name, overrides, {"sample_rate_hz", "duration_s", "timing", "sync_period_us"});
   PlantConfig pc = build(doc.root, doc.loader);
   pc.path = source_name;
   pc.overrides = overrides;

@@ -71,7 +71,7 @@ std::string stem_of(const std::string& path) {
 
 Scenario parse_scenario(const std::string& yaml_text, const std::string& source_name,
                         const std::vector<std::string>& overrides) {
-  const Document doc = parse_document(yaml_text, source_name, overrides);
+  const Document doc = parse_document(yaml_text, source_name, overrides, {"sample_rate_hz", "duration_s"});
   Scenario sc = build(doc.root, doc.loader);
   sc.path = source_name;
   sc.name = stem_of(source_name);

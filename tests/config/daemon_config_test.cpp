@@ -185,6 +185,10 @@ TEST(DaemonConfigTest, RateBelowOneHertzIsRefusedAtTheRate) {
     EXPECT_EQ(e.allowed(), "[1, 20000] (Hz)") << e.what();
   }
   EXPECT_EQ(parse_daemon_config(kMinimal, "t.yaml", {"loop.rate_hz=1"}).loop.period, std::chrono::seconds(1));
+  // A range derived from the rate names the --set that changed it (50 ms is less than a 100 ms period).
+  const ConfigError timeout = error_of(kMinimal + "safety: {encoder_timeout_ms: 50}\n", {"loop.rate_hz=10"});
+  EXPECT_EQ(timeout.key(), "safety.encoder_timeout_ms") << timeout.what();
+  EXPECT_EQ(timeout.where(), "t.yaml:10, after --set loop.rate_hz=10") << timeout.what();
 }
 
 // spool.scale = 1e308 loaded: every command encoded to 0 counts. A 2^24-record cycle ring (1.5 GiB,

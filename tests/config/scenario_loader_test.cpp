@@ -391,6 +391,9 @@ TEST(ScenarioLoaderTest, ARangeMovedByASiblingOverrideNamesThatOverride) {
   const ConfigError e = error_of(kValid, {"metrics.from_s=100"});
   EXPECT_EQ(e.key(), "metrics.to_s") << e.what();
   EXPECT_EQ(e.where(), "test.yaml:18, after --set metrics.from_s=100") << e.what();
+  // The time base: metrics.to_s = 25 is out of a 10 s run, which --set duration_s made (the message
+  // named only metrics.to_s and the file's line).
+  EXPECT_EQ(error_of(kValid, {"duration_s=10"}).where(), "test.yaml:18, after --set duration_s=10");
   // Not a sibling: the value does not depend on it.
   EXPECT_EQ(error_of(kValid, {"controller.lambda=0.6", "metrics.from_s=100"}).where(),
             "test.yaml:18, after --set metrics.from_s=100");

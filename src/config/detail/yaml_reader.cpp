@@ -73,7 +73,7 @@ void apply_override(YAML::Node& root, const Override& o) {
 
 
 Document parse_document(const std::string& yaml_text, const std::string& source_name,
-                        const std::vector<std::string>& overrides) {
+                        const std::vector<std::string>& overrides, const std::vector<std::string>& time_base) {
   std::vector<Override> parsed;
   for (const std::string& o : overrides) parsed.push_back(parse_override(o));
   if (yaml_text.size() > kMaxConfigBytes)
@@ -94,7 +94,7 @@ Document parse_document(const std::string& yaml_text, const std::string& source_
     throw ConfigError(where, "(yaml)", "", "syntax error: " + ex.msg, "YAML 1.2");
   }
   for (const Override& o : parsed) apply_override(root, o);
-  return Document{root, Loader(source_name, parsed)};
+  return Document{root, Loader(source_name, parsed, time_base)};
 }
 
 std::string read_file(const std::string& path, const std::string& what) {

@@ -102,8 +102,10 @@ struct Field {
 // allowed range and origin (file:line or the --set responsible).
 class Loader {
  public:
-  Loader(std::string source, std::vector<Override> overrides)
-      : source_(std::move(source)), overrides_(std::move(overrides)) {}
+  /// `time_base`: the keys that set the time base other ranges derive from (the sample rate, the
+  /// duration): a value from the file judged against a time base a --set changed names that --set.
+  Loader(std::string source, std::vector<Override> overrides, std::vector<std::string> time_base = {})
+      : source_(std::move(source)), overrides_(std::move(overrides)), time_base_(std::move(time_base)) {}
 
   const std::string& source() const { return source_; }
 
@@ -121,7 +123,9 @@ class Loader {
         const std::size_t shared = common_prefix(o.path, p);
         const bool inside = o.path.size() > p.size() && shared == p.size();
         const bool sibling = o.path.size() == p.size() && !p.empty() && shared == p.size() - 1;
-        if (inside || sibling) after += ", after --set " + o.text;
+        const std::string key = o.text.substr(0, o.text.find('='));
+        const bool time_base = std::find(time_base_.begin(), time_base_.end(), key) != time_base_.end();
+        if (inside || sibling || time_base) after += ", after --set " + o.text;
       }
       return source_ + ":" + std::to_string(m.line + 1) + after;
     }
@@ -310,6 +314,7 @@ class Loader {
  private:
   std::string source_;
   std::vector<Override> overrides_;
+  std::vector<std::string> time_base_;
 };
 
 
@@ -331,7 +336,7 @@ struct Document {
 };
 /// Parses YAML text and applies the overrides. @throws ConfigError for a syntax error or a bad override.
 Document parse_document(const std::string& yaml_text, const std::string& source_name,
-                        const std::vector<std::string>& overrides);
+                        const std::vector<std::string>& overrides, const std::vector<std::string>& time_base = {});
 /// Reads a whole file. @throws ConfigError naming `what` when it cannot be opened.
 std::string read_file(const std::string& path, const std::string& what);
 
