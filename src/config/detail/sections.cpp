@@ -194,9 +194,24 @@ RetunerSettings parse_retuner(const Loader& ld, const Field& f, double ts_s) {
   constexpr double kMaxWindowSamples = 1 << 20;
   const double longest = kMaxWindowSamples / rate;
   const std::string at = "the analysis runs at " + fmt(rate) + " Hz (sample rate / decimation)";
-  r.segment_s = ld.number_or(f, "segment_s", Range{16.0 / rate, longest, false, false, "s, 16 to 2^20 analysis samples; " + at}, r.segment_s);
-  r.min_window_s = ld.number_or(f, "min_window_s", Range{r.segment_s, longest, false, false, "s, >= segment_s, <= 2^20 analysis samples"}, r.min_window_s);
-  r.window_s = ld.number_or(f, "window_s", Range{r.min_window_s, longest, false, false, "s, >= min_window_s, <= 2^20 analysis samples (the periodogram's FFT is 4x that); " + at}, r.window_s);
+  const Range samples{16.0 / rate, longest, false, false,
+                      "s, 16 to 2^20 analysis samples (the periodogram's FFT is 4x that); " + at};
+  const auto seg_f = Loader::child(f, "segment_s");
+  const auto min_f = Loader::child(f, "min_window_s");
+  const auto win_f = Loader::child(f, "window_s");
+  if (seg_f) r.segment_s = ld.number(*seg_f, samples);
+  if (min_f) r.min_window_s = ld.number(*min_f, samples);
+  if (win_f) r.window_s = ld.number(*win_f, samples);
+  // segment_s <= min_window_s <= window_s, a default included (segment_s = 100 s against the default
+  // min_window_s of 25 s passed, and the retuner refused it): the key given is named.
+  if (!(r.segment_s <= r.min_window_s))
+    ld.fail(seg_f ? *seg_f : *min_f, "segment_s = " + fmt(r.segment_s) + " s is longer than min_window_s = " +
+                                         fmt(r.min_window_s) + " s" + (min_f && seg_f ? "" : " (its default)"),
+            "segment_s <= min_window_s <= window_s");
+  if (!(r.min_window_s <= r.window_s))
+    ld.fail(min_f ? *min_f : *win_f, "min_window_s = " + fmt(r.min_window_s) + " s is longer than window_s = " +
+                                         fmt(r.window_s) + " s" + (min_f && win_f ? "" : " (its default)"),
+            "segment_s <= min_window_s <= window_s");
   // At least one analysis per window, else data are dropped unanalysed.
   r.update_period_s = ld.number_or(f, "update_period_s", Range{ts_s, r.window_s, false, false, "s, from Ts to window_s"}, r.update_period_s);
   // A settling or a cross-fade of more than an hour would never end in a run of the axis.
