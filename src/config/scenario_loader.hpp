@@ -7,7 +7,7 @@
 /// names the key path, the value, the allowed range and where the value came from (`file:line`,
 /// or `--set key=value` for an override):
 ///
-///   c.yaml:14: controller.lambda = -0.5: out of range; allowed: [1e-06, 1e+06] (s, C = Pm^-1/(lambda s), eq. 9)
+///   c.yaml:14: controller.lambda = -0.5: out of range; allowed: [1e-06, 100000] (s, C = Pm^-1/(lambda s), eq. 9)
 ///
 /// The schema (units in the key names, seconds unless said otherwise):
 ///
@@ -17,8 +17,8 @@
 ///   plant: {kind: fopdt, gain: K, time_constant_s: T, dead_time_s: L}   K/(Ts+1) e^{-Ls}
 ///          {kind: ipdt,  gain: K, time_constant_s: T, dead_time_s: L}   K/(Ts)   e^{-Ls}
 ///          {kind: tf, num: [..], den: [..], dead_time_s: L}             descending powers of s
-///          |K| in [1e-9, 1e9]; T in [1e-6, 1e6] s; L 0 or [1e-6 s, 2^20 samples]; tf coefficients
-///          0 or |c| in [1e-12, 1e12], poles and zeros at 0 or with 1/|s| in [1e-6, 1e6] s
+///          |K| in [1e-9, 1e9]; T in [1e-6, 1e5] s; L 0 or [1e-6 s, 2^20 samples]; tf coefficients
+///          0 or |c| in [1e-12, 1e12], poles and zeros at 0 or with 1/|s| in [1e-6, 1e5] s
 ///   model: {...}                           the controller's Pm e^{-Ls}, same form; default: plant
 ///   reference: {value: r, at_s: 0}         or {steps: [{at_s, value}, ...]} (at_s increasing)
 ///   disturbance:                           optional; added at the plant input
@@ -27,9 +27,9 @@
 ///     noise: {rms: σn, bandwidth_hz: f_b, seed: n}
 ///   controller:
 ///     kind: proposed                       pi | smith | astrom | proposed | proposed-lag
-///     lambda: 0.5                          λ, s (required); [1e-6, 1e6]
-///     beta: 1.0                            β, s (default 1); (Ts/2, 1e6]
-///     phi: 0.5                             φ, s (default 0.5); 0 or [1e-6, 1e6]
+///     lambda: 0.5                          λ, s (required); [1e-6, 1e5]
+///     beta: 1.0                            β, s (default 1); (Ts/2, 1e5]
+///     phi: 0.5                             φ, s (default 0.5); 0 or [1e-6, 1e5]
 ///     tau_s: 3.5136                        τ, s (required; `auto` is not implemented yet)
 ///     q: {a: 0.25, b: 0.5, sigma_s: σ}     2a + b = 1; σ defaults to (L + τ)/2 (eq. 32)
 ///     lowpass_time_constant_s: 0.2         T_F of F_LP (default 0.2; 0 = none)

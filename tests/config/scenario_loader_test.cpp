@@ -163,7 +163,7 @@ TEST(ScenarioLoaderTest, RejectsNegativeLambdaNamingKeyValueRangeAndLine) {
   EXPECT_EQ(e.key(), "controller.lambda");
   EXPECT_EQ(e.value(), "-0.5");
   EXPECT_EQ(e.where(), "test.yaml:11");
-  expect_mentions(e, {"test.yaml:11", "controller.lambda", "-0.5", "[1e-06, 1e+06]"});
+  expect_mentions(e, {"test.yaml:11", "controller.lambda", "-0.5", "[1e-06, 100000]"});
 }
 
 TEST(ScenarioLoaderTest, RejectsUnknownKey) {
@@ -271,7 +271,7 @@ TEST(ScenarioLoaderTest, RejectsBadSetNamingTheSet) {
   const ConfigError range = error_of(kValid, {"controller.lambda=-1"});
   EXPECT_EQ(range.where(), "--set controller.lambda=-1");
   EXPECT_EQ(range.key(), "controller.lambda");
-  expect_mentions(range, {"--set controller.lambda=-1", "-1", "[1e-06, 1e+06]"});
+  expect_mentions(range, {"--set controller.lambda=-1", "-1", "[1e-06, 100000]"});
 
   const ConfigError unknown = error_of(kValid, {"controller.lamda=1"});
   EXPECT_EQ(unknown.where(), "--set controller.lamda=1");
@@ -306,7 +306,7 @@ TEST(ScenarioLoaderTest, SampleRateBelowOneHertzIsRefusedAtTheRate) {
 TEST(ScenarioLoaderTest, ModelValuesOutsidePhysicalRangesAreRefusedAtTheirKey) {
   const std::vector<std::pair<std::string, std::string>> cases = {
       {"plant.gain=1e-308", "[1e-09, 1e+09]"},           {"plant.gain=-1e308", "[1e-09, 1e+09]"},
-      {"plant.time_constant_s=1e-308", "[1e-06, 1e+06]"}, {"plant.time_constant_s=1e308", "[1e-06, 1e+06]"},
+      {"plant.time_constant_s=1e-308", "[1e-06, 100000]"}, {"plant.time_constant_s=1e308", "[1e-06, 100000]"},
       {"plant.dead_time_s=1e-308", "0, or [1e-06, 1048.58]"}, {"plant.dead_time_s=2147483647", "0, or [1e-06, 1048.58]"}};
   for (const auto& [set, allowed] : cases) {
     const ConfigError e = error_of(kValid, {set});
@@ -322,6 +322,15 @@ TEST(ScenarioLoaderTest, ModelValuesOutsidePhysicalRangesAreRefusedAtTheirKey) {
   const ConfigError pole = error_of(tf, {"plant.den.0=1e-9"});  // a pole at -1e10 rad/s
   EXPECT_EQ(pole.key(), "plant.den") << pole.what();
   expect_mentions(pole, {"a pole at s = -1e+10", "time constant 1/|s| = 1e-10 s"});
+  // Near the origin is not at it: den [0.5, 10, 1e-12] is a lag of 1e13 s (counted as an integrator,
+  // its pi loop's polynomial vanished at s = 0 to rounding: "count_rhp_zeros: f(0) = 0").
+  EXPECT_EQ(error_of(tf, {"plant.den.2=1e-12"}).key(), "plant.den");
+  EXPECT_EQ(error_of(tf, {"plant.den.1=1e-6"}).key(), "plant.den");  // a 5e5 s lag
+  // An unstable pole at +1e6 rad/s: e^{1e6 Ts} overflows in the ZOH ("PlantModel: coefficients must
+  // be finite" from the simulation, naming no key).
+  const ConfigError zoh = error_of(tf, {"plant.den.0=-1e-5"});
+  EXPECT_EQ(zoh.key(), "plant") << zoh.what();
+  expect_mentions(zoh, {"zero-order-hold discretization at Ts = 0.001 s overflows"});
 }
 
 // reference.value = 1e308 loaded; the run's u, e and ISE were inf. Signals are bounded like gains.

@@ -32,12 +32,17 @@ double magnitude_in(const Loader& ld, const Field& f, double lo, double hi, cons
   return *v;
 }
 
-// Roots of a tf model at the origin (an integrator, a differentiator) or with time constants
-// 1/|s| that an fopdt's time_constant_s could have.
-void check_roots(const Loader& ld, const Field& f, const std::vector<std::complex<double>>& roots, const char* what) {
-  for (const std::complex<double>& r : roots) {
+// Roots of a tf model at the origin (an integrator, a differentiator: a trailing zero coefficient)
+// or with time constants 1/|s| that an fopdt's time_constant_s could have. A root merely near the
+// origin (den [0.5, 10, 1e-12]) is a lag of 1e13 s, not an integrator.
+void check_roots(const Loader& ld, const Field& f, const std::vector<double>& coefficients,
+                 std::vector<std::complex<double>> roots, const char* what) {
+  std::size_t at_origin = 0;
+  for (auto c = coefficients.rbegin(); c != coefficients.rend() && *c == 0.0; ++c) ++at_origin;
+  std::sort(roots.begin(), roots.end(), [](auto a, auto b) { return std::abs(a) < std::abs(b); });
+  for (std::size_t i = std::min(at_origin, roots.size()); i < roots.size(); ++i) {
+    const std::complex<double> r = roots[i];
     const double m = std::abs(r);
-    if (m < 1e-12) continue;  // at s = 0 (a trailing zero coefficient)
     if (!(m >= 1.0 / kMaxTimeConstantS && m <= 1.0 / kMinTimeConstantS))
       ld.fail(f, std::string("a ") + what + " at s = " + fmt(r.real()) + (r.imag() != 0.0 ? " + " + fmt(r.imag()) + "j" : "") +
                      ", time constant 1/|s| = " + fmt(1.0 / m) + " s",
@@ -92,15 +97,25 @@ control::ModelSpec parse_model(const Loader& ld, const Field& f, double ts_s) {
                   "0, or |c| in [" + fmt(kMinCoefficient) + ", " + fmt(kMaxCoefficient) + "]");
     }
     const control::TransferFunction g{m.num, m.den};
-    check_roots(ld, num, g.zeros(), "zero");
-    check_roots(ld, den, g.poles(), "pole");
+    check_roots(ld, num, m.num, g.zeros(), "zero");
+    check_roots(ld, den, m.den, g.poles(), "pole");
     m.dead_time_s = dead_time();
   } else {
     ld.fail(kind_f, "unknown model kind", kinds);
   }
-  // The same check the simulator's ZOH discretization makes, reported against this key.
+  // The same check the simulator's ZOH discretization makes, reported against this key; and the ZOH
+  // must be finite: an unstable pole p with p Ts beyond ~700 overflows e^{A Ts} (den [-1e-5, 10, 0]
+  // has one at +1e6 rad/s), which the plant model then refused naming no key.
   try {
-    (void)control::PlantModel::zoh(m.rational(), m.dead_time_s, ts_s);
+    const control::PlantModel::Params zoh = control::PlantModel::zoh(m.rational(), m.dead_time_s, ts_s);
+    bool finite = true;
+    for (double v : zoh.phi) finite = finite && std::isfinite(v);
+    for (double v : zoh.gamma0) finite = finite && std::isfinite(v);
+    for (double v : zoh.gamma1) finite = finite && std::isfinite(v);
+    if (!finite)
+      ld.fail(f, "its zero-order-hold discretization at Ts = " + fmt(ts_s) + " s overflows (an unstable pole grows "
+                 "beyond the double range within one sample)",
+              "a stable-or-integrating strictly proper G(s), or unstable poles slower than Ts");
   } catch (const std::invalid_argument& ex) {
     ld.fail(f, std::string("not a valid model: ") + ex.what(), "a stable-or-integrating strictly proper G(s)");
   }

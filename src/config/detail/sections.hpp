@@ -16,12 +16,13 @@ namespace pdr::config::detail {
 
 /// Time constants of a hydraulic axis and of its controller's filters (T, lambda, beta, phi, T_F,
 /// gamma, Ti, Td, tau_c), s: a lag under 1 us is none at any sample rate pdr runs (<= 1 MHz), one
-/// over 1e6 s (11.6 days) belongs to no axis. Between them the design's polynomials keep their
-/// coefficients within ~1e±12 of each other, where root finding, the Tustin and ZOH maps and the
-/// argument-principle counts are accurate (1e-308 gave "LinearFilter: coefficients must be finite",
-/// 1e308 "count_rhp_zeros: no convergence").
+/// over 1e5 s (28 h) belongs to no axis. Between them the design's polynomials keep their
+/// coefficients within ~1e±11 of each other, where root finding, the Tustin and ZOH maps, SIMC and
+/// the argument-principle counts are accurate (1e-308 gave "LinearFilter: coefficients must be
+/// finite", 1e308 "count_rhp_zeros: no convergence", a 5e5 s lag SIMC gains whose loop polynomial
+/// vanished at s = 0 to within rounding: "count_rhp_zeros: f(0) = 0").
 inline constexpr double kMinTimeConstantS = 1e-6;
-inline constexpr double kMaxTimeConstantS = 1e6;
+inline constexpr double kMaxTimeConstantS = 1e5;
 /// |K| of a model and pi.kp, in the config's units: beyond 1e±9 a unit error, and the design's
 /// 1/K (in C, M and Pm^-1) and K·u products come near the double range.
 inline constexpr double kMinGain = 1e-9;
