@@ -386,6 +386,10 @@ TEST(ScenarioLoaderTest, ControllerValuesOutsidePhysicalRangesAreRefusedAtTheirK
     EXPECT_EQ(e.key(), key) << e.what();
   }
   EXPECT_EQ(parse_scenario(kValid, "test.yaml", {"controller.phi=0"}).controller.phi_s, 0.0);
+  // kp = 1e5 on example (c) (60000 x SIMC's 1.68): "count_rhp_zeros: inconclusive" for pi.
+  const ConfigError kp = error_of(kValid, {"controller.pi.kp=1e5"});
+  EXPECT_EQ(kp.key(), "controller.pi.kp") << kp.what();
+  expect_mentions(kp, {"at most 1000 x the SIMC gain 1.6"});
   EXPECT_EQ(parse_scenario(kValid, "test.yaml", {"controller.lowpass_time_constant_s=0"}).controller.lowpass_time_constant_s, 0.0);
   const ConfigError history = error_of(kValid, {"controller.max_tau_s=10000"});
   expect_mentions(history, {"2^24 samples (128 MiB)", "L = plant.dead_time_s = 0.8342 s"});

@@ -8,6 +8,7 @@
 
 #include "control/controller.hpp"
 #include "control/discretize.hpp"
+#include "control/tuning.hpp"
 #include "control/plant_model.hpp"
 
 namespace pdr::config::detail {
@@ -374,7 +375,21 @@ control::Design parse_controller(const Loader& ld, const Field& f, double ts_s, 
   }
   if (auto pi = Loader::child(f, "pi")) {
     ld.expect_map(*pi, {"kp", "ti_s", "td_s", "tau_c_s"});
-    d.pi.kp = ld.number_or(*pi, "kp", Range{kMinGain, kMaxGain, false, false, ""}, d.pi.kp);
+    // kp up to 1000 x the SIMC gain of this model (the tuning that leaves a gain margin of ~3): beyond,
+    // the pi loop is unstable beyond doubt, and its argument-principle count would have to sweep
+    // |C Pm| > 0.2 up to ~5 kp K/T rad/s (kp = 1e5 on example (c): "count_rhp_zeros: inconclusive").
+    double kp_max = kMaxGain;
+    std::string kp_unit;
+    try {
+      const double simc = control::simc_pi(model, std::numeric_limits<double>::quiet_NaN()).kp;
+      if (std::isfinite(simc) && simc > 0.0 && 1e3 * simc < kp_max) {
+        kp_max = 1e3 * simc;
+        kp_unit = "at most 1000 x the SIMC gain " + fmt(simc) + " of this model";
+      }
+    } catch (const std::invalid_argument&) {
+      // A model SIMC cannot reduce: the absolute bound only.
+    }
+    d.pi.kp = ld.number_or(*pi, "kp", Range{kMinGain, kp_max, false, false, kp_unit}, d.pi.kp);
     d.pi.ti_s = ld.number_or(*pi, "ti_s", time_constant, d.pi.ti_s);
     if (auto td = Loader::child(*pi, "td_s")) d.pi.td_s = zero_or(ld, *td, kMinTimeConstantS, kMaxTimeConstantS, "s");
     d.pi.tau_c_s = ld.number_or(*pi, "tau_c_s", time_constant, d.pi.tau_c_s);
