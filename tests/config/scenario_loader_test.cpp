@@ -359,6 +359,8 @@ TEST(ScenarioLoaderTest, RetunerValuesOutsideWhatTheAnalysisCanDoAreRefusedAtThe
     EXPECT_NE(std::string(e.what()).find(std::string(set).substr(0, std::string(set).find('='))), std::string::npos)
         << e.what();
   }
+  // The retuner's tau range [Ts, max_tau_s] was empty ("analysis: need 0 < tau_min_s < tau_max_s").
+  EXPECT_EQ(error_of(automatic, {"controller.max_tau_s=0.001"}).key(), "controller.max_tau_s");
   // Against a default: segment_s = 100 s is longer than the default min_window_s = 25 s.
   const ConfigError seg = error_of(automatic, {"controller.retuner.segment_s=100"});
   EXPECT_EQ(seg.key(), "controller.retuner.segment_s") << seg.what();

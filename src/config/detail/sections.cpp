@@ -354,8 +354,10 @@ control::Design parse_controller(const Loader& ld, const Field& f, double ts_s, 
   const std::string bound = "an e history (tau and 8 comb periods for the warm start) of at most 2^24 samples (" +
                             mib(kMaxHistorySamples) + ")";
   if (auto mt = Loader::child(f, "max_tau_s")) {
-    d.max_tau_s = ld.number(*mt, Range{automatic ? ts_s : d.tau_s, fit, false, false,
-                                       "s, >= tau_s; " + bound + with_l});
+    // With tau_s: auto the retuner looks for tau in [Ts, max_tau_s]: that range must not be empty.
+    d.max_tau_s = ld.number(*mt, Range{automatic ? ts_s : d.tau_s, fit, automatic, false,
+                                       std::string(automatic ? "s, > Ts (the retuner's tau range is [Ts, max_tau_s]); "
+                                                             : "s, >= tau_s; ") + bound + with_l});
   } else if (const double need = history_samples(d.max_tau_or_default(), l, ts_s); need > kMaxHistorySamples) {
     ld.fail(tau, "the default max_tau_s = max(2 (L + tau_s), 10 s, tau_s + 1 s) = " + fmt(d.max_tau_or_default()) +
                      " s needs an e history of " + fmt(need) + " samples (" + mib(need) + ")" + with_l,
