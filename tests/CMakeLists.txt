@@ -2,7 +2,8 @@ include(GoogleTest)
 
 # Test-only support: the allocation counter (replaces global operator new/delete) and the
 # sd_notify listener (the service manager's end of NOTIFY_SOCKET).
-add_library(pdr_test_support STATIC support/alloc_counter.cpp support/notify_listener.cpp support/child_process.cpp)
+add_library(pdr_test_support STATIC support/alloc_counter.cpp support/notify_listener.cpp support/child_process.cpp
+  support/bounded_cases.cpp)
 target_include_directories(pdr_test_support PUBLIC ${PROJECT_SOURCE_DIR}/tests ${PROJECT_SOURCE_DIR}/src)
 pdr_target_defaults(pdr_test_support)
 

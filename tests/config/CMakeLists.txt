@@ -26,3 +26,14 @@ if(TARGET pdr-sim)
   target_compile_definitions(sim_exe_test PRIVATE PDR_SOURCE_DIR="${PROJECT_SOURCE_DIR}" PDR_SIM_EXE="$<TARGET_FILE:pdr-sim>")
   add_dependencies(sim_exe_test pdr-sim)
 endif()
+
+# Bad configs: extreme values of every numeric key, and mutated shipped files, through every loader
+# and what the programs build from a config (config_cases.hpp), each case under a CPU-time budget.
+if(TARGET pdr_offline_sim AND TARGET pdr_plant_emulator)
+  add_library(pdr_config_cases STATIC config_cases.cpp)
+  target_link_libraries(pdr_config_cases PUBLIC pdr::offline_sim pdr::plant_emulator pdr::config PRIVATE yaml-cpp)
+  target_include_directories(pdr_config_cases PUBLIC ${PROJECT_SOURCE_DIR}/tests)
+  target_compile_definitions(pdr_config_cases PRIVATE PDR_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+  pdr_target_defaults(pdr_config_cases)
+  pdr_add_test(config_extreme_values_test extreme_values_test.cpp LIBS pdr_config_cases)
+endif()
