@@ -109,6 +109,10 @@ int main(int argc, char** argv) {
   } catch (const pdr::config::ConfigError& e) {
     std::fprintf(stderr, "pdrd: invalid config: %s\n", e.what());
     return check ? kExitUsage : kExitConfig;
+  } catch (const std::exception& e) {
+    // A bug in the loader (every refusal is a ConfigError): reported, not std::terminate's abort.
+    std::fprintf(stderr, "pdrd: error while loading %s: %s\n", config_path.c_str(), e.what());
+    return 1;
   }
   if (check) {
     std::printf("%s: valid (%s at %g Hz, %s)\n", config_path.c_str(),
