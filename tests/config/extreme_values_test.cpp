@@ -9,6 +9,7 @@
 #include <gtest/gtest.h>
 
 #include <cstdio>
+#include <cstdlib>
 #include <exception>
 #include <map>
 #include <set>
@@ -124,10 +125,14 @@ TEST(ExtremeValuesTest, EveryNumericKeyEndsInSuccessOrARefusalNamingItWithinACpu
     keys.insert({c.file->kind, c.key});
   }
   // A budget far above what any case needs (< 0.2 s in Release, a few times that under ASan), and far
-  // below "forever": phi = 1e308 swept a grid to 1e60 rad/s.
-  constexpr double kBudgetS = 20.0;
-  const BoundedRun run = run_bounded(all.size(), [&](std::size_t i) { return run_case(all[i]); }, kBudgetS,
-                                     std::size_t{4} << 30);
+  // below "forever": phi = 1e308 swept a grid to 1e60 rad/s. PDR_EXTREME_CPU_S and
+  // PDR_EXTREME_MEMORY_MIB change the budget and the address space a case may map beyond its start.
+  const double budget_s = std::getenv("PDR_EXTREME_CPU_S") ? std::atof(std::getenv("PDR_EXTREME_CPU_S")) : 20.0;
+  const std::size_t memory = (std::getenv("PDR_EXTREME_MEMORY_MIB") ? std::strtoull(std::getenv("PDR_EXTREME_MEMORY_MIB"), nullptr, 10) : 4096)
+                             << 20;
+  const BoundedRun run = run_bounded(
+      all.size(), [&](std::size_t i) { return run_case(all[i]); }, budget_s, memory,
+      [&](std::size_t i) { return all[i].file->path + " --set " + all[i].key + "=" + all[i].value; });
   std::printf("[extreme values] %zu cases (%zu keys; daemon %zu, plant %zu, scenario %zu cases), %zu children, "
               "CPU %.1f s, slowest case %.3f s (%s --set %s=%s)\n",
               run.cases, keys.size(), per_kind[ConfigKind::Daemon], per_kind[ConfigKind::Plant],
@@ -140,8 +145,9 @@ TEST(ExtremeValuesTest, EveryNumericKeyEndsInSuccessOrARefusalNamingItWithinACpu
 TEST(ExtremeValuesTest, DISABLED_DecadeScanOfEveryNumericKey) {
   const std::vector<ShippedConfig> files = shipped_configs();
   const std::vector<Case> all = cases(files, decades());
-  const BoundedRun run = run_bounded(all.size(), [&](std::size_t i) { return run_case(all[i]); }, 60.0,
-                                     std::size_t{4} << 30);
+  const BoundedRun run = run_bounded(
+      all.size(), [&](std::size_t i) { return run_case(all[i]); }, 60.0, std::size_t{4} << 30,
+      [&](std::size_t i) { return all[i].file->path + " --set " + all[i].key + "=" + all[i].value; });
   std::printf("[decade scan] %zu cases, CPU %.1f s, slowest case %.3f s (%s --set %s=%s)\n", run.cases, run.cpu_s,
               run.max_case_cpu_s, all[run.max_case].file->path.c_str(), all[run.max_case].key.c_str(),
               all[run.max_case].value.c_str());

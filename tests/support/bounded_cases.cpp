@@ -9,19 +9,12 @@
 #include <unistd.h>
 
 #include <cerrno>
+#include <cstdio>
 #include <cmath>
 #include <cstdint>
 #include <cstring>
 #include <exception>
 #include <system_error>
-
-#if defined(__SANITIZE_ADDRESS__)
-#define PDR_TEST_ASAN 1
-#elif defined(__has_feature)
-#if __has_feature(address_sanitizer)
-#define PDR_TEST_ASAN 1
-#endif
-#endif
 
 namespace pdr::test {
 
@@ -76,17 +69,27 @@ void set_prof_timer(double s) {
   ::setitimer(ITIMER_PROF, &t, nullptr);
 }
 
+// The address space this process has mapped, bytes (/proc/self/statm: pages).
+std::size_t mapped_bytes() {
+  std::FILE* f = std::fopen("/proc/self/statm", "r");
+  unsigned long pages = 0;
+  if (f) {
+    if (std::fscanf(f, "%lu", &pages) != 1) pages = 0;
+    std::fclose(f);
+  }
+  return static_cast<std::size_t>(pages) * static_cast<std::size_t>(::sysconf(_SC_PAGESIZE));
+}
+
 [[noreturn]] void child_main(int fd, std::size_t start, std::size_t n,
                              const std::function<std::string(std::size_t)>& check, double budget,
                              std::size_t memory_limit) {
-#ifndef PDR_TEST_ASAN
+  // What is mapped now (under ASan: terabytes of reserved shadow) plus the allowance: an allocation
+  // beyond fails (std::bad_alloc, or ASan's out-of-memory report and abort) and ends the case.
   if (memory_limit > 0) {
-    const rlimit as{memory_limit, memory_limit};
-    ::setrlimit(RLIMIT_AS, &as);
+    const rlim_t as = mapped_bytes() + memory_limit;
+    const rlimit lim{as, as};
+    ::setrlimit(RLIMIT_AS, &lim);
   }
-#else
-  (void)memory_limit;
-#endif
   ::signal(SIGPROF, SIG_DFL);  // the budget's expiry ends the child
   // A backstop for the whole child, should a case disarm the timer.
   const auto total = static_cast<rlim_t>(std::ceil(budget * static_cast<double>(n - start) + 60.0));
@@ -146,7 +149,7 @@ double process_cpu_s() {
 }
 
 BoundedRun run_bounded(std::size_t n, const std::function<std::string(std::size_t)>& check, double cpu_budget_s,
-                       std::size_t memory_limit_bytes) {
+                       std::size_t memory_limit_bytes, const std::function<std::string(std::size_t)>& describe) {
   BoundedRun run;
   const double children_cpu0 = children_cpu_s();
   std::size_t next = 0;
@@ -199,7 +202,8 @@ BoundedRun run_bounded(std::size_t n, const std::function<std::string(std::size_
     if (done) break;
     if (in_case) {
       ++run.cases;
-      run.failures.push_back("case " + std::to_string(current) + ": " +
+      run.failures.push_back("case " + std::to_string(current) +
+                             (describe ? " (" + describe(static_cast<std::size_t>(current)) + ")" : std::string()) + ": " +
                              (stuck ? std::string("no progress for 600 s of wall time (blocked)")
                                     : describe_status(status, cpu_budget_s)));
       next = current + 1;

@@ -26,12 +26,15 @@ struct BoundedRun {
 /// them ends it, then a new child continues with the next case. A case passes when check(i) returns
 /// "" and fails with what it returns otherwise, or when it throws (unexpected exception), exceeds
 /// `cpu_budget_s` of CPU time (the child gets SIGPROF and dies), or kills the child in any other way
-/// (a signal, std::abort, _exit). `memory_limit_bytes` > 0 limits the child's address space
-/// (RLIMIT_AS: an allocation beyond it throws std::bad_alloc, a failure); it is not applied under
-/// AddressSanitizer, which reserves terabytes of shadow address space.
+/// (a signal, std::abort, _exit). `memory_limit_bytes` > 0 limits what the child may map beyond what
+/// it has at the fork (RLIMIT_AS: an allocation beyond it throws std::bad_alloc, or aborts under
+/// AddressSanitizer, a failure either way).
 /// The children inherit the parent's state (fork): start no threads before calling this.
+/// `describe(i)`, when given, names case i in the failures of cases that ended their child (which
+/// cannot say what they were).
 BoundedRun run_bounded(std::size_t n, const std::function<std::string(std::size_t)>& check, double cpu_budget_s,
-                       std::size_t memory_limit_bytes = 0);
+                       std::size_t memory_limit_bytes = 0,
+                       const std::function<std::string(std::size_t)>& describe = {});
 
 /// The CPU time (user + system) this process has used so far, s.
 double process_cpu_s();
