@@ -355,7 +355,11 @@ control::Design parse_controller(const Loader& ld, const Field& f, double ts_s, 
                             mib(kMaxHistorySamples) + ")";
   if (auto mt = Loader::child(f, "max_tau_s")) {
     // With tau_s: auto the retuner looks for tau in [Ts, max_tau_s]: that range must not be empty.
-    d.max_tau_s = ld.number(*mt, Range{automatic ? ts_s : d.tau_s, fit, automatic, false,
+    const double lo = automatic ? ts_s : d.tau_s;
+    if (fit < lo)  // (with L <= 2^20 samples, eight of them always leave room: defence in depth)
+      ld.fail(*mt, "no e history with max_tau_s >= " + fmt(lo) + " s fits" + with_l,
+              bound + ": a shorter " + model_key + ".dead_time_s or a lower sample rate");
+    d.max_tau_s = ld.number(*mt, Range{lo, fit, automatic, false,
                                        std::string(automatic ? "s, > Ts (the retuner's tau range is [Ts, max_tau_s]); "
                                                              : "s, >= tau_s; ") + bound + with_l});
   } else if (const double need = history_samples(d.max_tau_or_default(), l, ts_s); need > kMaxHistorySamples) {
