@@ -2,7 +2,8 @@ include(GoogleTest)
 
 # Test-only support: the allocation counter (replaces global operator new/delete) and the
 # sd_notify listener (the service manager's end of NOTIFY_SOCKET).
-add_library(pdr_test_support STATIC support/alloc_counter.cpp support/notify_listener.cpp support/child_process.cpp)
+add_library(pdr_test_support STATIC support/alloc_counter.cpp support/notify_listener.cpp support/child_process.cpp
+  support/bounded_cases.cpp)
 target_include_directories(pdr_test_support PUBLIC ${PROJECT_SOURCE_DIR}/tests ${PROJECT_SOURCE_DIR}/src)
 pdr_target_defaults(pdr_test_support)
 
@@ -13,6 +14,8 @@ pdr_target_defaults(pdr_test_support)
 #   threaded  the same kind, and they run threads of pdr's (runtime, FakeBus, the daemon, tests/app,
 #             FFT plans from several threads, pdr-sim's thread pool and certificate thread):
 #             pdr_add_test(... THREADED)
+#   soak      long in-process runs (24 simulated hours of the supervisor, the decade scan of every
+#             numeric config key): Release only
 #   vcan      through the vcan harness (qemu guest here): Release only
 #   systemd   the unit file, sysusers entry and install layout: Release only
 # The labels unit and threaded each have a build target, tests_<label>, with every test executable

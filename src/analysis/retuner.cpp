@@ -41,11 +41,6 @@ const Retuner::Params& checked(const Retuner::Params& p, const control::Design& 
   return p;
 }
 
-int decimation_of(const Retuner::Params& p, double ts_s) {
-  return p.decimation > 0 ? p.decimation
-                          : std::max(1, static_cast<int>(std::lround(1.0 / ts_s / Retuner::kAnalysisRateHz)));
-}
-
 PeriodEstimator::Setup setup_of(const Retuner::Params& p, const control::Design& d, int decimation) {
   PeriodEstimator::Setup s;
   s.rate_hz = 1.0 / (d.ts_s * decimation);
@@ -77,10 +72,15 @@ bool runs_retuner(const control::Design& design) noexcept {
   return control::has_u2_path(design.kind) && std::isnan(design.tau_s);
 }
 
+int Retuner::decimation_for(const Params& p, double ts_s) noexcept {
+  return p.decimation > 0 ? p.decimation
+                          : std::max(1, static_cast<int>(std::lround(1.0 / ts_s / kAnalysisRateHz)));
+}
+
 Retuner::Retuner(const Params& p, const control::Design& design)
     : p_(checked(p, design)),
       ts_s_(design.ts_s),
-      decimation_(decimation_of(p, design.ts_s)),
+      decimation_(decimation_for(p, design.ts_s)),
       q_a_(design.q_a),
       q_b_(design.q_b),
       decimator_({decimation_, 1.0 / design.ts_s}),

@@ -86,6 +86,9 @@ class Retuner {
 
   /// The analysis rate `decimation: 0` aims at.
   static constexpr double kAnalysisRateHz = 25.0;
+  /// The decimation the retuner runs at for a sample time ts_s: params.decimation, or with 0 the one
+  /// that brings 1/ts_s nearest kAnalysisRateHz (at least 1).
+  static int decimation_for(const Params& params, double ts_s) noexcept;
   /// Undrained events kept at most; beyond, the oldest are dropped (and counted).
   static constexpr std::size_t kMaxPendingEvents = 4096;
 

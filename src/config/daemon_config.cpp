@@ -3,7 +3,10 @@
 #include <cmath>
 #include <limits>
 
+#include "can/fake_bus.hpp"
 #include "config/detail/sections.hpp"
+#include "runtime/param_mailbox.hpp"
+#include "runtime/telemetry.hpp"
 #include "config/detail/yaml_reader.hpp"
 
 namespace pdr::config {
@@ -56,8 +59,11 @@ DaemonConfig build(const YAML::Node& root_node, const Loader& ld) {
 
   const Field loop = ld.require(root, "loop", "{rate_hz: 1000}");
   ld.expect_map(loop, {"rate_hz", "max_rx_per_cycle"});
-  const Field rate = ld.require(loop, "rate_hz", "(0, 20000] Hz");
-  c.rate_hz = ld.number(rate, Range{0.0, 20000.0, true, false, "Hz"});
+  // A hydraulic axis is not controlled below 1 Hz, and no CAN bus carries SYNC and two PDOs above
+  // 20 kHz. (rate_hz = 1e-308 made the period infinite: llround(inf) is undefined, and every range
+  // derived from Ts — beta > Ts/2, tau_s >= Ts — refused its own key instead.)
+  const Field rate = ld.require(loop, "rate_hz", "[1, 20000] Hz");
+  c.rate_hz = ld.number(rate, Range{1.0, 20000.0, false, false, "Hz"});
   const double period_ns = 1e9 / c.rate_hz;
   if (std::abs(period_ns - std::round(period_ns)) > 1e-6)
     ld.fail(rate, "the period 1/rate_hz is not a whole number of nanoseconds", "e.g. 1000, 500, 250, 200, 100 Hz");
@@ -75,7 +81,8 @@ DaemonConfig build(const YAML::Node& root_node, const Loader& ld) {
                                      std::numeric_limits<double>::infinity());
   c.loop.reference = steps;
   const Field ctl = ld.require(root, "controller", "a map with at least lambda and tau_s");
-  c.controller = parse_controller(ld, ctl, ts, model, c.retuner);
+  c.controller = parse_controller(ld, ctl, ts, model, "model", c.retuner);
+  c.design_origin = ld.where_all(ctl.path, ctl.node);
   if (auto q = Loader::child(ctl, "q")) c.canonical["controller.q"] = canonical_text(q->node);
   for (auto it = ctl.node.begin(); it != ctl.node.end(); ++it)
     c.canonical["controller." + it->first.Scalar()] = canonical_text(it->second);
@@ -83,8 +90,9 @@ DaemonConfig build(const YAML::Node& root_node, const Loader& ld) {
 
   if (auto v = Loader::child(root, "valve")) {
     ld.expect_map(*v, {"full_scale_units", "safe_percent", "control_word_enable", "control_word_safe"});
-    c.loop.valve_full_scale_units =
-        ld.number_or(*v, "full_scale_units", greater(0.0, "controller units at 100 % spool"), c.loop.valve_full_scale_units);
+    c.loop.valve_full_scale_units = ld.number_or(
+        *v, "full_scale_units", Range{kMinGain, kMaxSignal, false, false, "controller units at 100 % spool"},
+        c.loop.valve_full_scale_units);
     c.loop.safe_spool_percent = ld.number_or(*v, "safe_percent", Range{-100.0, 100.0, false, false, "% spool"}, c.loop.safe_spool_percent);
     if (auto w = Loader::child(*v, "control_word_enable")) c.loop.control_word_enable = static_cast<std::uint16_t>(parse_integer(ld, *w, 0, 0xFFFF));
     if (auto w = Loader::child(*v, "control_word_safe")) c.loop.control_word_safe = static_cast<std::uint16_t>(parse_integer(ld, *w, 0, 0xFFFF));
@@ -97,18 +105,38 @@ DaemonConfig build(const YAML::Node& root_node, const Loader& ld) {
     ld.fail_missing(ctl, "output_limits", allowed);
   }
   {
-    // Every command the loop can send must be encodable in the valve frame (nothing is clamped).
+    // Every command the loop can send must be encodable in the valve frame (nothing is clamped). The
+    // message says which part does not fit: the spool set-point (named with the spool's range, whose
+    // keys may be what was changed) or the control word.
     const auto vf = Loader::child(root, "valve");
     const Field valve = vf ? *vf : root;
+    const can::SignalSpec& spool = c.loop.frames.valve.spool;
+    const std::string spool_range = "frames.valve.spool.min = " + fmt(spool.min) + " and frames.valve.spool.max = " +
+                                    fmt(spool.max) + " %";
+    std::optional<Field> spool_field;
+    if (auto fr = Loader::child(root, "frames"))
+      if (auto v = Loader::child(*fr, "valve")) spool_field = Loader::child(*v, "spool");
+    const auto in_spool = [&](double percent) { return percent >= spool.min && percent <= spool.max; };
     can_frame probe{};
-    if (can::encode_valve(c.loop.safe_spool_percent, c.loop.control_word_safe, c.loop.frames.valve, probe) != can::CodecStatus::Ok)
-      ld.fail(Loader::child(valve, "safe_percent").value_or(valve), "the safe command cannot be encoded in the valve frame",
-              "safe_percent within frames.valve.spool [min, max] and control_word_safe within the control word's width");
+    if (can::encode_valve(c.loop.safe_spool_percent, c.loop.control_word_safe, c.loop.frames.valve, probe) != can::CodecStatus::Ok) {
+      if (!in_spool(c.loop.safe_spool_percent))
+        ld.fail(Loader::child(valve, "safe_percent").value_or(spool_field.value_or(valve)),
+                "the safe command is outside the valve frame's spool range, " + spool_range,
+                "safe_percent within frames.valve.spool [min, max]");
+      ld.fail(Loader::child(valve, "control_word_safe").value_or(valve), "the safe control word cannot be encoded",
+              "control_word_safe within the control word's width");
+    }
     for (double u : {c.controller.limits.u_min, c.controller.limits.u_max}) {
-      if (can::encode_valve(runtime::spool_of(u, fs), c.loop.control_word_enable, c.loop.frames.valve, probe) != can::CodecStatus::Ok)
-        ld.fail(Loader::child(valve, "control_word_enable").value_or(valve),
-                "the command at the output limit " + fmt(u) + " cannot be encoded in the valve frame",
-                "control_word_enable within the control word's width, and frames.valve.spool covering ±100 %");
+      const double percent = runtime::spool_of(u, fs);
+      if (can::encode_valve(percent, c.loop.control_word_enable, c.loop.frames.valve, probe) == can::CodecStatus::Ok)
+        continue;
+      if (!in_spool(percent))
+        ld.fail(spool_field.value_or(Loader::child(ctl, "output_limits").value_or(ctl)),
+                "the command at the output limit " + fmt(u) + " is spool " + fmt(percent) + " %, outside " + spool_range,
+                "frames.valve.spool covering the output limits at valve.full_scale_units (±100 % for ±full scale)");
+      ld.fail(Loader::child(valve, "control_word_enable").value_or(valve),
+              "the enabling control word cannot be encoded in the valve frame",
+              "control_word_enable within the control word's width");
     }
   }
   if (auto s = Loader::child(root, "safety")) {
@@ -125,7 +153,9 @@ DaemonConfig build(const YAML::Node& root_node, const Loader& ld) {
   if (auto t = Loader::child(root, "telemetry")) {
     ld.expect_map(*t, {"status_period_s", "cycle_ring", "event_ring"});
     c.telemetry.status_period_s = ld.number_or(*t, "status_period_s", Range{0.05, 3600.0, false, false, "s"}, c.telemetry.status_period_s);
-    if (auto v = Loader::child(*t, "cycle_ring")) c.telemetry.cycle_ring = parse_integer(ld, *v, 16, 1 << 24);
+    // Records in flight from the RT thread, allocated and locked in memory at start: 2^20 cycle records
+    // are 52 s at 20 kHz, 96 MiB (2^24 were 1.5 GiB, and pdrd --check did not allocate them).
+    if (auto v = Loader::child(*t, "cycle_ring")) c.telemetry.cycle_ring = parse_integer(ld, *v, 16, 1 << 20);
     if (auto v = Loader::child(*t, "event_ring")) c.telemetry.event_ring = parse_integer(ld, *v, 16, 1 << 20);
   }
   return c;
@@ -145,7 +175,7 @@ control::Controller::Tuning DaemonConfig::tuning() const {
 
 DaemonConfig parse_daemon_config(const std::string& yaml_text, const std::string& source_name,
                                  const std::vector<std::string>& overrides) {
-  const Document doc = parse_document(yaml_text, source_name, overrides);
+  const Document doc = parse_document(yaml_text, source_name, overrides, {"loop.rate_hz"});
   DaemonConfig c = build(doc.root, doc.loader);
   c.path = source_name;
   return c;
@@ -153,6 +183,24 @@ DaemonConfig parse_daemon_config(const std::string& yaml_text, const std::string
 
 DaemonConfig load_daemon_config(const std::string& path, const std::vector<std::string>& overrides) {
   return parse_daemon_config(read_file(path, "pdrd config file"), path, overrides);
+}
+
+void check_daemon_setup(const DaemonConfig& c) {
+  const std::string kind(control::to_string(c.controller.kind));
+  try {
+    can::FakeBus bus;
+    runtime::Telemetry telemetry(c.telemetry.cycle_ring, c.telemetry.event_ring);
+    runtime::ParamMailbox<runtime::TuningRequest> tunings;
+    const runtime::ControlLoop loop(c.loop, c.controller, bus, telemetry, tunings);
+  } catch (const std::invalid_argument& ex) {
+    throw design_refused(c.design_origin, "controller", kind, ex.what());
+  }
+  if (!analysis::runs_retuner(c.controller)) return;  // as pdrd's start decides it
+  try {
+    const analysis::Retuner retuner(c.retuner, c.controller);
+  } catch (const std::invalid_argument& ex) {
+    throw design_refused(c.design_origin, "controller.retuner", kind, ex.what());
+  }
 }
 
 std::vector<std::string> restart_required(const DaemonConfig& running, const DaemonConfig& reloaded) {

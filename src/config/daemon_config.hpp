@@ -18,7 +18,7 @@
 ///               output_limits, rate_limit_per_s, max_tau_s, retuner: {...}); Ts = 1/loop.rate_hz
 ///   valve:     {full_scale_units: 10, safe_percent: 0, control_word_enable: 0x000F, control_word_safe: 0x0000}
 ///   safety:    {encoder_timeout_ms: 50, recovery_cycles: 20, diagnostic_hold_ms: 1000}
-///   telemetry: {status_period_s: 1, cycle_ring: 16384, event_ring: 1024}
+///   telemetry: {status_period_s: 1, cycle_ring: 16384, event_ring: 1024}   rings of 16 to 2^20 records
 ///
 /// On SIGHUP the daemon reloads the file; only the tuning (controller.tau_s and controller.q, with a
 /// fixed tau_s) may change while running — restart_required() lists any other key that changed.
@@ -55,6 +55,9 @@ struct DaemonConfig {
   control::Design controller;         ///< kind, model, Ts, tuning, limits (tau_s NaN: auto)
   analysis::Retuner::Params retuner;  ///< controller.retuner; runs where analysis::runs_retuner(controller)
   TelemetrySettings telemetry;
+  /// Where the controller's design came from, for a refusal of the design as a whole
+  /// (config::design_refused): the controller section's file:line, then every --set applied.
+  std::string design_origin;
   /// Each top-level key (and each controller key as "controller.<key>") in canonical YAML form,
   /// for restart_required().
   std::map<std::string, std::string> canonical;
@@ -68,6 +71,12 @@ DaemonConfig load_daemon_config(const std::string& path, const std::vector<std::
 /// The same from text (tests). @throws ConfigError.
 DaemonConfig parse_daemon_config(const std::string& yaml_text, const std::string& source_name,
                                  const std::vector<std::string>& overrides = {});
+
+/// Builds what pdrd builds from `config` before it opens the bus — the control loop with its
+/// Controller (every stability check), the telemetry rings and, with tau_s: auto, the retuner — so
+/// that `pdrd --check` refuses what a start would. Non-RT.
+/// @throws ConfigError (design_refused(): key "controller" or "controller.retuner" at design_origin).
+void check_daemon_setup(const DaemonConfig& config);
 
 /// Keys whose values differ between the running and a reloaded config and that cannot change
 /// without a restart (everything but controller.tau_s and controller.q with a fixed tau_s).

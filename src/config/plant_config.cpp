@@ -38,7 +38,8 @@ PlantValveSettings parse_valve(const Loader& ld, const std::optional<Field>& f, 
   if (!f) return v;
   ld.expect_map(*f, {"full_scale_units", "saturation_percent", "fail_safe_percent", "command_timeout_ms",
                      "enable_mask"});
-  v.full_scale_units = ld.number_or(*f, "full_scale_units", greater(0.0, "valve units at +100 % spool"),
+  v.full_scale_units = ld.number_or(*f, "full_scale_units",
+                                    Range{kMinGain, kMaxSignal, false, false, "valve units at +100 % spool"},
                                     v.full_scale_units);
   v.saturation_percent = ld.number_or(*f, "saturation_percent", Range{0.0, 100.0, true, false, "%"},
                                       v.saturation_percent);
@@ -58,13 +59,16 @@ PlantValveSettings parse_valve(const Loader& ld, const std::optional<Field>& f, 
   return v;
 }
 
-PlantEncoderSettings parse_encoder(const Loader& ld, const std::optional<Field>& f) {
+PlantEncoderSettings parse_encoder(const Loader& ld, const std::optional<Field>& f, const can::EncoderLayout& layout) {
   PlantEncoderSettings e;
   if (!f) return e;
   ld.expect_map(*f, {"counts_per_rev", "velocity_quantum_rad_s"});
   if (auto c = Loader::child(*f, "counts_per_rev")) e.counts_per_rev = parse_integer(ld, *c, 1, 4294967296ULL);
-  e.velocity_quantum_rad_s = ld.number_or(*f, "velocity_quantum_rad_s", at_least(0.0, "rad/s, 0 = frame scale only"),
-                                          e.velocity_quantum_rad_s);
+  // A quantum finer than the frame's scale changes nothing, and 1e-308 made y/quantum overflow: every
+  // encoder frame was dropped as unencodable. Up to the reference's 1e9.
+  if (auto q = Loader::child(*f, "velocity_quantum_rad_s"))
+    e.velocity_quantum_rad_s = zero_or(ld, *q, std::abs(layout.velocity.scale), kMaxSignal,
+                                       "rad/s, from frames.encoder.velocity.scale; 0 = that scale only");
   return e;
 }
 
@@ -76,7 +80,8 @@ PlantConfig build(const YAML::Node& root_node, const Loader& ld) {
   ld.expect_map(root, kTopKeys);
   PlantConfig pc;
   if (auto d = Loader::child(root, "description")) pc.description = ld.string(*d, "text");
-  pc.sample_rate_hz = ld.number_or(root, "sample_rate_hz", Range{0.0, 1e5, true, false, "Hz"}, pc.sample_rate_hz);
+  // As pdrd's loop: below 1 Hz no axis is integrated, above 100 kHz no emulator keeps real time.
+  pc.sample_rate_hz = ld.number_or(root, "sample_rate_hz", Range{1.0, 1e5, false, false, "Hz"}, pc.sample_rate_hz);
   const double ts = pc.ts_s();
 
   const std::string timings = "realtime, sync";
@@ -112,7 +117,9 @@ PlantConfig build(const YAML::Node& root_node, const Loader& ld) {
   pc.valve = parse_valve(ld, Loader::child(root, "valve"), min_timeout_ms,
                          sync ? "one sync period" : "one plant step", pc.frames.valve);
 
-  const double window_end_s = pc.duration_s > 0.0 ? pc.duration_s : kInf;
+  // Without a duration, windows end within the longest run duration_s allows (1e9 s): a start at
+  // 1e308 s overflowed the sample index the disturbance computes from it.
+  const double window_end_s = pc.duration_s > 0.0 ? pc.duration_s : 1e9;
   if (auto d = Loader::child(root, "disturbance")) {
     pc.disturbance = parse_disturbance(ld, *d, ts, window_end_s, {"speed_proportional"});
     if (d->node.IsMap()) {
@@ -120,13 +127,14 @@ PlantConfig build(const YAML::Node& root_node, const Loader& ld) {
         ld.expect_map(*sp, {"reference_speed_rad_s"});
         pc.speed_proportional.enabled = true;
         pc.speed_proportional.reference_speed_rad_s =
-            ld.number(*sp, "reference_speed_rad_s", greater(0.0, "rad/s: |y| at which the harmonics have their amplitude"));
+            ld.number(*sp, "reference_speed_rad_s",
+                      Range{kMinGain, kMaxSignal, false, false, "rad/s: |y| at which the harmonics have their amplitude"});
       }
     }
   } else {
     pc.disturbance.ts_s = ts;
   }
-  pc.encoder = parse_encoder(ld, Loader::child(root, "encoder"));
+  pc.encoder = parse_encoder(ld, Loader::child(root, "encoder"), pc.frames.encoder);
   pc.bus = parse_bus(ld, ld.require(root, "bus", "{transport: socketcan|udp, ...}"), kDefaultLocalPort,
                      kDefaultPeerPort);
   return pc;
@@ -144,7 +152,8 @@ std::int64_t PlantConfig::steps_per_sync() const {
 
 PlantConfig parse_plant_config(const std::string& yaml_text, const std::string& source_name,
                                const std::vector<std::string>& overrides) {
-  const Document doc = parse_document(yaml_text, source_name, overrides);
+  const Document doc =
+      parse_document(yaml_text, source_name, overrides, {"sample_rate_hz", "duration_s", "timing", "sync_period_us"});
   PlantConfig pc = build(doc.root, doc.loader);
   pc.path = source_name;
   pc.overrides = overrides;

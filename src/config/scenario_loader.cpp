@@ -32,7 +32,10 @@ Scenario build(const YAML::Node& root_node, const Loader& ld) {
   ld.expect_map(root, kTopKeys);
   Scenario sc;
   if (auto d = Loader::child(root, "description")) sc.description = ld.string(*d, "text");
-  sc.sample_rate_hz = ld.number_or(root, "sample_rate_hz", Range{0.0, 1e6, true, false, "Hz"}, sc.sample_rate_hz);
+  // Below 1 Hz no hydraulic loop is sampled; up to 1 MHz is simulated (Ts >= 1 us, the shortest
+  // time constant a key accepts). Ranges derived from Ts (beta > Ts/2, tau_s >= Ts, Nyquist) stay
+  // meaningful in between.
+  sc.sample_rate_hz = ld.number_or(root, "sample_rate_hz", Range{1.0, 1e6, false, false, "Hz"}, sc.sample_rate_hz);
   const double ts = sc.ts_s();
   const Field duration = ld.require(root, "duration_s", "> 0 (s)");
   sc.duration_s = ld.number(duration, greater(0.0));
@@ -51,7 +54,9 @@ Scenario build(const YAML::Node& root_node, const Loader& ld) {
   if (auto d = Loader::child(root, "disturbance")) sc.disturbance = parse_disturbance(ld, *d, ts, sc.duration_s);
   else sc.disturbance.ts_s = ts;
   const control::ModelSpec model = sc.controller.model;
-  sc.controller = parse_controller(ld, ld.require(root, "controller", "a map with at least lambda and tau_s"), ts, model, sc.retuner);
+  const Field ctl = ld.require(root, "controller", "a map with at least lambda and tau_s");
+  sc.controller = parse_controller(ld, ctl, ts, model, sc.model_is_plant ? "plant" : "model", sc.retuner);
+  sc.design_origin = ld.where_all(ctl.path, ctl.node);
   sc.metrics = parse_metrics(ld, Loader::child(root, "metrics"), sc.duration_s);
   return sc;
 }
@@ -66,7 +71,7 @@ std::string stem_of(const std::string& path) {
 
 Scenario parse_scenario(const std::string& yaml_text, const std::string& source_name,
                         const std::vector<std::string>& overrides) {
-  const Document doc = parse_document(yaml_text, source_name, overrides);
+  const Document doc = parse_document(yaml_text, source_name, overrides, {"sample_rate_hz", "duration_s"});
   Scenario sc = build(doc.root, doc.loader);
   sc.path = source_name;
   sc.name = stem_of(source_name);

@@ -131,6 +131,16 @@ TEST(DaemonConfigTest, EveryCommandTheLoopCanSendMustBeEncodable) {
                                               "frames: {valve: {dlc: 3, control_word: {length_bytes: 1}, spool: {byte_offset: 1}}}\n");
     EXPECT_EQ(e.key(), "valve.control_word_enable");
   }
+  // A spool range that no longer covers the limits is blamed on the spool, not on
+  // control_word_enable (which the error named), and the message says the range.
+  {
+    const ConfigError e = error_of(kMinimal, {"frames.valve.spool.min=0"});
+    EXPECT_EQ(e.key(), "frames.valve.spool") << e.what();
+    EXPECT_EQ(e.where(), "--set frames.valve.spool.min=0") << e.what();
+    const ConfigError safe = error_of(kMinimal, {"frames.valve.spool.min=1e-308"});
+    EXPECT_EQ(safe.key(), "frames.valve.spool") << safe.what();  // kMinimal has no valve.safe_percent
+    EXPECT_NE(std::string(safe.what()).find("frames.valve.spool.min = 1e-308"), std::string::npos) << safe.what();
+  }
   // u = ±full scale is ±100 % even where 100 u / full scale rounds above 100.
   const DaemonConfig c = parse_daemon_config(kMinimal, "t.yaml", {"valve.full_scale_units=5.27", "controller.output_limits=[-5.27, 5.27]"});
   EXPECT_EQ(runtime::spool_of(5.27, 5.27), 100.0);
@@ -164,6 +174,79 @@ TEST(DaemonConfigTest, OnlyTheFixedTuningReloadsWithoutARestart) {
   EXPECT_EQ(added[0], "safety");
   // auto <-> fixed is a restart: the retuner thread's life changes with it.
   EXPECT_FALSE(restart_required(a, parse_daemon_config(kMinimal, "t.yaml", {"controller.tau_s=auto"})).empty());
+}
+
+// loop.rate_hz = 1e-308 passed its range (0, 20000]: the period was infinite (llround(inf) undefined)
+// and the error named controller.beta ("allowed: > 5e+307").
+TEST(DaemonConfigTest, RateBelowOneHertzIsRefusedAtTheRate) {
+  for (const char* v : {"1e-308", "4.9406564584124654e-324", "0.5"}) {
+    const ConfigError e = error_of(kMinimal, {std::string("loop.rate_hz=") + v});
+    EXPECT_EQ(e.key(), "loop.rate_hz") << e.what();
+    EXPECT_EQ(e.allowed(), "[1, 20000] (Hz)") << e.what();
+  }
+  EXPECT_EQ(parse_daemon_config(kMinimal, "t.yaml", {"loop.rate_hz=1"}).loop.period, std::chrono::seconds(1));
+  // A range derived from the rate names the --set that changed it (50 ms is less than a 100 ms period).
+  const ConfigError timeout = error_of(kMinimal + "safety: {encoder_timeout_ms: 50}\n", {"loop.rate_hz=10"});
+  EXPECT_EQ(timeout.key(), "safety.encoder_timeout_ms") << timeout.what();
+  EXPECT_EQ(timeout.where(), "t.yaml:10, after --set loop.rate_hz=10") << timeout.what();
+}
+
+// spool.scale = 1e308 loaded: every command encoded to 0 counts. A 2^24-record cycle ring (1.5 GiB,
+// locked in memory at start) passed --check, which did not allocate it.
+TEST(DaemonConfigTest, FrameResolutionValveScaleAndRingsAreBounded) {
+  const ConfigError coarse = error_of(kMinimal, {"frames.valve.spool.scale=1e308"});
+  EXPECT_EQ(coarse.key(), "frames.valve.spool.scale") << coarse.what();
+  EXPECT_NE(std::string(coarse.what()).find("into 2e-306 counts"), std::string::npos) << coarse.what();
+  EXPECT_EQ(error_of(kMinimal, {"frames.encoder.velocity.scale=10"}).key(), "frames.encoder.velocity.scale");
+  EXPECT_EQ(error_of(kMinimal, {"telemetry.cycle_ring=16777216"}).key(), "telemetry.cycle_ring");
+  EXPECT_EQ(error_of(kMinimal, {"valve.full_scale_units=1e308"}).key(), "valve.full_scale_units");
+  EXPECT_NO_THROW((void)parse_daemon_config(kMinimal, "t.yaml", {"telemetry.cycle_ring=1048576"}));
+}
+
+// A NUL cut what C saw (the interface can0\0x was can0, the address 127.0.0.1\0junk 127.0.0.1); control
+// bytes and non-ASCII are no interface name a user typed.
+TEST(DaemonConfigTest, RejectsInterfaceNamesAndAddressesWithUnusualBytes) {
+  for (const std::string& name : {std::string("\"can0\\0x\""), std::string("\"can\\x01\""), std::string("\"can\xff\xfe" "0\""),
+                                  std::string("\"a:b\"")}) {
+    std::string t = kMinimal;
+    t.replace(t.find("interface: vcan0"), 16, "interface: " + name);
+    const ConfigError e = error_of(t);
+    EXPECT_EQ(e.key(), "bus.interface") << name << ": " << e.what();
+  }
+  const ConfigError udp = error_of(kMinimal, {"bus={transport: udp, udp: {local: \"127.0.0.1\\0junk:20000\"}}"});
+  EXPECT_EQ(udp.key(), "bus.udp.local") << udp.what();
+  EXPECT_NE(std::string(udp.what()).find("NUL"), std::string::npos) << udp.what();
+}
+
+// pdrd --check builds what a start builds: the retuner was not built by --check, so a config whose
+// analysis the retuner refuses passed the check and then failed the start (exit 78). A refusal of the
+// design as a whole is a ConfigError naming the section, where it came from and every --set applied.
+TEST(DaemonConfigTest, CheckDaemonSetupBuildsTheLoopAndTheRetunerAndNamesTheOverrides) {
+  const DaemonConfig ok = load_daemon_config(kSource + "/config/pdrd.yaml");
+  EXPECT_NO_THROW(check_daemon_setup(ok));
+  EXPECT_EQ(ok.design_origin, kSource + "/config/pdrd.yaml:42");
+
+  DaemonConfig bad_retuner = load_daemon_config(kSource + "/config/pdrd.yaml", {"model.gain=0.4"});
+  bad_retuner.retuner.estimator.segment_s = 1e-9;  // past the loader: the retuner's own check is defence in depth
+  try {
+    check_daemon_setup(bad_retuner);
+    ADD_FAILURE() << "no ConfigError";
+  } catch (const ConfigError& e) {
+    EXPECT_EQ(e.key(), "controller.retuner") << e.what();
+    EXPECT_EQ(e.where(), kSource + "/config/pdrd.yaml:42, after --set model.gain=0.4") << e.what();
+    EXPECT_NE(std::string(e.what()).find("retuner refused: "), std::string::npos) << e.what();
+  }
+
+  const DaemonConfig smith = parse_daemon_config(kMinimal, "t.yaml", {"controller.kind=smith", "model.kind=ipdt"});
+  try {
+    check_daemon_setup(smith);
+    ADD_FAILURE() << "no ConfigError";
+  } catch (const ConfigError& e) {
+    EXPECT_EQ(e.key(), "controller") << e.what();
+    EXPECT_EQ(e.value(), "smith") << e.what();
+    EXPECT_EQ(e.where(), "t.yaml:6, after --set controller.kind=smith, after --set model.kind=ipdt") << e.what();
+    EXPECT_NE(std::string(e.what()).find("design refused: not internally stable"), std::string::npos) << e.what();
+  }
 }
 
 }  // namespace

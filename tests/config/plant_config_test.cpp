@@ -154,18 +154,30 @@ TEST(PlantConfigTest, RejectsOutOfRangeValuesNamingKeyValueRangeAndLine) {
   expect_error(error_of(with("saturation_percent: 100", "saturation_percent: 120")), "valve.saturation_percent", "120",
                "(0, 100]", "plant.yaml:9");
   expect_error(error_of(with("fail_safe_percent: 0", "fail_safe_percent: -30"), {"valve.saturation_percent=20"}),
-               "valve.fail_safe_percent", "-30", "[-20, 20]", "plant.yaml:10");
+               "valve.fail_safe_percent", "-30", "[-20, 20]", "plant.yaml:10, after --set valve.saturation_percent=20");
   expect_error(error_of(with("command_timeout_ms: 100", "command_timeout_ms: 0.5")), "valve.command_timeout_ms", "0.5",
                "[1, 1e+07] (ms, >= one plant step)", "plant.yaml:11");
   expect_error(error_of(with("enable_mask: 0x0001", "enable_mask: 0x10000")), "valve.enable_mask", "0x10000",
                "[0, 65535]", "plant.yaml:12");
-  expect_error(error_of(with("sample_rate_hz: 1000", "sample_rate_hz: 0")), "sample_rate_hz", "0", "(0, 100000]",
+  expect_error(error_of(with("sample_rate_hz: 1000", "sample_rate_hz: 0")), "sample_rate_hz", "0", "[1, 100000]",
                "plant.yaml:2");
+  // 1e-308 passed (0, 100000] and the error named valve.command_timeout_ms ("allowed: [inf, 1e+07]").
+  expect_error(error_of(kValid, {"sample_rate_hz=1e-308"}), "sample_rate_hz", "1e-308", "[1, 100000]",
+               "--set sample_rate_hz=1e-308");
+  // A quantum of 1e-308 rad/s made y/quantum overflow: every encoder frame was dropped as unencodable.
+  expect_error(error_of(kValid, {"encoder.velocity_quantum_rad_s=1e-308"}), "encoder.velocity_quantum_rad_s",
+               "1e-308", "0, or [0.0001, 1e+09]", "--set encoder.velocity_quantum_rad_s=1e-308");
+  expect_error(error_of(kValid, {"disturbance.speed_proportional.reference_speed_rad_s=1e-308"}),
+               "disturbance.speed_proportional.reference_speed_rad_s", "1e-308", "[1e-09, 1e+09]",
+               "--set disturbance.speed_proportional.reference_speed_rad_s=1e-308");
+  // Without a duration a window starting at 1e308 s overflowed the disturbance's sample index.
+  expect_error(error_of(kValid, {"disturbance.harmonics.0.from_s=1e308"}), "disturbance.harmonics.0.from_s", "1e308",
+               "[0, 1e+09]", "--set disturbance.harmonics.0.from_s=1e308");
   expect_error(error_of(with("duration_s: 0", "duration_s: -1")), "duration_s", "-1", "[0, 1e+09]", "plant.yaml:5");
   expect_error(error_of(with("counts_per_rev: 1048576", "counts_per_rev: 0")), "encoder.counts_per_rev", "0",
                "[1, 4294967296]", "plant.yaml:18");
   expect_error(error_of(with("reference_speed_rad_s: 0.8", "reference_speed_rad_s: 0")),
-               "disturbance.speed_proportional.reference_speed_rad_s", "0", "> 0", "plant.yaml:16");
+               "disturbance.speed_proportional.reference_speed_rad_s", "0", "[1e-09, 1e+09]", "plant.yaml:16");
   expect_error(error_of(with("timing: realtime", "timing: fast")), "timing", "fast", "realtime, sync", "plant.yaml:3");
 }
 
@@ -186,7 +198,7 @@ TEST(PlantConfigTest, SyncPeriodMustBeAWholeNumberOfPlantSteps) {
   expect_error(error_of(kValid, {"timing=sync", "sync_period_us=1500"}), "sync_period_us", "1500",
                "whole multiple of the plant step", "--set sync_period_us=1500");
   expect_error(error_of(with("sync_period_us: 1000", "sync_period_us: 2500"), {"timing=sync"}), "sync_period_us",
-               "2500", "1000 us", "plant.yaml:4");
+               "2500", "1000 us", "plant.yaml:4, after --set timing=sync");
   // In sync timing the timeout is at least one sync period.
   expect_error(error_of(kValid, {"timing=sync", "sync_period_us=10000", "valve.command_timeout_ms=5"}),
                "valve.command_timeout_ms", "5", "[10, 1e+07] (ms, >= one sync period)", "--set valve.command_timeout_ms=5");

@@ -8,3 +8,7 @@ target_compile_definitions(sim_simulation_test PRIVATE PDR_SOURCE_DIR="${PROJECT
 # Labelled threaded (TSan too): the retuner's FFT plans next to the certificate thread.
 pdr_add_test(sim_retuning_test retuning_test.cpp LIBS pdr::offline_sim THREADED)
 target_compile_definitions(sim_retuning_test PRIVATE PDR_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+# pdr-sim as a process: --check, and what it refuses before a run.
+pdr_add_test(sim_exe_test pdr_sim_exe_test.cpp)
+target_compile_definitions(sim_exe_test PRIVATE PDR_SOURCE_DIR="${PROJECT_SOURCE_DIR}" PDR_SIM_EXE="$<TARGET_FILE:pdr-sim>")
+add_dependencies(sim_exe_test pdr-sim)

@@ -40,6 +40,9 @@ struct RunOptions {
   /// step() resumes bumplessly. 0: the controller steps from k = 0 (the paper's simulations).
   std::size_t hold_samples = 0;
   double hold_u = 0.0;  ///< the command applied while holding (pdrd: the valve's safe set-point)
+  bool setup_only = false;           ///< build everything a run builds (controller, retuner, plant,
+                                     ///< disturbance, metrics; the certificate when `certificate`,
+                                     ///< on this thread), simulate no sample (pdr-sim --check)
 };
 
 /// Decimated time series of one run: columns of equal length.
@@ -59,6 +62,7 @@ struct RunResult {
   std::string controller;          ///< to_string(kind)
   bool refused = false;            ///< the Controller constructor refused the design
   std::string refusal;             ///< its reason (std::invalid_argument::what())
+  std::string refused_key;         ///< "controller" (the Controller refused) or "controller.retuner"
   Metrics metrics;                 ///< of r - y
   double tau_s = 0.0;              ///< τ at the end of the run (NaN for pi, smith, astrom, or compensation off)
   double sigma_s = 0.0;            ///< σ at the end of the run (NaN likewise)

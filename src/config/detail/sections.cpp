@@ -3,12 +3,57 @@
 #include <arpa/inet.h>
 
 #include <cmath>
+#include <complex>
 #include <net/if.h>
 
+#include "control/controller.hpp"
 #include "control/discretize.hpp"
+#include "control/tuning.hpp"
+#include "control/u2_path.hpp"
 #include "control/plant_model.hpp"
 
 namespace pdr::config::detail {
+
+double zero_or(const Loader& ld, const Field& f, double lo, double hi, const std::string& unit) {
+  const Range r{lo, hi, false, false, unit};
+  const std::string allowed = "0, or " + r.text();
+  const auto v = ld.parse_double(f.node);
+  if (!v) ld.fail(f, "expected a number", allowed);
+  if (*v != 0.0 && !r.contains(*v)) ld.fail(f, "out of range", allowed);
+  return *v;
+}
+
+namespace {
+
+// |v| within [lo, hi] (either sign), for gains.
+double magnitude_in(const Loader& ld, const Field& f, double lo, double hi, const std::string& what) {
+  const std::string allowed = "|" + what + "| in [" + fmt(lo) + ", " + fmt(hi) + "], either sign";
+  const auto v = ld.parse_double(f.node);
+  if (!v) ld.fail(f, "expected a number", allowed);
+  if (!(std::abs(*v) >= lo && std::abs(*v) <= hi)) ld.fail(f, "out of range", allowed);
+  return *v;
+}
+
+// Roots of a tf model at the origin (an integrator, a differentiator: a trailing zero coefficient)
+// or with time constants 1/|s| that an fopdt's time_constant_s could have. A root merely near the
+// origin (den [0.5, 10, 1e-12]) is a lag of 1e13 s, not an integrator.
+void check_roots(const Loader& ld, const Field& f, const std::vector<double>& coefficients,
+                 std::vector<std::complex<double>> roots, const char* what) {
+  std::size_t at_origin = 0;
+  for (auto c = coefficients.rbegin(); c != coefficients.rend() && *c == 0.0; ++c) ++at_origin;
+  std::sort(roots.begin(), roots.end(), [](auto a, auto b) { return std::abs(a) < std::abs(b); });
+  for (std::size_t i = std::min(at_origin, roots.size()); i < roots.size(); ++i) {
+    const std::complex<double> r = roots[i];
+    const double m = std::abs(r);
+    if (!(m >= 1.0 / kMaxTimeConstantS && m <= 1.0 / kMinTimeConstantS))
+      ld.fail(f, std::string("a ") + what + " at s = " + fmt(r.real()) + (r.imag() != 0.0 ? " + " + fmt(r.imag()) + "j" : "") +
+                     ", time constant 1/|s| = " + fmt(1.0 / m) + " s",
+              std::string(what) + "s at s = 0 or with 1/|s| in [" + fmt(kMinTimeConstantS) + ", " +
+                  fmt(kMaxTimeConstantS) + "] s, as an fopdt's time_constant_s");
+  }
+}
+
+}  // namespace
 
 control::ModelSpec parse_model(const Loader& ld, const Field& f, double ts_s) {
   const std::string kinds = "fopdt, ipdt, tf";
@@ -16,15 +61,19 @@ control::ModelSpec parse_model(const Loader& ld, const Field& f, double ts_s) {
   const Field kind_f = ld.require(f, "kind", kinds);
   const std::string kind = ld.string(kind_f, kinds);
   control::ModelSpec m;
-  const Range dead_time = at_least(0.0);
+  // L: 0 (none), or from 1 us (less is no delay at any rate) to what the input history holds.
+  auto dead_time = [&] {
+    const std::string key = "dead_time_s";
+    const Field d = ld.require(f, key, "0, or [" + fmt(kMinTimeConstantS) + ", ...] s");
+    return zero_or(ld, d, kMinTimeConstantS, kMaxDeadTimeSamples * ts_s,
+                   "s, at most 2^20 samples: the model's input history");
+  };
   if (kind == "fopdt" || kind == "ipdt") {
     ld.expect_map(f, {"kind", "gain", "time_constant_s", "dead_time_s"});
     m.kind = kind == "fopdt" ? control::ModelSpec::Kind::Fopdt : control::ModelSpec::Kind::Ipdt;
-    const Field gain = ld.require(f, "gain", "a finite non-zero number");
-    m.gain = ld.number(gain, any());
-    if (m.gain == 0.0) ld.fail(gain, "out of range", "a finite non-zero number");
-    m.time_constant_s = ld.number(f, "time_constant_s", greater(0.0));
-    m.dead_time_s = ld.number(f, "dead_time_s", dead_time);
+    m.gain = magnitude_in(ld, ld.require(f, "gain", "a finite non-zero number"), kMinGain, kMaxGain, "K");
+    m.time_constant_s = ld.number(f, "time_constant_s", Range{kMinTimeConstantS, kMaxTimeConstantS, false, false, "s"});
+    m.dead_time_s = dead_time();
   } else if (kind == "tf") {
     ld.expect_map(f, {"kind", "num", "den", "dead_time_s"});
     m.kind = control::ModelSpec::Kind::Tf;
@@ -42,13 +91,33 @@ control::ModelSpec parse_model(const Loader& ld, const Field& f, double ts_s) {
               "order <= " + std::to_string(control::kMaxOrder));
     if (m.num.size() >= m.den.size())
       ld.fail(num, "G(s) must be strictly proper", "deg num < deg den = " + std::to_string(m.den.size() - 1));
-    m.dead_time_s = ld.number(f, "dead_time_s", dead_time);
+    for (const Field* p : {&num, &den}) {
+      const std::vector<double>& c = p == &num ? m.num : m.den;
+      for (std::size_t i = 0; i < c.size(); ++i)
+        if (c[i] != 0.0 && !(std::abs(c[i]) >= kMinCoefficient && std::abs(c[i]) <= kMaxCoefficient))
+          ld.fail(Field{p->node[i], p->path + "." + std::to_string(i)}, "out of range",
+                  "0, or |c| in [" + fmt(kMinCoefficient) + ", " + fmt(kMaxCoefficient) + "]");
+    }
+    const control::TransferFunction g{m.num, m.den};
+    check_roots(ld, num, m.num, g.zeros(), "zero");
+    check_roots(ld, den, m.den, g.poles(), "pole");
+    m.dead_time_s = dead_time();
   } else {
     ld.fail(kind_f, "unknown model kind", kinds);
   }
-  // The same check the simulator's ZOH discretization makes, reported against this key.
+  // The same check the simulator's ZOH discretization makes, reported against this key; and the ZOH
+  // must be finite: an unstable pole p with p Ts beyond ~700 overflows e^{A Ts} (den [-1e-5, 10, 0]
+  // has one at +1e6 rad/s), which the plant model then refused naming no key.
   try {
-    (void)control::PlantModel::zoh(m.rational(), m.dead_time_s, ts_s);
+    const control::PlantModel::Params zoh = control::PlantModel::zoh(m.rational(), m.dead_time_s, ts_s);
+    bool finite = true;
+    for (double v : zoh.phi) finite = finite && std::isfinite(v);
+    for (double v : zoh.gamma0) finite = finite && std::isfinite(v);
+    for (double v : zoh.gamma1) finite = finite && std::isfinite(v);
+    if (!finite)
+      ld.fail(f, "its zero-order-hold discretization at Ts = " + fmt(ts_s) + " s overflows (an unstable pole grows "
+                 "beyond the double range within one sample)",
+              "a stable-or-integrating strictly proper G(s), or unstable poles slower than Ts");
   } catch (const std::invalid_argument& ex) {
     ld.fail(f, std::string("not a valid model: ") + ex.what(), "a stable-or-integrating strictly proper G(s)");
   }
@@ -58,6 +127,9 @@ control::ModelSpec parse_model(const Loader& ld, const Field& f, double ts_s) {
 std::vector<control::ReferenceProfile::Step> parse_reference(const Loader& ld, const Field& f, double duration_s) {
   ld.expect_map(f, {"value", "at_s", "steps"});
   const Range at = Range{0.0, duration_s, false, true, "s, within the simulation"};
+  // Plant-output units: beyond 1e9 a unit error (and r - y, C's integrator, ISE overflow long before
+  // the double range: r = 1e308 made u and the metrics inf).
+  const Range signal{-kMaxSignal, kMaxSignal, false, false, "plant-output units"};
   std::vector<control::ReferenceProfile::Step> out;
   if (auto steps = Loader::child(f, "steps")) {
     if (Loader::child(f, "value") || Loader::child(f, "at_s"))
@@ -66,7 +138,7 @@ std::vector<control::ReferenceProfile::Step> parse_reference(const Loader& ld, c
     if (items.empty()) ld.fail(*steps, "empty list", "a non-empty list of {at_s, value}");
     for (const Field& item : items) {
       ld.expect_map(item, {"at_s", "value"});
-      control::ReferenceProfile::Step s{ld.number(item, "at_s", at), ld.number(item, "value", any())};
+      control::ReferenceProfile::Step s{ld.number(item, "at_s", at), ld.number(item, "value", signal)};
       if (!out.empty() && !(s.at_s > out.back().at_s))
         ld.fail(*Loader::child(item, "at_s"), "not after the previous step's " + fmt(out.back().at_s) + " s",
                 "strictly increasing at_s");
@@ -75,7 +147,7 @@ std::vector<control::ReferenceProfile::Step> parse_reference(const Loader& ld, c
   } else {
     control::ReferenceProfile::Step step;
     step.at_s = ld.number_or(f, "at_s", at, step.at_s);
-    step.value = ld.number(f, "value", any());
+    step.value = ld.number(f, "value", signal);
     out.push_back(step);
   }
   return out;
@@ -94,7 +166,8 @@ plant::Disturbance::Params parse_disturbance(const Loader& ld, const Field& f, d
     for (const Field& item : ld.sequence(*h, "a list of {amplitude, frequency_hz, phase_rad, from_s, to_s}")) {
       ld.expect_map(item, {"amplitude", "frequency_hz", "phase_rad", "from_s", "to_s"});
       plant::Disturbance::Harmonic x;
-      x.amplitude = ld.number(item, "amplitude", Range{0.0, kInf, false, false, "plant-input units; phase_rad: 3.14159 flips the sign"});
+      // Plant-input units, as the steps and the noise: up to 1e9 (the reference's bound).
+      x.amplitude = ld.number(item, "amplitude", Range{0.0, kMaxSignal, false, false, "plant-input units; phase_rad: 3.14159 flips the sign"});
       x.frequency_hz = ld.number(item, "frequency_hz", Range{0.0, nyquist, true, true, "Hz, below Nyquist"});
       x.phase_rad = ld.number_or(item, "phase_rad", any("rad"), x.phase_rad);
       x.from_s = ld.number_or(item, "from_s", Range{0.0, duration_s, false, false, "s, start of the active window"}, x.from_s);
@@ -107,13 +180,13 @@ plant::Disturbance::Params parse_disturbance(const Loader& ld, const Field& f, d
       ld.expect_map(item, {"at_s", "value"});
       plant::Disturbance::Step x;
       x.at_s = ld.number(item, "at_s", Range{0.0, duration_s, false, false, "s, within the simulation"});
-      x.value = ld.number(item, "value", any("plant-input units"));
+      x.value = ld.number(item, "value", Range{-kMaxSignal, kMaxSignal, false, false, "plant-input units"});
       d.steps.push_back(x);
     }
   }
   if (auto n = Loader::child(f, "noise")) {
     ld.expect_map(*n, {"rms", "bandwidth_hz", "seed"});
-    d.noise.rms = ld.number(*n, "rms", at_least(0.0, "plant-input units"));
+    d.noise.rms = ld.number(*n, "rms", Range{0.0, kMaxSignal, false, false, "plant-input units"});
     d.noise.bandwidth_hz = ld.number(*n, "bandwidth_hz", Range{0.0, nyquist, true, false, "Hz, up to Nyquist"});
     if (auto seed = Loader::child(*n, "seed")) d.noise.seed = ld.unsigned_integer(*seed);
   }
@@ -130,15 +203,49 @@ void parse_retuner(const Loader& ld, const Field& f, double ts_s, analysis::Retu
     if (v < 1 || v > 100000) ld.fail(*d, "out of range", "an integer from 1 to 100000");
     r.decimation = static_cast<int>(v);
   }
-  e.segment_s = ld.number_or(f, "segment_s", greater(0.0, "s"), e.segment_s);
-  r.min_window_s = ld.number_or(f, "min_window_s", at_least(e.segment_s, "s, >= segment_s"), r.min_window_s);
-  r.window_s = ld.number_or(f, "window_s", at_least(r.min_window_s, "s, >= min_window_s"), r.window_s);
-  r.update_period_s = ld.number_or(f, "update_period_s", at_least(ts_s, "s"), r.update_period_s);
-  r.settle_s = ld.number_or(f, "settle_s", at_least(0.0, "s"), r.settle_s);
-  fade_s = ld.number_or(f, "fade_s", at_least(ts_s, "s"), fade_s);
-  e.min_frequency_hz = ld.number_or(f, "min_frequency_hz", greater(0.0, "Hz"), e.min_frequency_hz);
-  e.max_frequency_hz = ld.number_or(f, "max_frequency_hz", greater(e.min_frequency_hz, "Hz, > min_frequency_hz"),
-                                    e.max_frequency_hz);
+  // The analysis runs at the sample rate / decimation (by default to ~25 Hz, as the Retuner
+  // derives it); its buffers are sized in those samples. A Welch segment needs 16 samples to have a
+  // spectrum, and the longest window is 2^20 samples: its periodogram is zero-padded 4x, a 2^22-point
+  // FFT (~100 MiB with the window's copy). window_s = 1e308 overflowed that size to 0 ("FFT length
+  // must be >= 2" at best), segment_s = 1e-308 gave a 0-point FFT.
+  const int decimation = analysis::Retuner::decimation_for(r, ts_s);
+  const double rate = 1.0 / (ts_s * decimation);
+  constexpr double kMaxWindowSamples = 1 << 20;
+  const double longest = kMaxWindowSamples / rate;
+  const std::string at = "the analysis runs at " + fmt(rate) + " Hz (sample rate / decimation)";
+  const Range samples{16.0 / rate, longest, false, false,
+                      "s, 16 to 2^20 analysis samples (the periodogram's FFT is 4x that); " + at};
+  const auto seg_f = Loader::child(f, "segment_s");
+  const auto min_f = Loader::child(f, "min_window_s");
+  const auto win_f = Loader::child(f, "window_s");
+  if (seg_f) e.segment_s = ld.number(*seg_f, samples);
+  if (min_f) r.min_window_s = ld.number(*min_f, samples);
+  if (win_f) r.window_s = ld.number(*win_f, samples);
+  // segment_s <= min_window_s <= window_s, a default included (segment_s = 100 s against the default
+  // min_window_s of 25 s passed, and the retuner refused it): the key given is named.
+  if (!(e.segment_s <= r.min_window_s))
+    ld.fail(seg_f ? *seg_f : *min_f, "segment_s = " + fmt(e.segment_s) + " s is longer than min_window_s = " +
+                                         fmt(r.min_window_s) + " s" + (min_f && seg_f ? "" : " (its default)"),
+            "segment_s <= min_window_s <= window_s");
+  if (!(r.min_window_s <= r.window_s))
+    ld.fail(min_f ? *min_f : *win_f, "min_window_s = " + fmt(r.min_window_s) + " s is longer than window_s = " +
+                                         fmt(r.window_s) + " s" + (min_f && win_f ? "" : " (its default)"),
+            "segment_s <= min_window_s <= window_s");
+  // At least one analysis per window, else data are dropped unanalysed.
+  r.update_period_s = ld.number_or(f, "update_period_s", Range{ts_s, r.window_s, false, false, "s, from Ts to window_s"}, r.update_period_s);
+  // A settling or a cross-fade of more than an hour would never end in a run of the axis.
+  r.settle_s = ld.number_or(f, "settle_s", Range{0.0, 3600.0, false, false, "s"}, r.settle_s);
+  fade_s = ld.number_or(f, "fade_s", Range{ts_s, 3600.0, false, false, "s"}, fade_s);
+  // Lines are looked for up to 0.45 x the analysis rate (the estimator's limit: the decimator's
+  // transition band is above); max_frequency_hz defaults to 0.4 x.
+  const double top = 0.45 * rate;
+  const auto max_f = Loader::child(f, "max_frequency_hz");
+  e.min_frequency_hz = ld.number_or(
+      f, "min_frequency_hz",
+      Range{0.0, max_f ? top : 0.4 * rate, true, true,
+            "Hz, below max_frequency_hz" + std::string(max_f ? "" : " (default 0.4 x the analysis rate)") + "; " + at},
+      e.min_frequency_hz);
+  e.max_frequency_hz = ld.number_or(f, "max_frequency_hz", Range{e.min_frequency_hz, top, true, false, "Hz, > min_frequency_hz, <= 0.45 x the analysis rate; " + at}, e.max_frequency_hz);
   e.line_threshold = ld.number_or(f, "line_threshold", greater(1.0, "x the local noise floor"), e.line_threshold);
   r.min_confidence = ld.number_or(f, "min_confidence", Range{0.0, 1.0, true, false, ""}, r.min_confidence);
   e.residual_target = ld.number_or(f, "residual_target", Range{0.0, 1.0, true, false, ""}, e.residual_target);
@@ -149,8 +256,28 @@ void parse_retuner(const Loader& ld, const Field& f, double ts_s, analysis::Retu
   }
 }
 
+namespace {
+
+// The e history as the design sizes it (U2Path::history_s: tau, the lead tap and kWarmTerms comb
+// periods 2 max_sigma for the warm start, plus a chunk), in samples as DelayLine counts them.
+double history_samples(double max_tau_s, double l_s, double ts_s) {
+  const double max_sigma = 0.5 * (l_s + max_tau_s) + ts_s;
+  return std::ceil(control::U2Path::history_s(max_tau_s, max_sigma, ts_s) / ts_s) + 3.0;
+}
+
+// The largest max_tau_s whose e history fits in kMaxHistorySamples (a sample of margin for ceil).
+double max_tau_fitting(double l_s, double ts_s) {
+  constexpr double k = control::U2Path::kWarmTerms;
+  constexpr double chunk = control::U2Path::kWarmChunk + 4;
+  return ((kMaxHistorySamples - 5.0) * ts_s - k * l_s - (2.0 * k + chunk) * ts_s) / (1.0 + k);
+}
+
+std::string mib(double samples) { return fmt(samples * 8.0 / (1 << 20)) + " MiB"; }
+
+}  // namespace
+
 control::Design parse_controller(const Loader& ld, const Field& f, double ts_s, const control::ModelSpec& model,
-                                 analysis::Retuner::Params& retuner) {
+                                 const std::string& model_key, analysis::Retuner::Params& retuner) {
   ld.expect_map(f, {"kind", "lambda", "beta", "phi", "tau_s", "q", "lowpass_time_constant_s", "output_limits",
                     "rate_limit_per_s", "derivative_filter_s", "max_tau_s", "pi", "retuner"});
   control::Design d;
@@ -162,9 +289,15 @@ control::Design parse_controller(const Loader& ld, const Field& f, double ts_s, 
     if (!kind) ld.fail(*k, "unknown controller kind", kinds);
     d.kind = *kind;
   }
-  d.lambda_s = ld.number(f, "lambda", greater(0.0, "s, C = Pm^-1/(lambda s), eq. 9"));
-  d.beta_s = ld.number_or(f, "beta", greater(0.5 * ts_s, "s, > Ts/2, eq. 14"), d.beta_s);
-  d.phi_s = ld.number_or(f, "phi", at_least(0.0, "s, eq. 16"), d.phi_s);
+  // lambda, beta, phi, T_F, gamma and the pi times are time constants of the loop's filters: the
+  // physical bounds of sections.hpp (kMinTimeConstantS..kMaxTimeConstantS); phi, T_F and td_s may be
+  // 0 (the filter is left out), a positive value below 1 us is none at any sample rate but puts a
+  // pole at -1/phi that the design's Tustin map cannot represent.
+  const Range time_constant{kMinTimeConstantS, kMaxTimeConstantS, false, false, "s"};
+  d.lambda_s = ld.number(f, "lambda", Range{kMinTimeConstantS, kMaxTimeConstantS, false, false,
+                                            "s, C = Pm^-1/(lambda s), eq. 9"});
+  d.beta_s = ld.number_or(f, "beta", Range{0.5 * ts_s, kMaxTimeConstantS, true, false, "s, > Ts/2, eq. 14"}, d.beta_s);
+  if (auto phi = Loader::child(f, "phi")) d.phi_s = zero_or(ld, *phi, kMinTimeConstantS, kMaxTimeConstantS, "s, eq. 16");
 
   const Range tau_range = at_least(ts_s, "s, >= Ts; eq. 26: k/f0 - L");
   const Field tau = ld.require(f, "tau_s", tau_range.text());
@@ -195,32 +328,75 @@ control::Design parse_controller(const Loader& ld, const Field& f, double ts_s, 
                 "[" + fmt(want - 0.5 * ts_s) + ", " + fmt(want + 0.5 * ts_s) + "] s, or omit it");
     }
   }
+  const auto lowpass = Loader::child(f, "lowpass_time_constant_s");
   d.lowpass_time_constant_s =
-      ld.number_or(f, "lowpass_time_constant_s", at_least(0.0, "s, 0 = no F_LP"), d.lowpass_time_constant_s);
+      lowpass ? zero_or(ld, *lowpass, kMinTimeConstantS, kMaxTimeConstantS, "s, 0 = no F_LP") : d.lowpass_time_constant_s;
   if (auto lim = Loader::child(f, "output_limits")) {
-    const std::string allowed = "[lo, hi] with finite lo < hi";
+    const std::string allowed = "[lo, hi] with lo < hi, each within ±" + fmt(kMaxSignal) + " (controller units)";
     const auto v = ld.numbers(*lim, allowed);
-    if (v.size() != 2 || !(v[0] < v[1])) ld.fail(*lim, "invalid limits", allowed);
+    if (v.size() != 2 || !(v[0] < v[1]) || !(std::abs(v[0]) <= kMaxSignal && std::abs(v[1]) <= kMaxSignal))
+      ld.fail(*lim, "invalid limits", allowed);
     d.limits.u_min = v[0];
     d.limits.u_max = v[1];
   }
-  if (auto r = Loader::child(f, "rate_limit_per_s")) d.limits.rate_max_per_s = ld.number(*r, greater(0.0, "units/s"));
-  if (auto g = Loader::child(f, "derivative_filter_s")) d.derivative_filter_s = ld.number(*g, greater(0.0));
+  // A rate limit below 1e-9 units/s freezes the output for good, one above 1e12 units/s is none.
+  if (auto r = Loader::child(f, "rate_limit_per_s"))
+    d.limits.rate_max_per_s = ld.number(*r, Range{1e-9, 1e12, false, false, "units/s"});
+  if (auto g = Loader::child(f, "derivative_filter_s")) d.derivative_filter_s = ld.number(*g, time_constant);
 
-  const double history_max_s = kMaxHistorySamples * ts_s;
+  // The e history is sized from max_tau_s (or its default from L and tau_s): bounded in memory,
+  // and the message names the model's dead time, which the history also holds eight times.
+  const double l = model.dead_time_s;
+  const double fit = max_tau_fitting(l, ts_s);
+  const std::string with_l = " with L = " + model_key + ".dead_time_s = " + fmt(l) + " s at Ts = " + fmt(ts_s) + " s";
+  const std::string bound = "an e history (tau and 8 comb periods for the warm start) of at most 2^24 samples (" +
+                            mib(kMaxHistorySamples) + ")";
   if (auto mt = Loader::child(f, "max_tau_s")) {
-    d.max_tau_s = ld.number(*mt, Range{automatic ? ts_s : d.tau_s, history_max_s, false, false,
-                                       "s, >= tau_s, <= 1e7 samples"});
-  } else if (d.max_tau_or_default() > history_max_s) {
-    ld.fail(tau, "needs an e history of " + fmt(d.max_tau_or_default()) + " s, more than 1e7 samples",
-            "tau_s <= " + fmt(0.5 * history_max_s - model.dead_time_s) + " s");
+    // With tau_s: auto the retuner looks for tau in [Ts, max_tau_s]: that range must not be empty.
+    const double lo = automatic ? ts_s : d.tau_s;
+    if (fit < lo)  // (with L <= 2^20 samples, eight of them always leave room: defence in depth)
+      ld.fail(*mt, "no e history with max_tau_s >= " + fmt(lo) + " s fits" + with_l,
+              bound + ": a shorter " + model_key + ".dead_time_s or a lower sample rate");
+    d.max_tau_s = ld.number(*mt, Range{lo, fit, automatic, false,
+                                       std::string(automatic ? "s, > Ts (the retuner's tau range is [Ts, max_tau_s]); "
+                                                             : "s, >= tau_s; ") + bound + with_l});
+  } else if (const double need = history_samples(d.max_tau_or_default(), l, ts_s); need > kMaxHistorySamples) {
+    ld.fail(tau, "the default max_tau_s = max(2 (L + tau_s), 10 s, tau_s + 1 s) = " + fmt(d.max_tau_or_default()) +
+                     " s needs an e history of " + fmt(need) + " samples (" + mib(need) + ")" + with_l,
+            bound + (fit >= ts_s ? ": max_tau_s <= " + fmt(fit) + " s (set it, or a smaller tau_s)"
+                                 : ": a shorter " + model_key + ".dead_time_s or a lower sample rate"));
+  }
+  // The kind configured here (pdr-sim --controller may substitute another, whose refusal is a row of
+  // its table): proposed-lag reads e at tau - T_F, so tau must reach T_F, and the retuner looks for
+  // tau in [T_F + Ts, max_tau_s].
+  if (d.kind == control::ControllerKind::ProposedLag) {
+    if (!automatic && d.tau_s < d.lowpass_time_constant_s)
+      ld.fail(tau, "proposed-lag reads e at tau_s - lowpass_time_constant_s",
+              ">= lowpass_time_constant_s = " + fmt(d.lowpass_time_constant_s) + " s");
+    if (automatic && !(d.lowpass_time_constant_s + ts_s < d.max_tau_or_default()))
+      ld.fail(lowpass ? *lowpass : f, "proposed-lag with tau_s: auto looks for tau in [T_F + Ts, max_tau_s]",
+              "lowpass_time_constant_s < max_tau_s - Ts = " + fmt(d.max_tau_or_default() - ts_s) + " s");
   }
   if (auto pi = Loader::child(f, "pi")) {
     ld.expect_map(*pi, {"kp", "ti_s", "td_s", "tau_c_s"});
-    d.pi.kp = ld.number_or(*pi, "kp", greater(0.0, ""), d.pi.kp);
-    d.pi.ti_s = ld.number_or(*pi, "ti_s", greater(0.0), d.pi.ti_s);
-    d.pi.td_s = ld.number_or(*pi, "td_s", at_least(0.0), d.pi.td_s);
-    d.pi.tau_c_s = ld.number_or(*pi, "tau_c_s", greater(0.0), d.pi.tau_c_s);
+    // kp up to 1000 x the SIMC gain of this model (the tuning that leaves a gain margin of ~3): beyond,
+    // the pi loop is unstable beyond doubt, and its argument-principle count would have to sweep
+    // |C Pm| > 0.2 up to ~5 kp K/T rad/s (kp = 1e5 on example (c): "count_rhp_zeros: inconclusive").
+    double kp_max = kMaxGain;
+    std::string kp_unit;
+    try {
+      const double simc = control::simc_pi(model, std::numeric_limits<double>::quiet_NaN()).kp;
+      if (std::isfinite(simc) && simc > 0.0 && 1e3 * simc < kp_max) {
+        kp_max = 1e3 * simc;
+        kp_unit = "at most 1000 x the SIMC gain " + fmt(simc) + " of this model";
+      }
+    } catch (const std::invalid_argument&) {
+      // A model SIMC cannot reduce: the absolute bound only.
+    }
+    d.pi.kp = ld.number_or(*pi, "kp", Range{kMinGain, kp_max, false, false, kp_unit}, d.pi.kp);
+    d.pi.ti_s = ld.number_or(*pi, "ti_s", time_constant, d.pi.ti_s);
+    if (auto td = Loader::child(*pi, "td_s")) d.pi.td_s = zero_or(ld, *td, kMinTimeConstantS, kMaxTimeConstantS, "s");
+    d.pi.tau_c_s = ld.number_or(*pi, "tau_c_s", time_constant, d.pi.tau_c_s);
   }
   return d;
 }
@@ -228,6 +404,7 @@ control::Design parse_controller(const Loader& ld, const Field& f, double ts_s, 
 std::uint64_t parse_integer(const Loader& ld, const Field& f, std::uint64_t lo, std::uint64_t hi) {
   const std::string allowed = "an integer in [" + std::to_string(lo) + ", " + std::to_string(hi) + "] (decimal or 0x hex)";
   if (!f.node.IsScalar() || f.node.Tag() == "!") ld.fail(f, "expected an integer", allowed);
+  ld.check_tag(f, {"int"}, allowed);
   std::string_view s = f.node.Scalar();
   int base = 10;
   if (s.size() > 2 && s[0] == '0' && (s[1] == 'x' || s[1] == 'X')) {
@@ -243,6 +420,7 @@ std::uint64_t parse_integer(const Loader& ld, const Field& f, std::uint64_t lo, 
 
 bool parse_bool(const Loader& ld, const Field& f) {
   if (f.node.IsScalar() && f.node.Tag() != "!") {
+    ld.check_tag(f, {"bool"}, "true or false");
     const std::string& s = f.node.Scalar();
     if (s == "true") return true;
     if (s == "false") return false;
@@ -308,6 +486,12 @@ void parse_signal(const Loader& ld, const Field& f, can::SignalSpec& s, bool phy
   if (can::validate(s) != can::CodecStatus::Ok)
     ld.fail(f, "the field cannot hold [min, max] with this scale and offset, or does not fit in 8 bytes",
             "byte_offset + length_bytes <= 8, and min/max encodable in the field");
+  // A servo signal resolves its range into 100 steps at least: coarser, and every spool command (or
+  // velocity) encodes to the same few counts — scale = 1e308 sent 0 counts for every command.
+  if (const double counts = (s.max - s.min) / std::abs(s.scale); !(counts >= 100.0))
+    ld.fail(Loader::child(f, "scale").value_or(f),
+            "resolves [min, max] = [" + fmt(s.min) + ", " + fmt(s.max) + "] into " + fmt(counts) + " counts",
+            "|scale| <= (max - min)/100 = " + fmt((s.max - s.min) / 100.0) + " (physical units per count)");
 }
 
 // id/extended of one message; returns the CanId.
@@ -340,9 +524,12 @@ can::BusSettings parse_bus(const Loader& ld, const Field& f, std::uint16_t defau
     if (Loader::child(f, "udp")) ld.fail(*Loader::child(f, "udp"), "udp settings with transport: socketcan", "omit udp");
     const Field i = ld.require(f, "interface", "a CAN interface name, e.g. can0 or vcan0");
     b.socketcan.interface = ld.string(i, "a CAN interface name, 1 to 15 characters");
+    // Printable ASCII: the kernel would take other bytes, but a NUL would cut the name that
+    // if_nametoindex() sees (can0\0x is can0), and control bytes are no interface a user typed.
+    const auto unusual = [](char c) { return c <= ' ' || c > '~' || c == '/' || c == ':'; };
     if (b.socketcan.interface.empty() || b.socketcan.interface.size() >= IFNAMSIZ ||
-        b.socketcan.interface.find_first_of("/ \t") != std::string::npos)
-      ld.fail(i, "not an interface name", "1 to 15 characters, no '/' or spaces");
+        std::any_of(b.socketcan.interface.begin(), b.socketcan.interface.end(), unusual))
+      ld.fail(i, "not an interface name", "1 to 15 printable ASCII characters, no '/', ':' or spaces");
     if (auto v = Loader::child(f, "sndbuf_bytes")) b.socketcan.sndbuf_bytes = static_cast<int>(parse_integer(ld, *v, 0, 1 << 24));
     if (auto v = Loader::child(f, "rcvbuf_bytes")) b.socketcan.rcvbuf_bytes = static_cast<int>(parse_integer(ld, *v, 0, 1 << 24));
     if (auto v = Loader::child(f, "require_link_up")) b.socketcan.require_link_up = parse_bool(ld, *v);

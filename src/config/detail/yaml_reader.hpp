@@ -12,6 +12,7 @@
 #include <cmath>
 #include <cstdint>
 #include <cstdio>
+#include <initializer_list>
 #include <limits>
 #include <optional>
 #include <string>
@@ -99,8 +100,10 @@ struct Field {
 // allowed range and origin (file:line or the --set responsible).
 class Loader {
  public:
-  Loader(std::string source, std::vector<Override> overrides)
-      : source_(std::move(source)), overrides_(std::move(overrides)) {}
+  /// `time_base`: the keys that set the time base other ranges derive from (the sample rate, the
+  /// duration): a value from the file judged against a time base a --set changed names that --set.
+  Loader(std::string source, std::vector<Override> overrides, std::vector<std::string> time_base = {})
+      : source_(std::move(source)), overrides_(std::move(overrides)), time_base_(std::move(time_base)) {}
 
   const std::string& source() const { return source_; }
 
@@ -111,10 +114,17 @@ class Loader {
       if (common_prefix(it->path, p) == it->path.size()) return "--set " + it->text;
     const YAML::Mark m = node.IsDefined() ? node.Mark() : YAML::Mark::null_mark();
     if (!m.is_null()) {
-      // A map from the file that an override changed inside (2a + b = 1 broken by --set q.b=...).
+      // A map from the file that an override changed inside (2a + b = 1 broken by --set q.b=...), or
+      // a value whose range a sibling override moved (max = 100 is below --set min=1e308).
       std::string after;
-      for (const Override& o : overrides_)
-        if (o.path.size() > p.size() && common_prefix(o.path, p) == p.size()) after += ", after --set " + o.text;
+      for (const Override& o : overrides_) {
+        const std::size_t shared = common_prefix(o.path, p);
+        const bool inside = o.path.size() > p.size() && shared == p.size();
+        const bool sibling = o.path.size() == p.size() && !p.empty() && shared == p.size() - 1;
+        const std::string key = o.text.substr(0, o.text.find('='));
+        const bool time_base = std::find(time_base_.begin(), time_base_.end(), key) != time_base_.end();
+        if (inside || sibling || time_base) after += ", after --set " + o.text;
+      }
       return source_ + ":" + std::to_string(m.line + 1) + after;
     }
     // A node that an override created (a map made for `--set model.gain=...`): name that override.
@@ -131,15 +141,69 @@ class Loader {
     return source_;
   }
 
+  /// Where a result of the whole document came from (a design depends on the model, the sample rate
+  /// and the controller section together): where(path, node), then every --set it does not name.
+  std::string where_all(const std::string& path, const YAML::Node& node) const {
+    std::string w = where(path, node);
+    for (const Override& o : overrides_)
+      if (w.find("--set " + o.text) == std::string::npos) w += ", after --set " + o.text;
+    return w;
+  }
+
+  /// A node's value for a message: a scalar as written, a collection in flow style on one line, cut
+  /// after 60 characters. (ConfigError escapes control bytes and invalid UTF-8 in what is left.)
   static std::string text_of(const YAML::Node& node) {
     if (!node.IsDefined()) return "";
     if (node.IsNull()) return "null";
-    if (node.IsScalar()) return node.Scalar();
-    YAML::Emitter out;
-    out << YAML::Flow << node;
-    std::string s = out.c_str();
+    std::string s;
+    flow_text(node, s, 60);
     if (s.size() > 60) s = s.substr(0, 57) + "...";
     return s;
+  }
+  /// Appends `node` in flow style until `out` exceeds `budget` characters. Each level adds a character
+  /// before it descends, so the work is bounded by the budget, however deep the nesting and even for
+  /// an alias inside its own anchor (`&a [*a]`, a node that contains itself). yaml-cpp's emitter would
+  /// emit a block-style node (as parsed) over several lines.
+  static void flow_text(const YAML::Node& node, std::string& out, std::size_t budget) {
+    if (out.size() > budget) return;
+    if (node.IsScalar()) {
+      out.append(node.Scalar(), 0, budget + 1 - out.size());
+    } else if (node.IsSequence()) {
+      out += '[';
+      for (std::size_t i = 0; i < node.size() && out.size() <= budget; ++i) {
+        if (i) out += ", ";
+        flow_text(node[i], out, budget);
+      }
+      out += ']';
+    } else if (node.IsMap()) {
+      out += '{';
+      bool first = true;
+      for (auto it = node.begin(); it != node.end() && out.size() <= budget; ++it) {
+        if (!first) out += ", ";
+        first = false;
+        flow_text(it->first, out, budget);
+        out += ": ";
+        flow_text(it->second, out, budget);
+      }
+      out += '}';
+    } else {
+      out += "null";
+    }
+  }
+
+  /// Refuses a node whose YAML tag pdr does not read as `expected`: tags change what a value is
+  /// (`!!str 1000` is text, `!!binary` base64 data, `!foo` an application type), so a tagged value
+  /// is never read as an untagged one. Untagged nodes ("?" plain, "!" quoted) pass, and the
+  /// standard tags of `expected` ("str", "int", "float", "bool", "map", "seq").
+  void check_tag(const Field& f, std::initializer_list<std::string_view> expected, const std::string& allowed) const {
+    const std::string& tag = f.node.Tag();
+    if (tag.empty() || tag == "?" || tag == "!") return;
+    constexpr std::string_view kStd = "tag:yaml.org,2002:";
+    if (tag.rfind(kStd, 0) == 0)
+      for (std::string_view e : expected)
+        if (std::string_view(tag).substr(kStd.size()) == e) return;
+    fail(f, "the tag " + (tag.rfind(kStd, 0) == 0 ? "!!" + tag.substr(kStd.size()) : tag) + " is not read here",
+         allowed + " (untagged)");
   }
 
   [[noreturn]] void fail(const Field& f, const std::string& problem, const std::string& allowed) const {
@@ -153,6 +217,7 @@ class Loader {
   /// Checks that f is a map whose keys are all in `allowed`.
   void expect_map(const Field& f, const std::vector<std::string>& allowed) const {
     if (!f.node.IsMap()) fail(f, "expected a map", "a map with keys " + join(allowed, ", "));
+    check_tag(f, {"map"}, "a map with keys " + join(allowed, ", "));
     std::vector<std::string> seen;
     for (auto it = f.node.begin(); it != f.node.end(); ++it) {
       const std::string key = it->first.IsScalar() ? it->first.Scalar() : text_of(it->first);
@@ -182,6 +247,8 @@ class Loader {
   /// A plain (unquoted) scalar parsed as a double.
   std::optional<double> parse_double(const YAML::Node& n) const {
     if (!n.IsScalar() || n.Tag() == "!") return std::nullopt;
+    if (n.Tag() != "?" && n.Tag() != "tag:yaml.org,2002:float" && n.Tag() != "tag:yaml.org,2002:int")
+      return std::nullopt;
     std::string_view s = n.Scalar();
     if (!s.empty() && s.front() == '+') s.remove_prefix(1);
     double v = 0.0;
@@ -207,6 +274,7 @@ class Loader {
   std::uint64_t unsigned_integer(const Field& f) const {
     const std::string allowed = "an integer in [0, 18446744073709551615]";
     if (!f.node.IsScalar() || f.node.Tag() == "!") fail(f, "expected an integer", allowed);
+    check_tag(f, {"int"}, allowed);
     const std::string& s = f.node.Scalar();
     std::uint64_t v = 0;
     const auto [ptr, ec] = std::from_chars(s.data(), s.data() + s.size(), v);
@@ -216,11 +284,15 @@ class Loader {
 
   std::string string(const Field& f, const std::string& allowed) const {
     if (!f.node.IsScalar()) fail(f, "expected a string", allowed);
+    check_tag(f, {"str"}, allowed);
+    // A NUL would cut the text wherever it meets C (an address, an interface name, a log line).
+    if (f.node.Scalar().find('\0') != std::string::npos) fail(f, "contains a NUL byte", allowed);
     return f.node.Scalar();
   }
 
   std::vector<double> numbers(const Field& f, const std::string& allowed) const {
     if (!f.node.IsSequence()) fail(f, "expected a list of numbers", allowed);
+    check_tag(f, {"seq"}, allowed);
     std::vector<double> out;
     for (std::size_t i = 0; i < f.node.size(); ++i) {
       const Field e{f.node[i], f.path + "." + std::to_string(i)};
@@ -231,6 +303,7 @@ class Loader {
 
   std::vector<Field> sequence(const Field& f, const std::string& allowed) const {
     if (!f.node.IsSequence()) fail(f, "expected a list", allowed);
+    check_tag(f, {"seq"}, allowed);
     std::vector<Field> out;
     for (std::size_t i = 0; i < f.node.size(); ++i) out.push_back(Field{f.node[i], f.path + "." + std::to_string(i)});
     return out;
@@ -239,8 +312,15 @@ class Loader {
  private:
   std::string source_;
   std::vector<Override> overrides_;
+  std::vector<std::string> time_base_;
 };
 
+
+/// Largest config file read: pdr's configs are hand-written text of a few KiB; the bound keeps
+/// parsing (~0.2 s per MiB) and its memory small whatever file is named.
+inline constexpr std::size_t kMaxConfigBytes = 1 << 20;
+/// Largest `--set key=value` text.
+inline constexpr std::size_t kMaxOverrideBytes = 1 << 16;
 
 /// Parses "key.path=value". @throws ConfigError for a malformed override.
 Override parse_override(const std::string& text);
@@ -254,7 +334,7 @@ struct Document {
 };
 /// Parses YAML text and applies the overrides. @throws ConfigError for a syntax error or a bad override.
 Document parse_document(const std::string& yaml_text, const std::string& source_name,
-                        const std::vector<std::string>& overrides);
+                        const std::vector<std::string>& overrides, const std::vector<std::string>& time_base = {});
 /// Reads a whole file. @throws ConfigError naming `what` when it cannot be opened.
 std::string read_file(const std::string& path, const std::string& what);
 
