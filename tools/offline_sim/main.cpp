@@ -28,6 +28,14 @@ constexpr int kExitFailure = 1;
 // written: 1e7 samples are 1.1 GiB. A scenario may ask for 1e9 (std::bad_alloc, exit 1).
 constexpr double kMaxCsvSamples = 1e7;
 
+// A single controller's refused design: one line naming the section, where it came from and every
+// --set (config::design_refused), and the bad-input status.
+int refuse(const pdr::config::Scenario& sc, const pdr::sim::RunResult& run) {
+  std::cerr << "pdr-sim: " << pdr::config::design_refused(sc.design_origin, run.refused_key, run.controller, run.refusal).what()
+            << "\n";
+  return kExitBadInput;
+}
+
 constexpr std::string_view kUsage =
     "usage: pdr-sim SCENARIO.yaml [--controller NAME|all] [--csv FILE] [--json FILE] [--plot FILE.png]\n"
     "               [--set key.path=value]... [--check]\n"
@@ -147,13 +155,7 @@ int run(int argc, char** argv) {
     // What the run would build, without its sample loop; the same refusals, the same exit status.
     options.setup_only = true;
     const std::vector<sim::RunResult> runs = sim::simulate_all(sc, kinds, options, 1);
-    if (!all && runs.front().refused) {
-      std::cerr << "pdr-sim: "
-                << config::design_refused(sc.design_origin, runs.front().refused_key, runs.front().controller,
-                                          runs.front().refusal).what()
-                << "\n";
-      return kExitBadInput;
-    }
+    if (!all && runs.front().refused) return refuse(sc, runs.front());
     for (const sim::RunResult& r : runs) {
       std::cout << "pdr-sim: " << cli.scenario << ": " << r.controller << ": ";
       if (r.refused) std::cout << "refused: " << r.refusal << "\n";
@@ -179,13 +181,7 @@ int run(int argc, char** argv) {
   // Independent runs share the cores; one run is one thread either way.
   const std::vector<sim::RunResult> runs = sim::simulate_all(sc, kinds, options, all ? 0u : 1u);
 
-  if (!all && runs.front().refused) {
-    std::cerr << "pdr-sim: "
-              << config::design_refused(sc.design_origin, runs.front().refused_key, runs.front().controller,
-                                        runs.front().refusal).what()
-              << "\n";
-    return kExitBadInput;
-  }
+  if (!all && runs.front().refused) return refuse(sc, runs.front());
 
   sim::print_header(std::cout, sc, runs);
   sim::print_table(std::cout, runs);
