@@ -62,19 +62,6 @@ const std::map<std::string, std::vector<std::string>> kExtraKeys = {
       "controller.retuner.residual_target", "controller.retuner.confirmations"}},
 };
 
-// In-range values the ranges let through: decades from 1e-12 to 1e12 of either sign (the range bounds
-// 1e-9, 1e-6, 1e6, 1e9, 1e12 among them). A minute or two of CPU: its own executable
-// (config_decade_scan_test, this file built with PDR_DECADE_SCAN), label soak, run by the Release
-// stage of tools/test.sh.
-std::vector<std::string> decades() {
-  std::vector<std::string> v;
-  for (int k = -12; k <= 12; ++k) {
-    v.push_back("1e" + std::to_string(k));
-    v.push_back("-1e" + std::to_string(k));
-  }
-  return v;
-}
-
 struct Case {
   const ShippedConfig* file;
   std::string key;
@@ -145,6 +132,19 @@ TEST(ExtremeValuesTest, EveryNumericKeyEndsInSuccessOrARefusalNamingItWithinACpu
 }
 
 #else
+// In-range values the ranges let through: decades from 1e-12 to 1e12 of either sign (the range bounds
+// 1e-9, 1e-6, 1e6, 1e9, 1e12 among them). A minute or two of CPU: its own executable
+// (config_decade_scan_test, this file built with PDR_DECADE_SCAN), label soak, run by the Release
+// stage of tools/test.sh.
+std::vector<std::string> decades() {
+  std::vector<std::string> v;
+  for (int k = -12; k <= 12; ++k) {
+    v.push_back("1e" + std::to_string(k));
+    v.push_back("-1e" + std::to_string(k));
+  }
+  return v;
+}
+
 TEST(ExtremeValuesTest, DecadeScanOfEveryNumericKey) {
   const std::vector<ShippedConfig> files = shipped_configs();
   const std::vector<Case> all = cases(files, decades());
