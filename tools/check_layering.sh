@@ -18,7 +18,7 @@ std_headers=" algorithm any array atomic bit bitset charconv chrono compare comp
   type_traits typeindex typeinfo unordered_map unordered_set utility valarray variant vector version
   cassert cctype cerrno cfenv cfloat cinttypes climits clocale cmath csetjmp csignal cstdarg cstddef cstdint
   cstdio cstdlib cstring ctime cuchar cwchar cwctype "
-# control/ is the diagram: no threads, no locks, no clocks (STYLE §1).
+# control/ is the diagram: no threads, no locks, no clocks.
 control_forbidden=" thread mutex shared_mutex condition_variable future stop_token chrono ctime atomic "
 posix_headers=" unistd.h fcntl.h poll.h pthread.h sched.h signal.h time.h malloc.h errno.h "
 std_headers=" $(echo $std_headers) "  # one space between names, for the " name " matches below

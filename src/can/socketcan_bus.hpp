@@ -1,7 +1,7 @@
 #pragma once
 /// @file
 /// SocketCanBus: a raw CAN socket (PF_CAN/SOCK_RAW/CAN_RAW, O_NONBLOCK) bound to one interface, set up
-/// the way can-utils' candump/cansend do it and held to STYLE §4.8:
+/// the way can-utils' candump/cansend do it:
 ///
 ///  - CAN_RAW_FILTER: one filter per configured id (make_exact_filters()), so a standard 0x190 never
 ///    matches an extended 0x190; remote frames (RTR) on a configured id do match and are delivered,

@@ -38,6 +38,11 @@
 
 namespace pdr::can {
 
+/// The UDP ports pdr's programs use by default (bus.udp.local_port / peer_port): pdrd binds
+/// kPdrdUdpPort and sends to kPlantUdpPort, pdr-plant the other way round.
+inline constexpr std::uint16_t kPdrdUdpPort = 20000;
+inline constexpr std::uint16_t kPlantUdpPort = 20001;
+
 class UdpBus final : public Bus {
  public:
   /// Receive buffer: larger than any datagram a cannelloni sends (1472-byte UDP payload by default).
@@ -46,10 +51,10 @@ class UdpBus final : public Bus {
   /// Socket setup. Addresses are dotted IPv4.
   struct Config {
     std::string local_address = "127.0.0.1";  ///< address to bind ("0.0.0.0": all)
-    std::uint16_t local_port = 20000;         ///< port to bind; 0 = an ephemeral port (see local_port())
+    std::uint16_t local_port = kPdrdUdpPort;  ///< port to bind; 0 = an ephemeral port (see local_port())
     std::string peer_address;                 ///< where send() goes; empty = no peer until set_peer()
                                               ///< (without a peer, datagrams from any host are taken)
-    std::uint16_t peer_port = 20000;          ///< peer port
+    std::uint16_t peer_port = kPlantUdpPort;  ///< peer port
     bool accept_any_sender = false;           ///< false: discard datagrams not from peer_address
     int rcvbuf_bytes = 0;                     ///< SO_RCVBUF request; 0 = kernel default
   };

@@ -1,6 +1,6 @@
 #pragma once
 /// @file
-/// The three tiers of checks (STYLE §3, after drake's DRAKE_ASSERT / DRAKE_DEMAND / throw):
+/// The three tiers of checks, after drake's DRAKE_ASSERT / DRAKE_DEMAND / throw:
 ///
 ///   PDR_ASSERT(cond)   a developer's invariant, checked in debug builds only (NDEBUG: compiled
 ///                      out, the condition is not evaluated). Allowed on the RT path.

@@ -73,13 +73,13 @@ DaemonConfig build(const YAML::Node& root_node, const Loader& ld) {
     c.loop.max_rx_per_cycle = static_cast<int>(parse_integer(ld, *v, 1, 4096));
 
   if (auto r = Loader::child(root, "realtime")) c.realtime = parse_realtime(ld, *r);
-  c.bus = parse_bus(ld, ld.require(root, "bus", "{transport: socketcan, interface: can0}"), 20000, 20001);
+  c.bus = parse_bus(ld, ld.require(root, "bus", "{transport: socketcan, interface: can0}"), can::kPdrdUdpPort,
+                    can::kPlantUdpPort);
   if (auto f = Loader::child(root, "frames")) c.loop.frames = parse_frames(ld, *f);
 
   const control::ModelSpec model = parse_model(ld, ld.require(root, "model", "{kind: fopdt|ipdt|tf, ...}"), ts);
-  const auto steps = parse_reference(ld, ld.require(root, "reference", "{value} or {steps: [...]}"),
-                                     std::numeric_limits<double>::infinity());
-  c.loop.reference = steps;
+  c.loop.reference = parse_reference(ld, ld.require(root, "reference", "{value} or {steps: [...]}"), kMaxRunS,
+                                     "s after the loop starts");
   const Field ctl = ld.require(root, "controller", "a map with at least lambda and tau_s");
   c.controller = parse_controller(ld, ctl, ts, model, "model", c.retuner);
   c.design_origin = ld.where_all(ctl.path, ctl.node);
@@ -139,16 +139,21 @@ DaemonConfig build(const YAML::Node& root_node, const Loader& ld) {
               "control_word_enable within the control word's width");
     }
   }
+  using Ms = std::chrono::duration<double, std::milli>;
+  const Range timeout_range{2e3 * ts, 60000.0, false, false, "ms, >= two periods"};
   if (auto s = Loader::child(root, "safety")) {
     ld.expect_map(*s, {"encoder_timeout_ms", "recovery_cycles", "diagnostic_hold_ms"});
-    using Ms = std::chrono::duration<double, std::milli>;
-    const double timeout_ms = ld.number_or(*s, "encoder_timeout_ms", Range{2e3 * ts, 60000.0, false, false, "ms, >= two periods"},
-                                           Ms(c.loop.encoder_timeout).count());
+    const double timeout_ms = ld.number_or(*s, "encoder_timeout_ms", timeout_range, Ms(c.loop.encoder_timeout).count());
     c.loop.encoder_timeout = std::chrono::nanoseconds(static_cast<std::int64_t>(std::llround(timeout_ms * 1e6)));
     if (auto v = Loader::child(*s, "recovery_cycles")) c.loop.recovery_cycles = static_cast<int>(parse_integer(ld, *v, 1, 1000000));
     const double hold_ms =
         ld.number_or(*s, "diagnostic_hold_ms", Range{0.0, 3.6e6, false, false, "ms"}, Ms(c.loop.diagnostic_hold).count());
     c.loop.diagnostic_hold = std::chrono::nanoseconds(static_cast<std::int64_t>(std::llround(hold_ms * 1e6)));
+  } else if (const double timeout_ms = Ms(c.loop.encoder_timeout).count(); !timeout_range.contains(timeout_ms)) {
+    // No safety section: the default timeout, held to the range a written one would be (loop.rate_hz
+    // moves it).
+    throw ConfigError(ld.where(root.path, root.node), "safety.encoder_timeout_ms", fmt(timeout_ms) + " (default)",
+                      "the default is out of range here; set it", timeout_range.text());
   }
   if (auto t = Loader::child(root, "telemetry")) {
     ld.expect_map(*t, {"status_period_s", "cycle_ring", "event_ring"});

@@ -15,9 +15,6 @@ namespace {
 const std::vector<std::string> kTopKeys = {"description", "sample_rate_hz", "timing", "sync_period_us", "duration_s",
                                            "plant", "valve", "disturbance", "encoder", "bus", "frames"};
 
-// Default UDP ports of pdr-plant: it listens on 20001 and talks to the daemon on 20000.
-constexpr std::uint16_t kDefaultLocalPort = 20001;
-constexpr std::uint16_t kDefaultPeerPort = 20000;
 
 // The encoder reports the integral of the output, simulated exactly as G(s)/s with the same dead time:
 // that needs one more state than G itself.
@@ -32,10 +29,18 @@ void check_integrable(const Loader& ld, const Field& f, const control::ModelSpec
   }
 }
 
-PlantValveSettings parse_valve(const Loader& ld, const std::optional<Field>& f, double min_timeout_ms,
+PlantValveSettings parse_valve(const Loader& ld, const Field& root, double min_timeout_ms,
                                const std::string& min_timeout_what, const can::ValveLayout& layout) {
   PlantValveSettings v;
-  if (!f) return v;
+  const std::optional<Field> f = Loader::child(root, "valve");
+  if (!f) {
+    // No valve section: the defaults, held to the range a written command_timeout_ms would be.
+    if (!(v.command_timeout_ms >= min_timeout_ms))
+      throw ConfigError(ld.where(root.path, root.node), "valve.command_timeout_ms",
+                        fmt(v.command_timeout_ms) + " (default)", "the default is out of range here; set it",
+                        ">= " + fmt(min_timeout_ms) + " ms (" + min_timeout_what + ")");
+    return v;
+  }
   ld.expect_map(*f, {"full_scale_units", "saturation_percent", "fail_safe_percent", "command_timeout_ms",
                      "enable_mask"});
   v.full_scale_units = ld.number_or(*f, "full_scale_units",
@@ -114,12 +119,12 @@ PlantConfig build(const YAML::Node& root_node, const Loader& ld) {
 
   const bool sync = pc.timing == PlantTiming::Sync;
   const double min_timeout_ms = sync ? static_cast<double>(pc.sync_period_us) * 1e-3 : 1e3 * ts;
-  pc.valve = parse_valve(ld, Loader::child(root, "valve"), min_timeout_ms,
+  pc.valve = parse_valve(ld, root, min_timeout_ms,
                          sync ? "one sync period" : "one plant step", pc.frames.valve);
 
-  // Without a duration, windows end within the longest run duration_s allows (1e9 s): a start at
-  // 1e308 s overflowed the sample index the disturbance computes from it.
-  const double window_end_s = pc.duration_s > 0.0 ? pc.duration_s : 1e9;
+  // Without a duration, windows end within the longest run (kMaxRunS): a start at 1e308 s overflowed
+  // the sample index the disturbance computes from it.
+  const double window_end_s = pc.duration_s > 0.0 ? pc.duration_s : kMaxRunS;
   if (auto d = Loader::child(root, "disturbance")) {
     pc.disturbance = parse_disturbance(ld, *d, ts, window_end_s, {"speed_proportional"});
     if (d->node.IsMap()) {
@@ -135,8 +140,8 @@ PlantConfig build(const YAML::Node& root_node, const Loader& ld) {
     pc.disturbance.ts_s = ts;
   }
   pc.encoder = parse_encoder(ld, Loader::child(root, "encoder"), pc.frames.encoder);
-  pc.bus = parse_bus(ld, ld.require(root, "bus", "{transport: socketcan|udp, ...}"), kDefaultLocalPort,
-                     kDefaultPeerPort);
+  pc.bus = parse_bus(ld, ld.require(root, "bus", "{transport: socketcan|udp, ...}"), can::kPlantUdpPort,
+                     can::kPdrdUdpPort);
   return pc;
 }
 

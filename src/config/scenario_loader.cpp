@@ -50,7 +50,8 @@ Scenario build(const YAML::Node& root_node, const Loader& ld) {
   } else {
     sc.controller.model = sc.plant;
   }
-  sc.reference = parse_reference(ld, ld.require(root, "reference", "{value, at_s} or {steps: [...]}"), sc.duration_s);
+  sc.reference = parse_reference(ld, ld.require(root, "reference", "{value, at_s} or {steps: [...]}"), sc.duration_s,
+                                 "s, within the simulation");
   if (auto d = Loader::child(root, "disturbance")) sc.disturbance = parse_disturbance(ld, *d, ts, sc.duration_s);
   else sc.disturbance.ts_s = ts;
   const control::ModelSpec model = sc.controller.model;

@@ -30,7 +30,7 @@
 ///     lambda: 0.5                          λ, s (required); [1e-6, 1e5]
 ///     beta: 1.0                            β, s (default 1); (Ts/2, 1e5]
 ///     phi: 0.5                             φ, s (default 0.5); 0 or [1e-6, 1e5]
-///     tau_s: 3.5136                        τ, s (required; `auto` is not implemented yet)
+///     tau_s: 3.5136                        τ, s (required); `auto`: found online by the retuner
 ///     q: {a: 0.25, b: 0.5, sigma_s: σ}     2a + b = 1; σ defaults to (L + τ)/2 (eq. 32)
 ///     lowpass_time_constant_s: 0.2         T_F of F_LP (default 0.2; 0 = none)
 ///     output_limits: [lo, hi]              default: none
@@ -39,6 +39,9 @@
 ///     max_tau_s: t                         e-history size; default max(2(L + τ), 10, τ + 1); the
 ///                                          history (τ + 8 comb periods) is at most 2^24 samples
 ///     pi: {kp, ti_s, td_s, tau_c_s}        the pi baseline; default SIMC from the model
+///     retuner: {decimation, window_s, min_window_s, segment_s, update_period_s, settle_s, fade_s,
+///               min_frequency_hz, max_frequency_hz, line_threshold, min_confidence,
+///               residual_target, confirmations}   with tau_s: auto only; analysis::Retuner::Params
 ///   metrics: {from_s: 0, to_s: 25, steady_from_s: 60}   defaults 0, duration, duration/2
 
 #include <string>

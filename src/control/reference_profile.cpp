@@ -21,6 +21,11 @@ ReferenceProfile::ReferenceProfile(const Params& params) : p_(params) {
     if (!std::isfinite(s.at_s) || s.at_s < 0.0 || !std::isfinite(s.value))
       throw std::invalid_argument("reference step " + std::to_string(i) + " (at_s " + format_number(s.at_s) +
                                   ", value " + format_number(s.value) + "): needs a finite at_s >= 0 and a finite value");
+    // Its sample index must be an int64 (a step at 1e308 s made first_sample_at's conversion
+    // undefined behaviour); 2^62 samples are 146 years at 1 GHz.
+    if (!(s.at_s / p_.ts_s < 0x1p62))
+      throw std::invalid_argument("reference step " + std::to_string(i) + ": at_s " + format_number(s.at_s) +
+                                  " s is beyond any run at Ts = " + format_number(p_.ts_s) + " s");
     if (i > 0 && !(s.at_s > p_.steps[i - 1].at_s))
       throw std::invalid_argument("reference step " + std::to_string(i) + ": at_s must increase, got " +
                                   format_number(s.at_s) + " after " + format_number(p_.steps[i - 1].at_s));

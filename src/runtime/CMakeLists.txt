@@ -1,6 +1,6 @@
 # pdr::runtime: the daemon's real-time layer: queues, mailbox, cycle clock, histogram, faults,
 # rt_setup, telemetry records and the control loop. No spdlog here: nothing in runtime logs;
-# the supervisor in src/app formats the telemetry (STYLE §4.5).
+# the supervisor in src/app formats the telemetry.
 find_package(Threads REQUIRED)
 add_library(pdr_runtime cycle_clock.cpp rt_setup.cpp control_loop.cpp)
 add_library(pdr::runtime ALIAS pdr_runtime)

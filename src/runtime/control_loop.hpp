@@ -1,6 +1,6 @@
 #pragma once
 /// @file
-/// ControlLoop: the daemon's PLC-style cycle (STYLE §4). One object per process, built before the
+/// ControlLoop: the daemon's PLC-style cycle. One object per process, built before the
 /// RT thread starts; afterwards run_cycle() allocates nothing, takes no lock and makes no blocking
 /// call: the only syscalls are the bus's non-blocking recvmsg/write and clock_gettime (run() adds
 /// clock_nanosleep(TIMER_ABSTIME)).

@@ -1,6 +1,6 @@
 #pragma once
 /// @file
-/// Fixed-rate absolute-deadline cycle clock on CLOCK_MONOTONIC (STYLE §4.6).
+/// Fixed-rate absolute-deadline cycle clock on CLOCK_MONOTONIC.
 ///
 /// Deadlines lie on the grid start + k·period. wait_next() sleeps with
 /// clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME) to the next deadline and reports the wake-up

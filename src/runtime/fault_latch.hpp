@@ -1,6 +1,6 @@
 #pragma once
 /// @file
-/// Latched fault bits (STYLE §3 "Faults latch"): the RT thread raises a fault and it stays set
+/// Latched fault bits: the RT thread raises a fault and it stays set
 /// until it is cleared explicitly, and only when its clearing condition holds. The bits are one
 /// lock-free atomic word, so a non-RT thread (telemetry, the logger) may read them while the RT
 /// thread raises and clears.
@@ -86,7 +86,8 @@ class FaultLatch {
     return (bits_.load(std::memory_order_acquire) & fault_bit(f)) != 0;
   }
 
-  /// True if any fault is latched (the valve must be in its safe state). RT-safe: wait-free.
+  /// True if any fault is latched, diagnostic ones included (puts_valve_in_safe_state() says which
+  /// faults mean the safe state). RT-safe: wait-free.
   [[nodiscard]] bool any() const noexcept { return bits_.load(std::memory_order_acquire) != 0; }
 
   /// All latched faults as a bitmask of fault_bit(). RT-safe: wait-free.

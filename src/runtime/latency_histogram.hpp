@@ -1,6 +1,6 @@
 #pragma once
 /// @file
-/// Fixed-bin latency histogram for cycle wake-up latency and jitter (STYLE §4.6): 1 µs bins from
+/// Fixed-bin latency histogram for cycle wake-up latency and jitter: 1 µs bins from
 /// 0 to 10 ms plus one overflow bin, in a std::array, so recording never allocates.
 ///
 /// Threads: one owner. The RT thread records; percentiles are computed off the RT thread on a

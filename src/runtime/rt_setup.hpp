@@ -1,6 +1,6 @@
 #pragma once
 /// @file
-/// rt_setup (STYLE §4.7): makes the calling thread a real-time thread before its loop starts —
+/// rt_setup: makes the calling thread a real-time thread before its loop starts —
 /// mlockall(MCL_CURRENT | MCL_FUTURE), SCHED_FIFO at a priority, CPU affinity — and pre-faults its
 /// stack so the steady-state loop takes no page faults. Each failure is a warning in the report,
 /// or, with `require_realtime`, an error that refuses the start. Non-RT (start-up only).

@@ -4,7 +4,7 @@
 ///
 /// Protocol: exactly one producer thread calls try_push(); exactly one consumer thread calls
 /// front()/pop(). The capacity is fixed at construction (the only allocation); there is
-/// deliberately no blocking push (STYLE §4.4): a full queue is reported, never waited on.
+/// deliberately no blocking push: a full queue is reported, never waited on.
 /// One slot is kept empty to tell "full" from "empty", so capacity + 1 slots are allocated.
 
 #include <atomic>

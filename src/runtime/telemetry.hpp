@@ -1,6 +1,6 @@
 #pragma once
 /// @file
-/// Telemetry: the fixed-size records the RT thread hands to the non-RT supervisor (STYLE §4.4/4.5).
+/// Telemetry: the fixed-size records the RT thread hands to the non-RT supervisor.
 /// Nothing is formatted or logged on the RT thread; it try_push()es these into SPSC rings and
 /// counts what did not fit. The supervisor formats events with spdlog, feeds the retuner from the
 /// cycle records, writes the optional trace and builds the STATUS line.

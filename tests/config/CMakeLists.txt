@@ -21,7 +21,7 @@ if(TARGET pdr_offline_sim AND TARGET pdr_plant_emulator)
   target_compile_definitions(config_decade_scan_test PRIVATE PDR_DECADE_SCAN)
   if(TARGET pdrd AND TARGET pdr-plant AND TARGET pdr-sim)
     pdr_add_test(config_bad_config_test bad_config_test.cpp mutator.cpp LIBS pdr_config_cases)
-    target_compile_definitions(config_bad_config_test PRIVATE PDRD_EXE="$<TARGET_FILE:pdrd>"
+    target_compile_definitions(config_bad_config_test PRIVATE PDRD_EXE="$<TARGET_FILE:pdrd>" PDR_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
                                PDR_PLANT_EXE="$<TARGET_FILE:pdr-plant>" PDR_SIM_EXE="$<TARGET_FILE:pdr-sim>")
     add_dependencies(config_bad_config_test pdrd pdr-plant pdr-sim)
   endif()

@@ -89,6 +89,18 @@ std::string in_process_case(const std::vector<ShippedConfig>& files, std::uint64
   return f.path + " [" + m.description + "]: " + failures.substr(0, 2000);
 }
 
+// The harness's own control: every shipped file, unmutated, is accepted by its own loader and what
+// its program builds (a loader that refused everything in one neat line would pass the mutation
+// tests), and by its executable with exit 0 and a quiet stderr (below).
+TEST(BadConfigTest, TheUnmutatedShippedConfigsAreAccepted) {
+  const std::vector<ShippedConfig> files = shipped_configs();
+  ASSERT_GE(files.size(), 18u);
+  for (const ShippedConfig& f : files) {
+    const Outcome o = load_and_build(f.kind, f.text, f.path, {});
+    EXPECT_TRUE(o.accepted && o.failure.empty()) << f.path << ": " << o.message << o.failure;
+  }
+}
+
 TEST(BadConfigTest, MutatedShippedConfigsAreAcceptedOrRefusedInOneLineThroughEveryLoader) {
   const std::vector<ShippedConfig> files = shipped_configs();
   ASSERT_GE(files.size(), 18u);
@@ -196,6 +208,18 @@ TEST(BadConfigTest, MutatedShippedConfigsGiveExitZeroOrTwoWithOneLineFromTheExec
                        1e-6 * static_cast<double>(ru.ru_utime.tv_usec + ru.ru_stime.tv_usec) - cpu0;
     std::printf("[bad config] %s %zu runs: %zu exit 0, %zu exit 2; CPU %.1f s, wall %.1f s\n", prog.name.c_str(), runs,
                 exit0, exit2, cpu, std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
+    // Mutants that keep a valid config exist (a comment cut, a value within its range): some runs
+    // must be accepted, as most must be refused; all-refused would mean the program refuses anything.
+    EXPECT_GT(exit0, 0u) << prog.name << "accepted no mutant";
+    EXPECT_GT(exit2, 0u) << prog.name << "refused no mutant";
+    // And the unmutated file is accepted by the executable.
+    {
+      std::vector<std::string> argv = prog.args((std::filesystem::path(PDR_SOURCE_DIR) / files.front()->path).string(), 0);
+      ChildProcess p(argv, {}, limit_child);
+      const std::optional<int> status = p.wait(600s);
+      EXPECT_EQ(status, std::optional<int>(0)) << prog.name << files.front()->path << " unmutated: " << p.err();
+      EXPECT_EQ(p.err(), "") << prog.name << files.front()->path << " unmutated";
+    }
   }
   std::error_code ec;
   std::filesystem::remove_all(dir, ec);

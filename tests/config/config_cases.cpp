@@ -37,6 +37,7 @@ std::vector<ShippedConfig> shipped_configs() {
     std::ifstream in(p);
     std::ostringstream text;
     text << in.rdbuf();
+    if (!in || text.str().empty()) throw std::runtime_error("cannot read the shipped config " + p.string());
     out.push_back({fs::relative(p, root).string(), kind, text.str()});
   };
   add(root / "config" / "pdrd.yaml", ConfigKind::Daemon);
@@ -155,6 +156,8 @@ Outcome load_and_build(ConfigKind kind, const std::string& text, const std::stri
     }
   } catch (const config::ConfigError& e) {
     o.message = e.what();
+    o.key = e.key();
+    o.where = e.where();
     // A design refusal carries the routine's reason after "design refused: ".
     const std::string m = e.what();
     if (const std::size_t at = m.find("refused: "); at != std::string::npos && internal_refusal(m.substr(at)))

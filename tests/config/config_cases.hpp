@@ -30,6 +30,7 @@ struct ShippedConfig {
 };
 
 /// config/pdrd.yaml, config/examples/*.yaml, config/plant/*.yaml, config/scenarios/*.yaml, sorted.
+/// @throws std::runtime_error if one cannot be read or is empty.
 std::vector<ShippedConfig> shipped_configs();
 
 /// Dotted key paths of every scalar in the YAML text that reads as a number (decimal, or 0x hex),
@@ -40,6 +41,8 @@ std::vector<std::string> numeric_keys(const std::string& yaml_text);
 struct Outcome {
   bool accepted = false;  ///< loaded and everything was built
   std::string message;    ///< the refusal as the program prints it (ConfigError::what()), when refused
+  std::string key;        ///< the key the refusal names (ConfigError::key()), when refused
+  std::string where;      ///< where it says the value came from (ConfigError::where()), when refused
   std::string failure;    ///< set when the outcome is not a clear refusal (a bug): what went wrong
 };
 

@@ -121,6 +121,38 @@ TEST(DaemonConfigTest, ErrorsNameKeyValueAllowedRangeAndLine) {
   }
 }
 
+// A default is held to the range a written value would be: a range another key moved can exclude
+// it, and then the key is named as a default, with the --set that moved it.
+TEST(DaemonConfigTest, DefaultsOutOfTheirRangeAreRefusedNamingTheKeyAsADefault) {
+  {  // 50 ms is less than two periods at 20 Hz
+    const ConfigError e = error_of(kMinimal, {"loop.rate_hz=20"});
+    EXPECT_EQ(e.key(), "safety.encoder_timeout_ms") << e.what();
+    EXPECT_EQ(e.value(), "50 (default)") << e.what();
+    EXPECT_NE(std::string(e.what()).find("--set loop.rate_hz=20"), std::string::npos) << e.what();
+  }
+  {  // at 1 kHz / 100000 the analysis runs at 0.01 Hz: the default 20 s Welch segment has no 16 samples
+    const ConfigError e = error_of(kMinimal, {"controller.tau_s=auto", "controller.retuner={decimation: 100000}"});
+    EXPECT_EQ(e.key(), "controller.retuner.segment_s") << e.what();
+    EXPECT_EQ(e.value(), "20 (default)") << e.what();
+  }
+  {  // the default update period of 5 s is longer than a 2 s window
+    const ConfigError e =
+        error_of(kMinimal, {"controller.tau_s=auto", "controller.retuner={window_s: 2, min_window_s: 1, segment_s: 1}"});
+    EXPECT_EQ(e.key(), "controller.retuner.update_period_s") << e.what();
+  }
+  {  // segment_s given, min_window_s default: the default is marked as one
+    const ConfigError e = error_of(kMinimal, {"controller.tau_s=auto", "controller.retuner={segment_s: 30}"});
+    EXPECT_EQ(e.key(), "controller.retuner.segment_s") << e.what();
+    EXPECT_NE(std::string(e.what()).find("segment_s = 30 s is longer than min_window_s = 25 s (default)"), std::string::npos)
+        << e.what();
+  }
+  {  // pdrd runs for months, not forever: a reference step is at most kMaxRunS after the start
+    const ConfigError e = error_of(kMinimal, {"reference={value: 1, at_s: 1e308}"});
+    EXPECT_EQ(e.key(), "reference.at_s") << e.what();
+    EXPECT_NE(std::string(e.what()).find("after the loop starts"), std::string::npos) << e.what();
+  }
+}
+
 TEST(DaemonConfigTest, EveryCommandTheLoopCanSendMustBeEncodable) {
   {
     const ConfigError e = error_of(kMinimal + "valve: {safe_percent: 60}\nframes: {valve: {spool: {min: -50, max: 50}}}\n");
@@ -184,7 +216,9 @@ TEST(DaemonConfigTest, RateBelowOneHertzIsRefusedAtTheRate) {
     EXPECT_EQ(e.key(), "loop.rate_hz") << e.what();
     EXPECT_EQ(e.allowed(), "[1, 20000] (Hz)") << e.what();
   }
-  EXPECT_EQ(parse_daemon_config(kMinimal, "t.yaml", {"loop.rate_hz=1"}).loop.period, std::chrono::seconds(1));
+  // 1 Hz is a rate (with an encoder timeout of two periods at least: the default 50 ms is refused).
+  EXPECT_EQ(parse_daemon_config(kMinimal, "t.yaml", {"loop.rate_hz=1", "safety.encoder_timeout_ms=2000"}).loop.period,
+            std::chrono::seconds(1));
   // A range derived from the rate names the --set that changed it (50 ms is less than a 100 ms period).
   const ConfigError timeout = error_of(kMinimal + "safety: {encoder_timeout_ms: 50}\n", {"loop.rate_hz=10"});
   EXPECT_EQ(timeout.key(), "safety.encoder_timeout_ms") << timeout.what();

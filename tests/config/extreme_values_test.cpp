@@ -98,7 +98,18 @@ std::string run_case(const Case& c) {
   if (!o.failure.empty()) return what + o.failure;
   if (o.accepted) return "";
   if (o.message.find('\n') != std::string::npos) return what + "the message is not one line: " + o.message;
-  if (o.message.find(c.key) == std::string::npos) return what + "the message does not name " + c.key + ": " + o.message;
+  // The refusal must point at this key (a message that merely contains it would not do: where
+  // lists every --set applied to a design). It names the key itself or the map it is in
+  // ("controller.q" for a broken 2a + b = 1); or it is a design refused as a whole, which names its
+  // section ("controller", "controller.retuner"); or its where names this --set as the source of
+  // the value or as what moved the range (a sibling's bound, a map the --set created); or its
+  // problem names this key (a constraint across keys: "outside ..., frames.valve.spool.min = ...").
+  const bool its_key = o.key == c.key || c.key.rfind(o.key + ".", 0) == 0;
+  const bool design = o.key == "controller" || o.key == "controller.retuner";
+  const bool set_named = o.where.find("--set " + c.key + "=") != std::string::npos;
+  const bool problem_names = o.message.size() > o.where.size() && o.message.find(c.key, o.where.size()) != std::string::npos;
+  if (!(its_key || design || set_named || problem_names))
+    return what + "the refusal names " + o.key + " at " + o.where + ", not " + c.key + ": " + o.message;
   return "";
 }
 

@@ -150,6 +150,23 @@ TEST(PlantConfigTest, MinimalConfigGetsTheDocumentedDefaults) {
   EXPECT_EQ(pc.bus.udp.peer_port, 20000);
 }
 
+// Without a valve section the default command timeout (100 ms) is still held to its range: at a
+// 200 ms sync period it would fail safe between two SYNCs.
+TEST(PlantConfigTest, DefaultCommandTimeoutShorterThanTheSyncPeriodIsRefused) {
+  const std::string minimal =
+      "plant: {kind: fopdt, gain: 1, time_constant_s: 1, dead_time_s: 0.1}\n"
+      "bus: {transport: udp, udp: {peer: \"127.0.0.1\"}}\n";
+  try {
+    (void)parse_plant_config(minimal, "min.yaml", {"timing=sync", "sync_period_us=200000"});
+    ADD_FAILURE() << "no ConfigError";
+  } catch (const ConfigError& e) {
+    EXPECT_EQ(e.key(), "valve.command_timeout_ms") << e.what();
+    EXPECT_EQ(e.value(), "100 (default)") << e.what();
+    EXPECT_NE(std::string(e.what()).find("one sync period"), std::string::npos) << e.what();
+  }
+  EXPECT_NO_THROW((void)parse_plant_config(minimal, "min.yaml", {"timing=sync", "sync_period_us=50000"}));
+}
+
 TEST(PlantConfigTest, RejectsOutOfRangeValuesNamingKeyValueRangeAndLine) {
   expect_error(error_of(with("saturation_percent: 100", "saturation_percent: 120")), "valve.saturation_percent", "120",
                "(0, 100]", "plant.yaml:9");

@@ -372,7 +372,7 @@ TEST(ScenarioLoaderTest, RetunerValuesOutsideWhatTheAnalysisCanDoAreRefusedAtThe
   // Against a default: segment_s = 100 s is longer than the default min_window_s = 25 s.
   const ConfigError seg = error_of(automatic, {"controller.retuner.segment_s=100"});
   EXPECT_EQ(seg.key(), "controller.retuner.segment_s") << seg.what();
-  EXPECT_NE(std::string(seg.what()).find("min_window_s = 25 s (its default)"), std::string::npos) << seg.what();
+  EXPECT_NE(std::string(seg.what()).find("min_window_s = 25 s (default)"), std::string::npos) << seg.what();
   const ConfigError f = error_of(automatic, {"controller.retuner.max_frequency_hz=100"});
   EXPECT_NE(f.allowed().find("0.45 x the analysis rate; the analysis runs at 25 Hz"), std::string::npos) << f.what();
   // With decimation 1 the analysis runs at 1 kHz: 100 Hz is within it, and 2^20 samples are 1048.58 s.

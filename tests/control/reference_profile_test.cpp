@@ -73,6 +73,10 @@ TEST(ReferenceProfileTest, RejectsInvalidParams) {
             std::string::npos);
   EXPECT_NE(construction_error<ReferenceProfile>(ReferenceProfile::Params{{{-1.0, 1.0}}, 1e-3}).find("step 0"), std::string::npos);
   EXPECT_NE(construction_error<ReferenceProfile>(ReferenceProfile::Params{{{0.0, nan}}, 1e-3}).find("finite"), std::string::npos);
+  // A step whose sample index no int64 holds (1e308 s made the conversion undefined behaviour).
+  EXPECT_NE(construction_error<ReferenceProfile>(ReferenceProfile::Params{{{0.0, 1.0}, {1e308, 2.0}}, 1e-3}).find("beyond any run"),
+            std::string::npos);
+  EXPECT_EQ(construction_error<ReferenceProfile>(ReferenceProfile::Params{{{0.0, 1.0}, {1e9, 2.0}}, 1e-6}), "no exception");
   EXPECT_EQ(construction_error<ReferenceProfile>(ReferenceProfile::Params{{{0.0, 1.0}}, 1e-3}), "no exception");
 }
 

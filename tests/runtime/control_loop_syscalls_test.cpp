@@ -1,4 +1,4 @@
-// The RT rule "no blocking call in the cycle" (STYLE §4.3) checked by the kernel: the loop thread
+// The RT rule "no blocking call in the cycle" checked by the kernel: the loop thread
 // runs under a seccomp filter that lets through only the syscalls a cycle may make —
 // clock_nanosleep (the one intended wait), recvmsg/sendto (the UDP transport's non-blocking I/O),
 // getrusage (page-fault counters) — and traps every other one (futex of a contended lock, poll,

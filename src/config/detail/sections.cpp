@@ -124,9 +124,10 @@ control::ModelSpec parse_model(const Loader& ld, const Field& f, double ts_s) {
   return m;
 }
 
-std::vector<control::ReferenceProfile::Step> parse_reference(const Loader& ld, const Field& f, double duration_s) {
+std::vector<control::ReferenceProfile::Step> parse_reference(const Loader& ld, const Field& f, double last_at_s,
+                                                             const std::string& at_unit) {
   ld.expect_map(f, {"value", "at_s", "steps"});
-  const Range at = Range{0.0, duration_s, false, true, "s, within the simulation"};
+  const Range at = Range{0.0, last_at_s, false, true, at_unit};
   // Plant-output units: beyond 1e9 a unit error (and r - y, C's integrator, ISE overflow long before
   // the double range: r = 1e308 made u and the metrics inf).
   const Range signal{-kMaxSignal, kMaxSignal, false, false, "plant-output units"};
@@ -218,18 +219,22 @@ void parse_retuner(const Loader& ld, const Field& f, double ts_s, analysis::Retu
   const auto seg_f = Loader::child(f, "segment_s");
   const auto min_f = Loader::child(f, "min_window_s");
   const auto win_f = Loader::child(f, "window_s");
-  if (seg_f) e.segment_s = ld.number(*seg_f, samples);
-  if (min_f) r.min_window_s = ld.number(*min_f, samples);
-  if (win_f) r.window_s = ld.number(*win_f, samples);
+  e.segment_s = ld.number_or(f, "segment_s", samples, e.segment_s);
+  r.min_window_s = ld.number_or(f, "min_window_s", samples, r.min_window_s);
+  r.window_s = ld.number_or(f, "window_s", samples, r.window_s);
   // segment_s <= min_window_s <= window_s, a default included (segment_s = 100 s against the default
-  // min_window_s of 25 s passed, and the retuner refused it): the key given is named.
+  // min_window_s of 25 s passed, and the retuner refused it): a key given is named, and a default
+  // is marked as one.
+  auto value = [](const char* key, double v, bool given) {
+    return std::string(key) + " = " + fmt(v) + " s" + (given ? "" : " (default)");
+  };
   if (!(e.segment_s <= r.min_window_s))
-    ld.fail(seg_f ? *seg_f : *min_f, "segment_s = " + fmt(e.segment_s) + " s is longer than min_window_s = " +
-                                         fmt(r.min_window_s) + " s" + (min_f && seg_f ? "" : " (its default)"),
+    ld.fail(seg_f ? *seg_f : *min_f, value("segment_s", e.segment_s, seg_f.has_value()) + " is longer than " +
+                                         value("min_window_s", r.min_window_s, min_f.has_value()),
             "segment_s <= min_window_s <= window_s");
   if (!(r.min_window_s <= r.window_s))
-    ld.fail(min_f ? *min_f : *win_f, "min_window_s = " + fmt(r.min_window_s) + " s is longer than window_s = " +
-                                         fmt(r.window_s) + " s" + (min_f && win_f ? "" : " (its default)"),
+    ld.fail(min_f ? *min_f : *win_f, value("min_window_s", r.min_window_s, min_f.has_value()) + " is longer than " +
+                                         value("window_s", r.window_s, win_f.has_value()),
             "segment_s <= min_window_s <= window_s");
   // At least one analysis per window, else data are dropped unanalysed.
   r.update_period_s = ld.number_or(f, "update_period_s", Range{ts_s, r.window_s, false, false, "s, from Ts to window_s"}, r.update_period_s);
@@ -245,7 +250,11 @@ void parse_retuner(const Loader& ld, const Field& f, double ts_s, analysis::Retu
       Range{0.0, max_f ? top : 0.4 * rate, true, true,
             "Hz, below max_frequency_hz" + std::string(max_f ? "" : " (default 0.4 x the analysis rate)") + "; " + at},
       e.min_frequency_hz);
-  e.max_frequency_hz = ld.number_or(f, "max_frequency_hz", Range{e.min_frequency_hz, top, true, false, "Hz, > min_frequency_hz, <= 0.45 x the analysis rate; " + at}, e.max_frequency_hz);
+  // Absent: the estimator's own default (0, i.e. 0.4 x the analysis rate), which the range of
+  // min_frequency_hz above already lies below.
+  if (max_f)
+    e.max_frequency_hz = ld.number(*max_f, Range{e.min_frequency_hz, top, true, false,
+                                                "Hz, > min_frequency_hz, <= 0.45 x the analysis rate; " + at});
   e.line_threshold = ld.number_or(f, "line_threshold", greater(1.0, "x the local noise floor"), e.line_threshold);
   r.min_confidence = ld.number_or(f, "min_confidence", Range{0.0, 1.0, true, false, ""}, r.min_confidence);
   e.residual_target = ld.number_or(f, "residual_target", Range{0.0, 1.0, true, false, ""}, e.residual_target);
@@ -374,8 +383,10 @@ control::Design parse_controller(const Loader& ld, const Field& f, double ts_s, 
       ld.fail(tau, "proposed-lag reads e at tau_s - lowpass_time_constant_s",
               ">= lowpass_time_constant_s = " + fmt(d.lowpass_time_constant_s) + " s");
     if (automatic && !(d.lowpass_time_constant_s + ts_s < d.max_tau_or_default()))
-      ld.fail(lowpass ? *lowpass : f, "proposed-lag with tau_s: auto looks for tau in [T_F + Ts, max_tau_s]",
-              "lowpass_time_constant_s < max_tau_s - Ts = " + fmt(d.max_tau_or_default() - ts_s) + " s");
+      ld.fail(Loader::child(f, "max_tau_s") ? *Loader::child(f, "max_tau_s") : lowpass ? *lowpass : f,
+              "proposed-lag with tau_s: auto looks for tau in [T_F + Ts, max_tau_s]: T_F = " +
+                  fmt(d.lowpass_time_constant_s) + " s, max_tau_s = " + fmt(d.max_tau_or_default()) + " s",
+              "lowpass_time_constant_s < max_tau_s - Ts");
   }
   if (auto pi = Loader::child(f, "pi")) {
     ld.expect_map(*pi, {"kp", "ti_s", "td_s", "tau_c_s"});

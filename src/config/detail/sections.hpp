@@ -47,8 +47,14 @@ double zero_or(const Loader& ld, const Field& f, double lo, double hi, const std
 
 /// {kind: fopdt|ipdt|tf, ...}, checked to discretize at ts_s.
 control::ModelSpec parse_model(const Loader& ld, const Field& f, double ts_s);
-/// {value, at_s} or {steps: [{at_s, value}, ...]}, at_s in [0, duration_s).
-std::vector<control::ReferenceProfile::Step> parse_reference(const Loader& ld, const Field& f, double duration_s);
+/// {value, at_s} or {steps: [{at_s, value}, ...]}, at_s in [0, last_at_s) (`at_unit` says what
+/// that bound is: the simulation's duration, or pdrd's longest run).
+std::vector<control::ReferenceProfile::Step> parse_reference(const Loader& ld, const Field& f, double last_at_s,
+                                                             const std::string& at_unit);
+/// The longest a run of pdrd or of pdr-plant without a duration is planned for, s (31.7 years): the
+/// bound of times given from the start (reference steps, disturbance windows), so that their sample
+/// index stays well inside an int64 at any sample rate.
+inline constexpr double kMaxRunS = 1e9;
 /// {harmonics, steps, noise}; windows within [0, duration_s]. `extra_keys` are further keys of the
 /// same map that the caller reads itself (pdr-plant's speed_proportional); they pass expect_map().
 plant::Disturbance::Params parse_disturbance(const Loader& ld, const Field& f, double ts_s, double duration_s,

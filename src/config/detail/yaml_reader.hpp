@@ -266,9 +266,17 @@ class Loader {
   double number(const Field& map, const std::string& key, const Range& range) const {
     return number(require(map, key, range.text()), range);
   }
+  /// The number at `key`, or `fallback` (the struct's default) when the key is absent. A default is
+  /// held to the same range as a written value: a range that another key moved (the sample rate, a
+  /// window, the sync period) can exclude it, and then the key is named with "(default)" and where
+  /// its map is. Non-finite fallbacks are sentinels ("none") and are not checked.
   double number_or(const Field& map, const std::string& key, const Range& range, double fallback) const {
     const auto c = child(map, key);
-    return c ? number(*c, range) : fallback;
+    if (c) return number(*c, range);
+    if (std::isfinite(fallback) && !range.contains(fallback))
+      throw ConfigError(where(map.path, map.node), child_path(map.path, key), fmt(fallback) + " (default)",
+                        "the default is out of range here; set it", range.text());
+    return fallback;
   }
 
   std::uint64_t unsigned_integer(const Field& f) const {
