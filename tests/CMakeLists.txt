@@ -67,6 +67,8 @@ if(PDR_BUILD_TOOLS)
 endif()
 add_subdirectory(systemd)
 add_subdirectory(layering)
+# The test support's own check: run_bounded() reports what the bad-config tests rely on it to.
+pdr_add_test(bounded_cases_test support/bounded_cases_test.cpp)
 
 # tests_<label>: the test executables of each label, and the programs tests run by path.
 foreach(_label unit threaded)
