@@ -21,6 +21,9 @@ struct MetricsWindow {
   double from_s = 0.0;         ///< ISE/IAE/ITAE over [from_s, to_s)
   double to_s = 0.0;
   double steady_from_s = 0.0;  ///< ripple over [steady_from_s, duration_s)
+
+  /// The defaults (config: metrics.*): the indices over the whole run, the ripple over its second half.
+  static MetricsWindow defaults_for(double duration_s) { return {0.0, duration_s, 0.5 * duration_s}; }
 };
 
 /// A whole experiment.

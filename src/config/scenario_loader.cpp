@@ -15,7 +15,7 @@ const std::vector<std::string> kTopKeys = {"description", "sample_rate_hz", "dur
                                            "reference", "disturbance", "controller", "metrics"};
 
 MetricsWindow parse_metrics(const Loader& ld, const std::optional<Field>& f, double duration_s) {
-  MetricsWindow w{0.0, duration_s, 0.5 * duration_s};
+  MetricsWindow w = MetricsWindow::defaults_for(duration_s);
   if (!f) return w;
   ld.expect_map(*f, {"from_s", "to_s", "steady_from_s"});
   w.from_s = ld.number_or(*f, "from_s", Range{0.0, duration_s, false, true, "s"}, w.from_s);
