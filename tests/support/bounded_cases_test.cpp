@@ -37,9 +37,9 @@ TEST(BoundedCasesTest, ReportsAFailingAThrowingASpinningAndAnAbortingCaseAndRuns
   EXPECT_TRUE(has(run.failures[3], "case number 4") && has(run.failures[3], "signal 6")) << run.failures[3];
   // The spin and the abort each ended a child: the cases after them ran in new ones.
   EXPECT_EQ(run.children, 3u);
-  // The spin was stopped by its budget: the children used about 0.5 s of CPU, not more than a few
-  // times that (max_case_cpu_s counts the cases that finished only).
-  EXPECT_GE(run.cpu_s, 0.4);
+  // The spin was stopped by its budget (the failure says SIGPROF ended it, above), not by anything
+  // after it: the children used no more than a few times the 0.5 s budget. (No lower bound: the
+  // children's CPU time as getrusage reports it was 0.37 s on a loaded host, tick accounting.)
   EXPECT_LT(run.cpu_s, 5.0);
   for (const std::string& f : run.failures) std::printf("[bounded cases] %s\n", f.c_str());
 }
