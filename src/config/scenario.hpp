@@ -11,7 +11,7 @@
 
 #include "analysis/retuner.hpp"
 #include "control/design.hpp"
-#include "control/reference_profile.hpp"
+#include "control/reference_schedule.hpp"
 #include "plant/disturbance.hpp"
 
 namespace pdr::config {
@@ -40,7 +40,7 @@ struct Scenario {
   double duration_s = 0.0;          ///< simulated time
   control::ModelSpec plant;         ///< the true plant P(s) e^{-Ls}, simulated by exact ZOH
   bool model_is_plant = true;       ///< `model` absent: the controller's model equals the plant
-  std::vector<control::ReferenceProfile::Step> reference;  ///< ascending at_s
+  std::vector<control::ReferenceSchedule::Step> reference;  ///< ascending at_s
   plant::Disturbance::Params disturbance;  ///< added at the plant input; ts_s set
   /// The controller as configured: kind, ts_s, model (= the `model` key, or the plant),
   /// λ, β, φ, τ, σ, a, b, T_F, limits, pi settings.

@@ -1,6 +1,6 @@
 #include "control/reference_profile.hpp"
 
-#include <cmath>
+#include <algorithm>
 #include <stdexcept>
 #include <string>
 
@@ -8,37 +8,50 @@
 
 namespace pdr::control {
 
-std::int64_t ReferenceProfile::first_sample_at(double t_s, double ts_s) noexcept {
-  return static_cast<std::int64_t>(std::ceil(t_s / ts_s - 1e-9));
+void ReferenceProfile::validate(const Params& p) {
+  if (!(p.ts_s > 0.0) || !std::isfinite(p.ts_s))
+    throw std::invalid_argument("reference profile: ts_s must be a finite number > 0, got " + format_number(p.ts_s));
+  if (!(p.rate_limit_per_s > 0.0))
+    throw std::invalid_argument("reference profile: rate limit must be > 0 (or inf: none), got " +
+                                format_number(p.rate_limit_per_s));
+  if (!(p.accel_limit_per_s2 > 0.0))
+    throw std::invalid_argument("reference profile: acceleration limit must be > 0 (or inf: none), got " +
+                                format_number(p.accel_limit_per_s2));
 }
 
-ReferenceProfile::ReferenceProfile(const Params& params) : p_(params) {
-  if (!(p_.ts_s > 0.0) || !std::isfinite(p_.ts_s))
-    throw std::invalid_argument("reference: ts_s must be > 0, got " + format_number(p_.ts_s));
-  if (p_.steps.empty()) throw std::invalid_argument("reference needs at least one step");
-  for (std::size_t i = 0; i < p_.steps.size(); ++i) {
-    const Step& s = p_.steps[i];
-    if (!std::isfinite(s.at_s) || s.at_s < 0.0 || !std::isfinite(s.value))
-      throw std::invalid_argument("reference step " + std::to_string(i) + " (at_s " + format_number(s.at_s) +
-                                  ", value " + format_number(s.value) + "): needs a finite at_s >= 0 and a finite value");
-    // Its sample index must be an int64 (a step at 1e308 s made first_sample_at's conversion
-    // undefined behaviour); 2^62 samples are 146 years at 1 GHz.
-    if (!(s.at_s / p_.ts_s < 0x1p62))
-      throw std::invalid_argument("reference step " + std::to_string(i) + ": at_s " + format_number(s.at_s) +
-                                  " s is beyond any run at Ts = " + format_number(p_.ts_s) + " s");
-    if (i > 0 && !(s.at_s > p_.steps[i - 1].at_s))
-      throw std::invalid_argument("reference step " + std::to_string(i) + ": at_s must increase, got " +
-                                  format_number(s.at_s) + " after " + format_number(p_.steps[i - 1].at_s));
-    k_.push_back(first_sample_at(s.at_s, p_.ts_s));
-    value_.push_back(s.value);
+ReferenceProfile::ReferenceProfile(const Params& params) : p_(params) { validate(p_); }
+
+double ReferenceProfile::step(double target) noexcept {
+  const double h = p_.ts_s;
+  const double d = target - r_;
+  if (unlimited()) {
+    v_ = d / h;
+    r_ = target;
+    return r_;
   }
-}
-
-double ReferenceProfile::value_at(double t_s) const noexcept {
-  double r = 0.0;
-  for (const Step& s : p_.steps)
-    if (s.at_s <= t_s) r = s.value;
-  return r;
+  if (d == 0.0 && v_ == 0.0) return r_;  // at rest on the target
+  const double vmax = p_.rate_limit_per_s;
+  const double a = p_.accel_limit_per_s2;
+  double v = 0.0;
+  if (std::isinf(a)) {
+    v = std::copysign(std::min(vmax, std::abs(d) / h), d);
+  } else {
+    // The largest speed from which braking at a_max stops on the target (the file comment).
+    const double ah = a * h;
+    const double u = std::abs(d) / (ah * h);
+    double m = std::floor((std::sqrt(1.0 + 8.0 * u) - 1.0) / 2.0);
+    if ((m + 1.0) * (m + 2.0) / 2.0 <= u) m += 1.0;  // the square root's rounding, either way
+    if (m * (m + 1.0) / 2.0 > u) m -= 1.0;
+    const double f = (u - m * (m + 1.0) / 2.0) / (m + 1.0);
+    const double w_cap = ah * (m + f);
+    v = std::clamp(std::copysign(std::min(vmax, w_cap), d), v_ - ah, v_ + ah);
+  }
+  const double r = r_ + v * h;
+  // Landing: the last step of a braking ends on the target up to rounding.
+  const bool passed = (target - r) * d <= 0.0;
+  r_ = passed && std::abs(target - r) <= 1e-12 * std::max(1.0, std::abs(target)) ? target : r;
+  v_ = v;
+  return r_;
 }
 
 }  // namespace pdr::control

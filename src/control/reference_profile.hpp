@@ -1,63 +1,68 @@
 #pragma once
 /// @file
-/// ReferenceProfile: the set-point r of the diagram, one block for the daemon's loop and the
-/// simulator, so that pdr-sim predicts exactly the r(k) that pdrd applies.
+/// ReferenceProfile: the set-point r of the diagram as the axis may follow it — a rate and an
+/// acceleration limit on the target r* that a source gives (the config's schedule, the cell PLC's
+/// set-point PDO, an operator over the control socket). One block for the daemon's loop and the
+/// simulator, so that pdr-sim predicts the r(k) that pdrd applies.
 ///
-///   r(k) = v_i for k_i <= k < k_{i+1},  r(k) = 0 for k < k_0,   k_i = ⌈t_i/Ts - 1e-9⌉
+///   |ṙ| <= v_max,  |r̈| <= a_max,  r → r* in the least time, without overshoot when it starts at rest
 ///
-/// (a step given at a sample instant lands on that sample despite rounding in t/Ts). Sample k is
-/// the cycle k Ts after the start of the loop (the daemon: its cycle grid; skipped cycles are
-/// skipped samples).
+/// Discretization (time-optimal on the sample grid, h = Ts, speed v(k) = (r(k) - r(k-1))/h):
+///   from speed w the shortest stop brakes by a_max h per sample, covering B(w) = h Σ_{j>=1} max(0, w - j a_max h);
+///   so the largest admissible speed towards r* at distance d is the w with w h + B(w) = |d|:
+///     u = |d| / (a_max h²),  m = ⌊(√(1 + 8u) - 1)/2⌋,  f = (u - m(m+1)/2)/(m+1),  w_cap = a_max h (m + f)
+///   v(k) = clamp(sign(d) min(v_max, w_cap), v(k-1) - a_max h, v(k-1) + a_max h),  r(k) = r(k-1) + v(k) h
+/// Following w_cap lands on r* exactly (the last speeds are a_max h f, then 0). Without an
+/// acceleration limit v(k) = sign(d) min(v_max, |d|/h); without either limit r(k) = r*(k) (the
+/// paper's step references). A target that moves closer than the braking distance of the current
+/// speed is overshot — at a_max, never with a jump.
 ///
-/// Ports: k (samples since start) → r (plant-output units, rad/s for the manipulator).
+/// Bumpless starts: reset(y) puts r at the measured speed at rest (the loop does it at start, at an
+/// operator enable and after a recovery), so control never starts with a step of r - y.
+///
+/// Ports: r* (plant-output units, rad/s for the manipulator) → r (same units).
 
-#include <cstddef>
-#include <cstdint>
-#include <vector>
+#include <cmath>
+#include <limits>
+#include <type_traits>
 
 namespace pdr::control {
 
 class ReferenceProfile {
  public:
-  /// r = value from at_s on (until the next step).
-  struct Step {
-    double at_s = 0.0;   ///< start time, s from the loop's start (>= 0)
-    double value = 0.0;  ///< set point, plant-output units
-  };
   struct Params {
-    std::vector<Step> steps{{0.0, 0.0}};  ///< ascending at_s, at least one
-    double ts_s = 1e-3;                   ///< sample time
+    double rate_limit_per_s = std::numeric_limits<double>::infinity();    ///< v_max, units/s; inf: none
+    double accel_limit_per_s2 = std::numeric_limits<double>::infinity();  ///< a_max, units/s²; inf: none
+    double ts_s = 1e-3;                                                   ///< sample time h
   };
+  static_assert(std::is_trivially_copyable_v<Params>);
 
-  /// The first sample at or after t_s: ⌈t_s/Ts - 1e-9⌉ (metric windows use the same rule).
-  static std::int64_t first_sample_at(double t_s, double ts_s) noexcept;
+  /// @throws std::invalid_argument for a limit that is not > 0 (inf is allowed: no limit) or a
+  ///         ts_s that is not a finite number > 0.
+  static void validate(const Params& p);
 
   ReferenceProfile() = default;
-  /// Non-RT. @throws std::invalid_argument for no steps, a non-finite or negative time, a
-  /// non-finite value, times that do not increase, or ts_s <= 0.
+  /// Non-RT. @throws std::invalid_argument (see validate()).
   explicit ReferenceProfile(const Params& params);
 
-  /// r(k) for a non-decreasing k (the loop's cycles, the simulator's samples). RT-safe: wait-free
-  /// (amortized O(1): it walks forward over the steps it passed).
-  double at(std::int64_t k) noexcept {
-    while (next_ < k_.size() && k >= k_[next_]) r_ = value_[next_++];
-    return r_;
+  /// One sample towards the target (finite; the sources check theirs). RT-safe: wait-free.
+  double step(double target) noexcept;
+  /// r = r0 at rest: the bumpless start. RT-safe: wait-free.
+  void reset(double r0) noexcept {
+    r_ = r0;
+    v_ = 0.0;
   }
-  /// Back to k = 0. RT-safe: wait-free.
-  void reset() noexcept {
-    next_ = 0;
-    r_ = 0.0;
-  }
-  /// r at time t_s, for any t_s (reports, tests). Non-RT.
-  double value_at(double t_s) const noexcept;
+  /// r(k) and v(k) of the last step (or the reset). RT-safe: wait-free.
+  double value() const noexcept { return r_; }
+  double rate() const noexcept { return v_; }
+  /// True when r follows the target without a limit (both limits inf). RT-safe: wait-free.
+  bool unlimited() const noexcept { return std::isinf(p_.rate_limit_per_s) && std::isinf(p_.accel_limit_per_s2); }
   const Params& params() const noexcept { return p_; }
 
  private:
   Params p_{};
-  std::vector<std::int64_t> k_;  ///< first sample of each step
-  std::vector<double> value_;    ///< its value
-  std::size_t next_ = 0;
   double r_ = 0.0;
+  double v_ = 0.0;
 };
 
 }  // namespace pdr::control

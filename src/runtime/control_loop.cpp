@@ -97,7 +97,7 @@ ControlLoop::ControlLoop(const LoopSettings& settings, const control::Design& de
       bus_(bus),
       telemetry_(telemetry),
       tunings_(tunings),
-      reference_(control::ReferenceProfile::Params{settings_.reference, design.ts_s}) {
+      reference_(control::ReferenceSchedule::Params{settings_.reference, design.ts_s}) {
   // Both fixed frames are encoded once here (their layouts were checked above), not every cycle.
   PDR_DEMAND(can::encode_valve(settings_.safe_spool_percent, settings_.control_word_safe, settings_.frames.valve,
                                safe_frame_) == can::CodecStatus::Ok);

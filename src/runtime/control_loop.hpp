@@ -36,7 +36,7 @@
 #include "can/bus_settings.hpp"
 #include "control/controller.hpp"
 #include "control/design.hpp"
-#include "control/reference_profile.hpp"
+#include "control/reference_schedule.hpp"
 #include "runtime/cycle_clock.hpp"
 #include "runtime/fault_latch.hpp"
 #include "runtime/latency_histogram.hpp"
@@ -51,7 +51,7 @@ namespace pdr::runtime {
 struct LoopSettings {
   std::chrono::nanoseconds period{std::chrono::milliseconds(1)};  ///< cycle period (= controller Ts)
   can::FrameLayout frames{};                                       ///< SYNC, encoder and valve messages
-  std::vector<control::ReferenceProfile::Step> reference{{0.0, 0.0}};  ///< r(k), ascending at_s from the start
+  std::vector<control::ReferenceSchedule::Step> reference{{0.0, 0.0}};  ///< r(k), ascending at_s from the start
   double valve_full_scale_units = 10.0;   ///< controller units at ±100 % spool
   double safe_spool_percent = 0.0;        ///< spool set-point of the safe state
   std::uint16_t control_word_enable = 0x000F;  ///< control word while controlling
@@ -177,7 +177,7 @@ class ControlLoop {
   bool online_ = false;            ///< the encoder came up once (left "waiting")
   bool safe_ = true;
   bool frame_since_link_fault_ = true;
-  control::ReferenceProfile reference_;
+  control::ReferenceSchedule reference_;
   std::array<std::int64_t, kFaultCount> last_seen_ns_{};
   std::uint64_t reopens_seen_ = 0;
   std::int32_t last_exec_ns_ = 0;  ///< run(): work time of the previous cycle, for its record

@@ -10,7 +10,7 @@
 #include <vector>
 
 #include "control/controller.hpp"
-#include "control/reference_profile.hpp"
+#include "control/reference_schedule.hpp"
 
 namespace {
 
@@ -155,7 +155,7 @@ TEST(ScenarioLoaderTest, ParsesTfPlantAndReferenceSteps) {
   EXPECT_EQ(sc.plant.kind, pdr::control::ModelSpec::Kind::Tf);
   EXPECT_EQ(sc.plant.den, (pdr::control::Polynomial{0.5, 10.0, 0.0}));
   ASSERT_EQ(sc.reference.size(), 2u);
-  const pdr::control::ReferenceProfile r({sc.reference, sc.ts_s()});
+  const pdr::control::ReferenceSchedule r({sc.reference, sc.ts_s()});
   EXPECT_DOUBLE_EQ(r.value_at(49.999), 1.0);
   EXPECT_DOUBLE_EQ(r.value_at(50.0), 2.0);
 }

@@ -4,14 +4,14 @@
 #include <limits>
 #include <stdexcept>
 
-#include "control/reference_profile.hpp"
+#include "control/reference_schedule.hpp"
 
 namespace pdr::sim {
 
 std::int64_t MetricsAccumulator::first_sample_at(double t_s, double ts_s) {
   // A window edge given at a sample instant includes that sample, despite rounding in t/Ts: the
   // rule of the reference profile's steps.
-  return control::ReferenceProfile::first_sample_at(t_s, ts_s);
+  return control::ReferenceSchedule::first_sample_at(t_s, ts_s);
 }
 
 MetricsAccumulator::MetricsAccumulator(const Params& params)

@@ -12,7 +12,7 @@
 
 #include "analysis/tuning_gate.hpp"
 #include "control/plant_model.hpp"
-#include "control/reference_profile.hpp"
+#include "control/reference_schedule.hpp"
 #include "control/robustness.hpp"
 #include "plant/disturbance.hpp"
 
@@ -110,7 +110,7 @@ RunResult simulate(const config::Scenario& sc, control::ControllerKind kind, con
   const std::size_t n = sc.samples();
   res.samples = n;
   // The daemon's reference block, on the same sample grid.
-  control::ReferenceProfile reference(control::ReferenceProfile::Params{sc.reference, ts});
+  control::ReferenceSchedule reference(control::ReferenceSchedule::Params{sc.reference, ts});
 
   const std::size_t dec = options.trace ? options.trace_decimation : 0;
   Trace* tr = nullptr;

@@ -124,14 +124,14 @@ control::ModelSpec parse_model(const Loader& ld, const Field& f, double ts_s) {
   return m;
 }
 
-std::vector<control::ReferenceProfile::Step> parse_reference(const Loader& ld, const Field& f, double last_at_s,
+std::vector<control::ReferenceSchedule::Step> parse_reference(const Loader& ld, const Field& f, double last_at_s,
                                                              const std::string& at_unit) {
   ld.expect_map(f, {"value", "at_s", "steps"});
   const Range at = Range{0.0, last_at_s, false, true, at_unit};
   // Plant-output units: beyond 1e9 a unit error (and r - y, C's integrator, ISE overflow long before
   // the double range: r = 1e308 made u and the metrics inf).
   const Range signal{-kMaxSignal, kMaxSignal, false, false, "plant-output units"};
-  std::vector<control::ReferenceProfile::Step> out;
+  std::vector<control::ReferenceSchedule::Step> out;
   if (auto steps = Loader::child(f, "steps")) {
     if (Loader::child(f, "value") || Loader::child(f, "at_s"))
       ld.fail(f, "give either value/at_s or steps, not both", "{value, at_s} or {steps: [{at_s, value}, ...]}");
@@ -139,14 +139,14 @@ std::vector<control::ReferenceProfile::Step> parse_reference(const Loader& ld, c
     if (items.empty()) ld.fail(*steps, "empty list", "a non-empty list of {at_s, value}");
     for (const Field& item : items) {
       ld.expect_map(item, {"at_s", "value"});
-      control::ReferenceProfile::Step s{ld.number(item, "at_s", at), ld.number(item, "value", signal)};
+      control::ReferenceSchedule::Step s{ld.number(item, "at_s", at), ld.number(item, "value", signal)};
       if (!out.empty() && !(s.at_s > out.back().at_s))
         ld.fail(*Loader::child(item, "at_s"), "not after the previous step's " + fmt(out.back().at_s) + " s",
                 "strictly increasing at_s");
       out.push_back(s);
     }
   } else {
-    control::ReferenceProfile::Step step;
+    control::ReferenceSchedule::Step step;
     step.at_s = ld.number_or(f, "at_s", at, step.at_s);
     step.value = ld.number(f, "value", signal);
     out.push_back(step);

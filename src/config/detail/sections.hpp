@@ -9,7 +9,7 @@
 #include "analysis/retuner.hpp"
 #include "config/scenario.hpp"
 #include "control/design.hpp"
-#include "control/reference_profile.hpp"
+#include "control/reference_schedule.hpp"
 #include "plant/disturbance.hpp"
 
 namespace pdr::config::detail {
@@ -49,7 +49,7 @@ double zero_or(const Loader& ld, const Field& f, double lo, double hi, const std
 control::ModelSpec parse_model(const Loader& ld, const Field& f, double ts_s);
 /// {value, at_s} or {steps: [{at_s, value}, ...]}, at_s in [0, last_at_s) (`at_unit` says what
 /// that bound is: the simulation's duration, or pdrd's longest run).
-std::vector<control::ReferenceProfile::Step> parse_reference(const Loader& ld, const Field& f, double last_at_s,
+std::vector<control::ReferenceSchedule::Step> parse_reference(const Loader& ld, const Field& f, double last_at_s,
                                                              const std::string& at_unit);
 /// The longest a run of pdrd or of pdr-plant without a duration is planned for, s (31.7 years): the
 /// bound of times given from the start (reference steps, disturbance windows), so that their sample
