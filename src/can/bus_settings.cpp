@@ -10,6 +10,11 @@ const char* check(const FrameLayout& layout) noexcept {
   const CanId encoder = layout.encoder.velocity.can_id();
   const CanId valve = layout.valve.spool.can_id();
   if (sync == encoder || sync == valve || encoder == valve) return "sync, encoder and valve need distinct ids";
+  if (layout.setpoint) {
+    if (validate(*layout.setpoint) != CodecStatus::Ok) return "setpoint: invalid layout";
+    const CanId sp = layout.setpoint->value.can_id();
+    if (sp == sync || sp == encoder || sp == valve) return "the set-point needs an id of its own (not sync, encoder or valve)";
+  }
   return nullptr;
 }
 

@@ -8,13 +8,16 @@
 ///   0x080  SYNC, DLC 0, sent by the daemon every cycle
 ///   0x190  encoder TPDO1 (node 0x10): int32 LE position (counts), int32 LE velocity (1e-4 rad/s)
 ///   0x220  valve RPDO1 (node 0x20): uint16 LE control word, int16 LE spool set-point (±16384 = ±100 %)
+///   (id)   the cell PLC's set-point PDO, when reference.source is can (setpoint_codec.hpp)
 
 #include <memory>
+#include <optional>
 #include <span>
 #include <string>
 
 #include "can/bus.hpp"
 #include "can/encoder_codec.hpp"
+#include "can/setpoint_codec.hpp"
 #include "can/socketcan_bus.hpp"
 #include "can/sync_codec.hpp"
 #include "can/udp_bus.hpp"
@@ -22,14 +25,15 @@
 
 namespace pdr::can {
 
-/// The three messages the daemon and the emulator exchange.
+/// The messages the daemon and the emulator exchange, and the cell PLC's set-point.
 struct FrameLayout {
   SyncLayout sync{};
   EncoderLayout encoder{};
   ValveLayout valve{};
+  std::optional<SetpointLayout> setpoint;  ///< only with reference.source: can
 };
 
-/// Checks every layout and that the three messages have distinct identifiers. Returns nullptr when
+/// Checks every layout and that the messages have distinct identifiers. Returns nullptr when
 /// valid, else a static text naming what is wrong. RT-safe: wait-free.
 const char* check(const FrameLayout& layout) noexcept;
 
