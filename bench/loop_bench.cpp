@@ -196,7 +196,7 @@ int main(int argc, char** argv) {
   // The loop, as pdrd builds it.
   pdr::runtime::LoopSettings s;
   s.period = period;
-  s.reference = {{0.0, 0.8}};
+  s.reference.steps = {{0.0, 0.8}};
   s.encoder_timeout = 50ms;
   s.steady_after = 2s;
   const pdr::control::Design design = pdr::test::manipulator_design(pdr::control::ControllerKind::Proposed, ts);

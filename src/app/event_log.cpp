@@ -8,6 +8,7 @@
 #include "can/bus.hpp"
 #include "can/signal_codec.hpp"
 #include "control/u2_path.hpp"
+#include "runtime/control_loop.hpp"
 #include "runtime/fault_latch.hpp"
 
 namespace pdr::app {
@@ -73,6 +74,26 @@ void log_event(const runtime::EventRecord& e, double ts_s) {
       break;
     case EventCode::BusReopened: spdlog::info("[t={:.3f}s] bus socket reopened ({} so far)", t, e.a); break;
     case EventCode::ExecOverBudget: spdlog::warn("[t={:.3f}s] cycle work took {} us, more than the period", t, e.a); break;
+    case EventCode::SetpointRejected:
+      spdlog::warn("[t={:.3f}s] set-point frame id 0x{:X} rejected: {}", t, e.b & CAN_EFF_MASK,
+                   can::to_string(static_cast<can::CodecStatus>(e.a)));
+      break;
+    case EventCode::CommandApplied: {
+      const auto kind = static_cast<runtime::OperatorCommand::Kind>(e.a);
+      if (kind == runtime::OperatorCommand::Kind::SetReference)
+        spdlog::info("[t={:.3f}s] command #{} {} {:.6g} applied", t, e.b, runtime::to_string(kind), e.x);
+      else if (kind == runtime::OperatorCommand::Kind::ResetFaults)
+        spdlog::info("[t={:.3f}s] command #{} reset-faults applied: cleared {}", t, e.b,
+                     fault_list(static_cast<std::uint32_t>(e.x)));
+      else
+        spdlog::info("[t={:.3f}s] command #{} {} applied", t, e.b, runtime::to_string(kind));
+      break;
+    }
+    case EventCode::CommandRefused:
+      spdlog::warn("[t={:.3f}s] command #{} {} {:.6g} refused: {}", t, e.b,
+                   runtime::to_string(static_cast<runtime::OperatorCommand::Kind>(e.a & 0xFF)), e.x,
+                   runtime::to_string(static_cast<runtime::CommandRefusal>(e.a >> 8)));
+      break;
     case EventCode::LoopStopped:
       if (e.b) spdlog::info("[t={:.3f}s] RT loop stopped after {} cycles; safe command sent", t, e.a);
       else spdlog::error("[t={:.3f}s] RT loop stopped after {} cycles; the bus refused the safe command: the valve's own timeout must act", t, e.a);

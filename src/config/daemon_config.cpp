@@ -46,6 +46,70 @@ runtime::RtSettings parse_realtime(const Loader& ld, const Field& f) {
   return r;
 }
 
+// reference: the source of r*, its schedule (source config), the profile's limits, the set-point
+// range and the PLC's timeout. `frames` is already parsed (source can needs frames.setpoint).
+runtime::ReferenceSettings parse_loop_reference(const Loader& ld, const Field& root, const Field& f,
+                                                const can::FrameLayout& frames, double ts) {
+  runtime::ReferenceSettings r;
+  if (auto s = Loader::child(f, "source")) {
+    const std::string v = ld.string(*s, "config, can or socket");
+    if (v == "config") r.source = runtime::ReferenceSource::Config;
+    else if (v == "can") r.source = runtime::ReferenceSource::Can;
+    else if (v == "socket") r.source = runtime::ReferenceSource::Socket;
+    else ld.fail(*s, "unknown reference source", "config, can or socket");
+  }
+  const bool from_config = r.source == runtime::ReferenceSource::Config;
+  if (!from_config)
+    for (const char* k : {"value", "at_s", "steps"})
+      if (auto v = Loader::child(f, k))
+        ld.fail(*v, std::string("r* comes from the ") + runtime::to_string(r.source) + ", not from the config",
+                "no value/at_s/steps with source " + std::string(runtime::to_string(r.source)));
+  const ReferenceSpec spec =
+      parse_reference(ld, f, kMaxRunS, "s after the loop starts",
+                      {"source", "min", "max", "timeout_ms", "on_timeout", "timeout_value"}, !from_config);
+  if (from_config && spec.steps.empty()) ld.fail_missing(f, "value", "{value} or {steps: [...]} with source config");
+  if (!spec.steps.empty()) r.steps = spec.steps;
+  r.rate_limit_per_s = spec.rate_limit_per_s;
+  r.accel_limit_per_s2 = spec.accel_limit_per_s2;
+  r.min = ld.number_or(f, "min", Range{-kMaxSignal, kMaxSignal, false, false, "plant-output units"}, r.min);
+  r.max = ld.number_or(f, "max", Range{r.min, kMaxSignal, false, false, "plant-output units, >= min"}, r.max);
+  const Range in_range{r.min, r.max, false, false, "plant-output units, within [min, max]"};
+  if (auto st = Loader::child(f, "steps")) {
+    const auto items = ld.sequence(*st, "a list");
+    for (std::size_t i = 0; i < items.size(); ++i)
+      if (!in_range.contains(r.steps[i].value))
+        ld.fail(*Loader::child(items[i], "value"), "out of range", in_range.text());
+  } else if (auto v = Loader::child(f, "value"); v && !in_range.contains(r.steps[0].value)) {
+    ld.fail(*v, "out of range", in_range.text());
+  }
+  const bool can = r.source == runtime::ReferenceSource::Can;
+  if (can && !frames.setpoint)
+    ld.fail(*Loader::child(f, "source"), "source can needs the PLC's set-point PDO", "a frames.setpoint section");
+  if (!can && frames.setpoint) {
+    const Field fr = *Loader::child(root, "frames");
+    ld.fail(*Loader::child(fr, "setpoint"), "a set-point PDO is only read with reference.source: can",
+            "no frames.setpoint, or reference.source: can");
+  }
+  for (const char* k : {"timeout_ms", "on_timeout", "timeout_value"})
+    if (auto v = Loader::child(f, k); v && !can)
+      ld.fail(*v, "only for reference.source: can (the PLC's set-point)", "no " + std::string(k) + " here");
+  if (can) {
+    using Ms = std::chrono::duration<double, std::milli>;
+    const double ms = ld.number_or(f, "timeout_ms", Range{2e3 * ts, 60000.0, false, false, "ms, >= two periods"},
+                                   Ms(r.timeout).count());
+    r.timeout = std::chrono::nanoseconds(static_cast<std::int64_t>(std::llround(ms * 1e6)));
+    if (auto a = Loader::child(f, "on_timeout")) {
+      const std::string v = ld.string(*a, "hold or ramp");
+      if (v == "hold") r.on_timeout = runtime::StaleAction::Hold;
+      else if (v == "ramp") r.on_timeout = runtime::StaleAction::Ramp;
+      else ld.fail(*a, "unknown action", "hold (keep the last set-point) or ramp (to timeout_value)");
+    }
+    if (r.on_timeout == runtime::StaleAction::Ramp) r.timeout_value = ld.number_or(f, "timeout_value", in_range, r.timeout_value);
+    else if (auto v = Loader::child(f, "timeout_value")) ld.fail(*v, "only with on_timeout: ramp", "on_timeout: ramp");
+  }
+  return r;
+}
+
 DaemonConfig build(const YAML::Node& root_node, const Loader& ld) {
   const Field root{root_node, ""};
   if (!root.node.IsMap())
@@ -78,8 +142,8 @@ DaemonConfig build(const YAML::Node& root_node, const Loader& ld) {
   if (auto f = Loader::child(root, "frames")) c.loop.frames = parse_frames(ld, *f);
 
   const control::ModelSpec model = parse_model(ld, ld.require(root, "model", "{kind: fopdt|ipdt|tf, ...}"), ts);
-  c.loop.reference = parse_reference(ld, ld.require(root, "reference", "{value} or {steps: [...]}"), kMaxRunS,
-                                     "s after the loop starts");
+  c.loop.reference = parse_loop_reference(ld, root, ld.require(root, "reference", "{value} or {steps: [...]}"),
+                                          c.loop.frames, ts);
   const Field ctl = ld.require(root, "controller", "a map with at least lambda and tau_s");
   c.controller = parse_controller(ld, ctl, ts, model, "model", c.retuner);
   c.design_origin = ld.where_all(ctl.path, ctl.node);

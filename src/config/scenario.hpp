@@ -6,6 +6,7 @@
 
 #include <cstddef>
 #include <cstdint>
+#include <limits>
 #include <string>
 #include <vector>
 
@@ -40,7 +41,9 @@ struct Scenario {
   double duration_s = 0.0;          ///< simulated time
   control::ModelSpec plant;         ///< the true plant P(s) e^{-Ls}, simulated by exact ZOH
   bool model_is_plant = true;       ///< `model` absent: the controller's model equals the plant
-  std::vector<control::ReferenceSchedule::Step> reference;  ///< ascending at_s
+  std::vector<control::ReferenceSchedule::Step> reference;  ///< r*, ascending at_s
+  double reference_rate_limit_per_s = std::numeric_limits<double>::infinity();    ///< the profile's |ṙ| limit
+  double reference_accel_limit_per_s2 = std::numeric_limits<double>::infinity();  ///< the profile's |r̈| limit
   plant::Disturbance::Params disturbance;  ///< added at the plant input; ts_s set
   /// The controller as configured: kind, ts_s, model (= the `model` key, or the plant),
   /// λ, β, φ, τ, σ, a, b, T_F, limits, pi settings.

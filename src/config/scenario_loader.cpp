@@ -50,8 +50,11 @@ Scenario build(const YAML::Node& root_node, const Loader& ld) {
   } else {
     sc.controller.model = sc.plant;
   }
-  sc.reference = parse_reference(ld, ld.require(root, "reference", "{value, at_s} or {steps: [...]}"), sc.duration_s,
-                                 "s, within the simulation");
+  const ReferenceSpec ref = parse_reference(ld, ld.require(root, "reference", "{value, at_s} or {steps: [...]}"),
+                                            sc.duration_s, "s, within the simulation");
+  sc.reference = ref.steps;
+  sc.reference_rate_limit_per_s = ref.rate_limit_per_s;
+  sc.reference_accel_limit_per_s2 = ref.accel_limit_per_s2;
   if (auto d = Loader::child(root, "disturbance")) sc.disturbance = parse_disturbance(ld, *d, ts, sc.duration_s);
   else sc.disturbance.ts_s = ts;
   const control::ModelSpec model = sc.controller.model;

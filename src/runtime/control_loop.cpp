@@ -7,6 +7,7 @@
 #include <string>
 
 #include "can/encoder_codec.hpp"
+#include "can/setpoint_codec.hpp"
 #include "can/sync_codec.hpp"
 #include "can/valve_codec.hpp"
 #include "common/assert.hpp"
@@ -31,8 +32,38 @@ const char* to_string(EventCode c) noexcept {
     case EventCode::BusReopened: return "bus reopened";
     case EventCode::ExecOverBudget: return "cycle work exceeded the period";
     case EventCode::LoopStopped: return "loop stopped";
+    case EventCode::SetpointRejected: return "set-point frame rejected";
+    case EventCode::CommandApplied: return "command applied";
+    case EventCode::CommandRefused: return "command refused";
   }
   return "unknown event";
+}
+
+const char* to_string(ReferenceSource s) noexcept {
+  switch (s) {
+    case ReferenceSource::Config: return "config";
+    case ReferenceSource::Can: return "can";
+    case ReferenceSource::Socket: return "socket";
+  }
+  return "unknown";
+}
+
+const char* to_string(OperatorCommand::Kind k) noexcept {
+  switch (k) {
+    case OperatorCommand::Kind::SetReference: return "set-reference";
+    case OperatorCommand::Kind::Enable: return "enable";
+    case OperatorCommand::Kind::Disable: return "disable";
+    case OperatorCommand::Kind::ResetFaults: return "reset-faults";
+  }
+  return "unknown";
+}
+
+const char* to_string(CommandRefusal r) noexcept {
+  switch (r) {
+    case CommandRefusal::WrongSource: return "the reference source is not socket";
+    case CommandRefusal::OutOfRange: return "outside [reference.min, reference.max]";
+  }
+  return "unknown";
 }
 
 namespace {
@@ -81,6 +112,28 @@ void check_settings(const LoopSettings& s, const control::Design& d) {
   if (s.encoder_timeout < 2 * s.period) throw std::invalid_argument("encoder timeout shorter than two periods");
   if (s.recovery_cycles < 1) throw std::invalid_argument("recovery_cycles must be >= 1");
   if (s.max_rx_per_cycle < 1) throw std::invalid_argument("max_rx_per_cycle must be >= 1");
+  const ReferenceSettings& r = s.reference;
+  if (!(r.min <= r.max) || !std::isfinite(r.min) || !std::isfinite(r.max))
+    throw std::invalid_argument("reference range [" + format_number(r.min) + ", " + format_number(r.max) +
+                                "] must be finite with min <= max");
+  for (const control::ReferenceSchedule::Step& st : r.steps)
+    if (!(st.value >= r.min && st.value <= r.max))
+      throw std::invalid_argument("reference step value " + format_number(st.value) + " outside [" +
+                                  format_number(r.min) + ", " + format_number(r.max) + "]");
+  if (r.source == ReferenceSource::Can) {
+    if (!s.frames.setpoint) throw std::invalid_argument("reference source can needs frames.setpoint");
+    if (r.timeout < 2 * s.period) throw std::invalid_argument("set-point timeout shorter than two periods");
+    if (r.on_timeout == StaleAction::Ramp && !(r.timeout_value >= r.min && r.timeout_value <= r.max))
+      throw std::invalid_argument("reference timeout_value " + format_number(r.timeout_value) + " outside [" +
+                                  format_number(r.min) + ", " + format_number(r.max) + "]");
+  } else if (s.frames.setpoint) {
+    throw std::invalid_argument("frames.setpoint is given but reference source is " +
+                                std::string(to_string(r.source)));
+  }
+}
+
+control::ReferenceProfile::Params profile_params(const ReferenceSettings& r, double ts_s) {
+  return control::ReferenceProfile::Params{r.rate_limit_per_s, r.accel_limit_per_s2, ts_s};
 }
 
 const control::Design& checked(const LoopSettings& s, const control::Design& d) {
@@ -91,13 +144,18 @@ const control::Design& checked(const LoopSettings& s, const control::Design& d) 
 }  // namespace
 
 ControlLoop::ControlLoop(const LoopSettings& settings, const control::Design& design, can::Bus& bus,
-                         Telemetry& telemetry, ParamMailbox<TuningRequest>& tunings)
+                         Telemetry& telemetry, ParamMailbox<TuningRequest>& tunings,
+                         SpscQueue<OperatorCommand>* commands)
     : settings_(settings),
       controller_(checked(settings, design)),
       bus_(bus),
       telemetry_(telemetry),
       tunings_(tunings),
-      reference_(control::ReferenceSchedule::Params{settings_.reference, design.ts_s}) {
+      commands_(commands),
+      schedule_(control::ReferenceSchedule::Params{settings_.reference.steps, design.ts_s}),
+      profile_(profile_params(settings_.reference, design.ts_s)),
+      operator_enabled_(settings_.start_enabled),
+      plc_enabled_(!(settings_.frames.setpoint && settings_.frames.setpoint->has_command)) {
   // Both fixed frames are encoded once here (their layouts were checked above), not every cycle.
   PDR_DEMAND(can::encode_valve(settings_.safe_spool_percent, settings_.control_word_safe, settings_.frames.valve,
                                safe_frame_) == can::CodecStatus::Ok);
@@ -136,8 +194,118 @@ void ControlLoop::take_tuning() noexcept {
   }
 }
 
+void ControlLoop::take_commands() noexcept {
+  if (!commands_) return;
+  for (int i = 0; i < kCommandsPerCycle; ++i) {
+    const OperatorCommand* c = commands_->front();
+    if (!c) return;
+    apply(*c);
+    commands_->pop();
+  }
+}
+
+void ControlLoop::apply(const OperatorCommand& c) noexcept {
+  const auto kind = static_cast<std::uint32_t>(c.kind);
+  const auto serial = static_cast<std::uint32_t>(c.serial);
+  auto refuse = [&](CommandRefusal why) {
+    ++stats_.commands_refused;
+    emit(EventCode::CommandRefused, kind | static_cast<std::uint32_t>(why) << 8, serial, c.value);
+  };
+  double x = c.value;
+  switch (c.kind) {
+    case OperatorCommand::Kind::SetReference: {
+      const ReferenceSettings& r = settings_.reference;
+      if (r.source != ReferenceSource::Socket) return refuse(CommandRefusal::WrongSource);
+      if (!(c.value >= r.min && c.value <= r.max)) return refuse(CommandRefusal::OutOfRange);
+      target_ = c.value;
+      target_set_ = true;
+      break;
+    }
+    case OperatorCommand::Kind::Enable: operator_enabled_ = true; break;
+    case OperatorCommand::Kind::Disable: operator_enabled_ = false; break;
+    case OperatorCommand::Kind::ResetFaults: x = static_cast<double>(reset_faults()); break;
+  }
+  ++stats_.commands_applied;
+  emit(EventCode::CommandApplied, kind, serial, x);
+}
+
+std::uint32_t ControlLoop::reset_faults() noexcept {
+  std::uint32_t cleared = 0;
+  auto clear_bit = [&](Fault f) {
+    if (faults_.clear_if(f, true)) {
+      cleared |= fault_bit(f);
+      emit(EventCode::FaultCleared, static_cast<std::uint32_t>(f));
+    }
+  };
+  if (setpoint_fresh()) clear_bit(Fault::SetpointStale);
+  clear_bit(Fault::ParamRejected);
+  for (Fault f : {Fault::EncoderRejected, Fault::SetpointRejected, Fault::TxOverflow, Fault::RxOverflow,
+                  Fault::Overrun, Fault::LinkDown, Fault::BusOff}) {
+    const bool needs_traffic = f == Fault::LinkDown || f == Fault::BusOff;
+    if (needs_traffic && !frame_since_link_fault_) continue;
+    // Seen in an earlier cycle, not in this one: its cause is gone for now.
+    if (last_seen_ns_[static_cast<std::size_t>(f)] < now_ns_) clear_bit(f);
+  }
+  return cleared;
+}
+
+bool ControlLoop::setpoint_fresh() const noexcept {
+  return plc_seen_ && now_ns_ - last_setpoint_ns_ + settings_.period.count() <= settings_.reference.timeout.count();
+}
+
+void ControlLoop::on_setpoint_frame(const can_frame& frame) noexcept {
+  const can::SetpointReading sp = can::decode_setpoint(frame, *settings_.frames.setpoint);
+  can::CodecStatus st = sp.status;
+  const ReferenceSettings& r = settings_.reference;
+  if (st == can::CodecStatus::Ok && !(sp.value >= r.min && sp.value <= r.max)) st = can::CodecStatus::OutOfRange;
+  if (st != can::CodecStatus::Ok) {
+    ++stats_.setpoint_rejected;
+    ++stats_.setpoint_rejected_by_status[static_cast<std::size_t>(st) % stats_.setpoint_rejected_by_status.size()];
+    raise(Fault::SetpointRejected);
+    emit(EventCode::SetpointRejected, static_cast<std::uint32_t>(st), frame.can_id);
+    return;
+  }
+  ++stats_.setpoint_frames;
+  plc_seen_ = true;
+  last_setpoint_ns_ = last_drain_ns_;  // as the encoder's: it arrived after the last drained cycle
+  if (faults_.is_raised(Fault::SetpointStale)) {
+    // Latched: the PLC's values wait for a reset-faults; a disable is obeyed at once.
+    ++stats_.setpoint_ignored;
+    if (!sp.enable) plc_enabled_ = false;
+    return;
+  }
+  plc_value_ = sp.value;
+  target_ = sp.value;
+  target_set_ = true;
+  plc_enabled_ = sp.enable;
+}
+
+double ControlLoop::reference(bool controlling) noexcept {
+  const ReferenceSettings& rs = settings_.reference;
+  double target = target_;
+  switch (rs.source) {
+    case ReferenceSource::Config: target = schedule_.at(now_ns_ / settings_.period.count()); break;
+    case ReferenceSource::Can:
+    case ReferenceSource::Socket:
+      // Before any set-point: hold the speed the axis has when control first starts.
+      if (!target_set_ && controlling) {
+        target_ = y_;
+        target_set_ = true;
+      }
+      target = target_set_ ? target_ : y_;
+      break;
+  }
+  if (!controlling) {
+    profile_.reset(y_);  // control resumes from r = y
+    return profile_.value();
+  }
+  return profile_.step(target);
+}
+
 void ControlLoop::receive_frames() noexcept {
   const can::CanId encoder_id = settings_.frames.encoder.velocity.can_id();
+  const canid_t setpoint_id =
+      settings_.frames.setpoint ? can::to_canid(settings_.frames.setpoint->value.can_id()) : CAN_ERR_FLAG;
   can_frame frame{};
   can::RxInfo info{};
   drained_ = false;
@@ -155,8 +323,12 @@ void ControlLoop::receive_frames() noexcept {
     switch (st) {
       case can::RxStatus::Frame: {
         frame_since_link_fault_ = true;
-        const bool ours = (frame.can_id & (CAN_EFF_FLAG | CAN_EFF_MASK)) == can::to_canid(encoder_id);
-        if (!ours) {
+        const canid_t id = frame.can_id & (CAN_EFF_FLAG | CAN_EFF_MASK);
+        if (id == setpoint_id) {
+          on_setpoint_frame(frame);
+          break;
+        }
+        if (id != can::to_canid(encoder_id)) {
           ++stats_.foreign_frames;
           break;
         }
@@ -199,8 +371,8 @@ void ControlLoop::receive_frames() noexcept {
 
 void ControlLoop::update_diagnostics() noexcept {
   const std::int64_t hold = settings_.diagnostic_hold.count();
-  for (Fault f : {Fault::EncoderRejected, Fault::TxOverflow, Fault::RxOverflow, Fault::Overrun, Fault::LinkDown,
-                  Fault::BusOff}) {
+  for (Fault f : {Fault::EncoderRejected, Fault::SetpointRejected, Fault::TxOverflow, Fault::RxOverflow,
+                  Fault::Overrun, Fault::LinkDown, Fault::BusOff}) {
     if (!faults_.is_raised(f)) continue;
     const bool needs_traffic = f == Fault::LinkDown || f == Fault::BusOff;
     if (needs_traffic && !frame_since_link_fault_) continue;
@@ -254,8 +426,9 @@ void ControlLoop::run_cycle(std::chrono::nanoseconds t, std::chrono::nanoseconds
     emit(EventCode::BusReopened, static_cast<std::uint32_t>(reopens_seen_));
   }
 
-  // 1. A published tuning, when no switch is running.
+  // 1. A published tuning, when no switch is running; the operator's commands.
   take_tuning();
+  take_commands();
 
   // 2. Frames.
   receive_frames();
@@ -285,21 +458,38 @@ void ControlLoop::run_cycle(std::chrono::nanoseconds t, std::chrono::nanoseconds
       emit(EventCode::EncoderOnline, 0, 0, y_);
     }
   }
+  // The PLC's set-point: stale in the last cycle before its silence could exceed the timeout.
+  // Before its first valid frame the PLC has not fallen silent: r* holds the axis' speed, unlatched.
+  if (settings_.reference.source == ReferenceSource::Can && plc_seen_ && !faults_.is_raised(Fault::SetpointStale) &&
+      now_ns_ - last_setpoint_ns_ + settings_.period.count() > settings_.reference.timeout.count()) {
+    ++stats_.setpoint_stale_events;
+    raise(Fault::SetpointStale);
+    if (settings_.reference.on_timeout == StaleAction::Ramp) {
+      target_ = settings_.reference.timeout_value;
+      target_set_ = true;
+    }
+  }
   update_diagnostics();
   safe_ = !online_ || faults_.is_raised(Fault::EncoderStale) || faults_.is_raised(Fault::InternalError);
   static_assert(puts_valve_in_safe_state(Fault::EncoderStale) && puts_valve_in_safe_state(Fault::InternalError));
+  const bool disabled_now = disabled();
 
-  // 4-5. Control and output.
+  // 4-5. Reference, control and output.
   const double fs = settings_.valve_full_scale_units;
-  const double r = reference_.at(now_ns_ / settings_.period.count());
+  const double r = reference(!safe_ && !disabled_now);
   std::uint32_t flags = fresh_ ? kCycleFresh : 0;
   double u = 0.0;
-  if (safe_) {
+  if (safe_ || disabled_now) {
     u = settings_.safe_spool_percent / 100.0 * fs;
     controller_.hold(u);
     send_counted(safe_frame_, stats_.valve_sent, 0);
-    ++stats_.safe_cycles;
-    flags |= kCycleSafe;
+    if (safe_) {
+      ++stats_.safe_cycles;
+      flags |= kCycleSafe;
+    } else {
+      ++stats_.disabled_cycles;
+    }
+    if (disabled_now) flags |= kCycleDisabled;
   } else {
     const control::Controller::Signals& s = controller_.step(r, y_);
     u = s.u;

@@ -7,9 +7,12 @@
 ///
 /// One cycle, in this order:
 ///   1. bus.begin_cycle() (adopts a rebound socket); a published tuning is taken from the mailbox
-///      and started as a bumpless switch when none is running.
-///   2. receive() up to max_rx_per_cycle frames: the encoder PDO is decoded (the newest valid one
-///      wins), anything rejected is counted and reported; error frames, kernel drops and link faults
+///      and started as a bumpless switch when none is running; up to kCommandsPerCycle operator
+///      commands (set-reference, enable, disable, reset-faults) are applied, each acknowledged by a
+///      CommandApplied or CommandRefused event.
+///   2. receive() up to max_rx_per_cycle frames: the encoder PDO and (source can) the PLC's
+///      set-point PDO are decoded (the newest valid one wins), anything rejected is counted by reason
+///      and reported; error frames, kernel drops and link faults
 ///      are counted and raise their (diagnostic) faults.
 ///   3. safety: no valid encoder frame can have arrived for encoder_timeout → EncoderStale latches,
 ///      the valve gets the safe command (safe spool set-point, safe control word) and the controller
@@ -20,22 +23,34 @@
 ///      the fault clears after recovery_cycles consecutive fresh frames and control resumes
 ///      bumplessly (Controller::hold / step). Until the first recovery_cycles fresh frames after
 ///      start the valve also gets the safe command (state "waiting for the encoder").
-///   4. u = Controller::step(r(t), y); spool % = 100 u / valve_full_scale_units.
+///   4. the reference: the source's target r* (the config's schedule, the PLC's set-point PDO, an
+///      operator's set-reference), then the ReferenceProfile (rate and acceleration limit) gives r;
+///      while the valve gets the safe command (or the axis is disabled) the profile is held at the
+///      measured y, so control resumes from r = y (bumpless). u = Controller::step(r, y);
+///      spool % = 100 u / valve_full_scale_units. An operator `disable` (or the PLC's enable bit
+///      clear) gives the safe command as a fault does, with the controller on hold.
 ///   5. send the valve RPDO, then SYNC (the encoder answers it; the answer is read next cycle).
 ///   6. one CycleRecord to telemetry; the heartbeat advances.
-/// Faults: EncoderStale and InternalError put the valve in its safe state; the others are diagnostic
-/// (counted, latched for at least diagnostic_hold so that STATUS shows them, then cleared).
+///   With source can, r* holds the measured speed until the PLC's first valid set-point frame; after
+///   it, no valid set-point frame for reference.timeout → SetpointStale latches and r*
+///   takes reference.on_timeout (hold the last r*, or ramp to timeout_value through the profile); it
+///   stays latched, the PLC's frames ignored, until a reset-faults finds them fresh again.
+/// Faults: EncoderStale and InternalError put the valve in its safe state; SetpointStale latches
+/// until reset-faults; the others are diagnostic (counted, latched for at least diagnostic_hold so
+/// that STATUS shows them, then cleared).
 
 #include <array>
 #include <atomic>
 #include <chrono>
 #include <cstdint>
+#include <limits>
 #include <vector>
 
 #include "can/bus.hpp"
 #include "can/bus_settings.hpp"
 #include "control/controller.hpp"
 #include "control/design.hpp"
+#include "control/reference_profile.hpp"
 #include "control/reference_schedule.hpp"
 #include "runtime/cycle_clock.hpp"
 #include "runtime/fault_latch.hpp"
@@ -46,12 +61,41 @@
 
 namespace pdr::runtime {
 
+/// Where the target r* comes from (reference.source).
+enum class ReferenceSource : std::uint8_t {
+  Config,  ///< the config's value or steps, timed from the loop's start
+  Can,     ///< the cell PLC's set-point PDO (frames.setpoint)
+  Socket,  ///< the control socket's set-reference
+};
+/// Name of a source ("config", "can", "socket"). RT-safe: wait-free.
+const char* to_string(ReferenceSource s) noexcept;
+
+/// What r* does when the PLC falls silent (reference.on_timeout).
+enum class StaleAction : std::uint8_t {
+  Hold,  ///< keep the last r*
+  Ramp,  ///< go to timeout_value (through the profile)
+};
+
+/// The `reference` section: source, profile limits, set-point range and the PLC's timeout.
+struct ReferenceSettings {
+  ReferenceSource source = ReferenceSource::Config;
+  std::vector<control::ReferenceSchedule::Step> steps{{0.0, 0.0}};  ///< source config: r*(k), ascending at_s
+  double rate_limit_per_s = std::numeric_limits<double>::infinity();    ///< |ṙ| limit; inf: none
+  double accel_limit_per_s2 = std::numeric_limits<double>::infinity();  ///< |r̈| limit; inf: none
+  double min = -1e9;  ///< r* below is refused (set-reference) or rejected as OutOfRange (PDO)
+  double max = 1e9;   ///< r* above likewise
+  std::chrono::nanoseconds timeout{std::chrono::milliseconds(200)};  ///< source can: set-point staleness
+  StaleAction on_timeout = StaleAction::Hold;
+  double timeout_value = 0.0;  ///< StaleAction::Ramp: r* after a timeout
+};
+
 /// Everything the loop needs besides the controller's design (the `loop`, `valve`, `safety`,
 /// `frames` and `reference` sections of pdrd.yaml).
 struct LoopSettings {
   std::chrono::nanoseconds period{std::chrono::milliseconds(1)};  ///< cycle period (= controller Ts)
-  can::FrameLayout frames{};                                       ///< SYNC, encoder and valve messages
-  std::vector<control::ReferenceSchedule::Step> reference{{0.0, 0.0}};  ///< r(k), ascending at_s from the start
+  can::FrameLayout frames{};                                       ///< SYNC, encoder, valve (and set-point) messages
+  ReferenceSettings reference{};                                   ///< r*: source, profile, range, timeout
+  bool start_enabled = true;              ///< operator enable at start (false: disabled until `enable`)
   double valve_full_scale_units = 10.0;   ///< controller units at ±100 % spool
   double safe_spool_percent = 0.0;        ///< spool set-point of the safe state
   std::uint16_t control_word_enable = 0x000F;  ///< control word while controlling
@@ -72,6 +116,29 @@ struct TuningRequest {
 };
 static_assert(std::is_trivially_copyable_v<TuningRequest>);
 
+/// An operator's command for the RT thread (the supervisor's control socket), through an SPSC queue.
+struct OperatorCommand {
+  enum class Kind : std::uint8_t {
+    SetReference,  ///< r* = value (source socket only)
+    Enable,        ///< operator enable: control resumes bumplessly from r = y
+    Disable,       ///< operator disable: the safe valve command, the controller on hold
+    ResetFaults,   ///< clears the latched faults whose cause is gone (see ControlLoop::reset_faults)
+  };
+  Kind kind = Kind::Enable;
+  double value = 0.0;         ///< SetReference: r*, plant-output units
+  std::uint64_t serial = 0;   ///< echoed in CommandApplied / CommandRefused (low 32 bits)
+};
+static_assert(std::is_trivially_copyable_v<OperatorCommand>);
+/// Name of a command kind ("set-reference", "enable", "disable", "reset-faults"). RT-safe: wait-free.
+const char* to_string(OperatorCommand::Kind k) noexcept;
+
+/// Why a command was refused (CommandRefused's a >> 8; see EventCode).
+enum class CommandRefusal : std::uint8_t {
+  WrongSource,  ///< set-reference while reference.source is not socket
+  OutOfRange,   ///< r* outside [reference.min, reference.max], or not finite
+};
+const char* to_string(CommandRefusal r) noexcept;
+
 /// Counters of the loop, written by the RT thread only (read them there or after it stopped).
 struct LoopStats {
   std::uint64_t cycles = 0;              ///< cycles run
@@ -81,6 +148,14 @@ struct LoopStats {
   std::uint64_t encoder_frames = 0;      ///< valid encoder frames
   std::uint64_t encoder_rejected = 0;    ///< encoder-id frames rejected by the codec
   std::array<std::uint64_t, 16> rejected_by_status{};  ///< by can::CodecStatus
+  std::uint64_t setpoint_frames = 0;     ///< valid set-point frames (source can)
+  std::uint64_t setpoint_rejected = 0;   ///< set-point-id frames rejected (codec, or outside [min, max])
+  std::array<std::uint64_t, 16> setpoint_rejected_by_status{};  ///< by can::CodecStatus
+  std::uint64_t setpoint_ignored = 0;    ///< valid set-point frames ignored while SetpointStale was latched
+  std::uint64_t setpoint_stale_events = 0;  ///< SetpointStale raised
+  std::uint64_t commands_applied = 0;    ///< operator commands applied
+  std::uint64_t commands_refused = 0;    ///< operator commands refused (CommandRefused says why)
+  std::uint64_t disabled_cycles = 0;     ///< cycles with the safe command because the axis was disabled
   std::uint64_t foreign_frames = 0;      ///< frames with another id (UDP carries everything)
   std::uint64_t error_frames = 0;        ///< CAN error frames
   std::uint64_t rx_faults = 0;           ///< receive() faults (LinkDown, NoDevice, IoError)
@@ -115,8 +190,12 @@ class ControlLoop {
   /// Builds the controller and sizes everything. Non-RT.
   /// @throws std::invalid_argument for a design the Controller refuses or inconsistent settings
   ///         (period ≠ design Ts, output limits beyond the valve's full scale, invalid frames, …).
+  /// `commands`: the operator's commands (null: none, e.g. tests and benches without a supervisor).
   ControlLoop(const LoopSettings& settings, const control::Design& design, can::Bus& bus, Telemetry& telemetry,
-              ParamMailbox<TuningRequest>& tunings);
+              ParamMailbox<TuningRequest>& tunings, SpscQueue<OperatorCommand>* commands = nullptr);
+
+  /// Operator commands applied per cycle at most (the rest wait for the next cycle).
+  static constexpr int kCommandsPerCycle = 8;
 
   /// One cycle at time `t` since the loop's start (see the file comment). `wake_latency` is only
   /// recorded. RT-safe: wait-free (non-blocking bus I/O only).
@@ -142,8 +221,11 @@ class ControlLoop {
   /// The controller (RT thread, or after run() returned).
   const control::Controller& controller() const noexcept { return controller_; }
   const LoopSettings& settings() const noexcept { return settings_; }
-  /// True while the valve gets the safe command. RT-safe: wait-free.
+  /// True while the valve gets the safe command for a fault or while waiting for the encoder.
+  /// RT-safe: wait-free.
   bool in_safe_state() const noexcept { return safe_; }
+  /// True while the operator (or the PLC's enable bit) has disabled the axis. RT-safe: wait-free.
+  bool disabled() const noexcept { return !operator_enabled_ || !plc_enabled_; }
 
  private:
   void emit(EventCode code, std::uint32_t a = 0, std::uint32_t b = 0, double x = 0.0) noexcept;
@@ -155,12 +237,23 @@ class ControlLoop {
   /// send(); Sent counts in `sent`, a fault is counted, raised and reported (`which`: 0 valve, 1 SYNC).
   void send_counted(const can_frame& frame, std::uint64_t& sent, std::uint32_t which) noexcept;
   void take_tuning() noexcept;
+  void take_commands() noexcept;
+  void apply(const OperatorCommand& c) noexcept;
+  /// reset-faults: clears SetpointStale when the PLC's frames are fresh, ParamRejected, and the
+  /// diagnostic faults not seen in this cycle; returns the bits cleared. EncoderStale clears only by
+  /// recovery and InternalError only by a restart.
+  std::uint32_t reset_faults() noexcept;
+  void on_setpoint_frame(const can_frame& frame) noexcept;
+  bool setpoint_fresh() const noexcept;
+  /// r for this cycle (step 4): the source's r*, then the profile; `controlling` false holds it at y.
+  double reference(bool controlling) noexcept;
 
   LoopSettings settings_;
   control::Controller controller_;
   can::Bus& bus_;
   Telemetry& telemetry_;
   ParamMailbox<TuningRequest>& tunings_;
+  SpscQueue<OperatorCommand>* commands_;
   FaultLatch faults_;
   LoopStats stats_;
   std::atomic<std::uint64_t> heartbeat_{0};
@@ -177,7 +270,15 @@ class ControlLoop {
   bool online_ = false;            ///< the encoder came up once (left "waiting")
   bool safe_ = true;
   bool frame_since_link_fault_ = true;
-  control::ReferenceSchedule reference_;
+  control::ReferenceSchedule schedule_;  ///< source config: r*(k)
+  control::ReferenceProfile profile_;     ///< the rate/acceleration limit on r
+  double target_ = 0.0;                   ///< r* (sources can and socket)
+  bool target_set_ = false;               ///< r* given (by a frame, a command, or at the first control)
+  double plc_value_ = 0.0;                ///< the last valid set-point frame's value
+  bool plc_seen_ = false;                 ///< a valid set-point frame arrived since start
+  std::int64_t last_setpoint_ns_ = 0;     ///< earliest arrival of the last valid set-point frame
+  bool operator_enabled_ = true;
+  bool plc_enabled_ = true;               ///< the PLC's enable bit (true without a command word)
   std::array<std::int64_t, kFaultCount> last_seen_ns_{};
   std::uint64_t reopens_seen_ = 0;
   std::int32_t last_exec_ns_ = 0;  ///< run(): work time of the previous cycle, for its record

@@ -26,6 +26,9 @@ enum class Fault : std::uint8_t {
   ParamRejected,    ///< The supervisor refused a tuning (validation) or a reload (src/app/supervisor.cpp).
   InternalError,    ///< A defect of pdrd: an exception reached the RT thread's firewall, a command could
                     ///< not be encoded, or the bus refused a frame our codec built as invalid. Safe state.
+  SetpointStale,    ///< reference.source can: no valid set-point frame within reference.timeout_ms. r* takes
+                    ///< reference.on_timeout; latched until a reset-faults finds the frames fresh again.
+  SetpointRejected, ///< A frame on the set-point id failed decoding or was outside [reference.min, max].
   Count             ///< Number of faults; not a fault.
 };
 
@@ -44,6 +47,8 @@ inline constexpr std::size_t kFaultCount = static_cast<std::size_t>(Fault::Count
     case Fault::Overrun: return "Overrun";
     case Fault::ParamRejected: return "ParamRejected";
     case Fault::InternalError: return "InternalError";
+    case Fault::SetpointStale: return "SetpointStale";
+    case Fault::SetpointRejected: return "SetpointRejected";
     case Fault::Count: break;
   }
   return "Unknown";

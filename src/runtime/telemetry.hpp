@@ -37,6 +37,7 @@ inline constexpr std::uint32_t kCycleSafe = 1U << 1;        ///< the valve got t
 inline constexpr std::uint32_t kCycleSaturated = 1U << 2;   ///< the controller's command was limited
 inline constexpr std::uint32_t kCycleSwitching = 1U << 3;   ///< a bumpless tuning switch is running
 inline constexpr std::uint32_t kCycleControlled = 1U << 4;  ///< the controller computed u (not hold)
+inline constexpr std::uint32_t kCycleDisabled = 1U << 5;    ///< the axis is disabled (operator or PLC): safe command
 
 /// Something worth a log line. Codes and what a, b, x mean:
 enum class EventCode : std::uint16_t {
@@ -55,6 +56,10 @@ enum class EventCode : std::uint16_t {
   BusReopened,        ///< a fresh socket was adopted; a = reopens so far
   ExecOverBudget,     ///< a = exec time µs (over the period)
   LoopStopped,        ///< a = cycles run, b = 1 if the safe command was sent
+  SetpointRejected,   ///< a = can::CodecStatus, b = can_id
+  CommandApplied,     ///< a = OperatorCommand::Kind, b = serial (low 32 bits), x = r* (set-reference) or
+                      ///< the fault bits cleared (reset-faults)
+  CommandRefused,     ///< a = OperatorCommand::Kind | CommandRefusal << 8, b = serial, x = the value
 };
 /// Name of an event code. RT-safe: wait-free.
 const char* to_string(EventCode c) noexcept;

@@ -26,7 +26,7 @@ struct Loop {
   static runtime::LoopSettings settings() {
     runtime::LoopSettings s;
     s.period = 1ms;
-    s.reference = {{0.0, 0.8}};
+    s.reference.steps = {{0.0, 0.8}};
     return s;
   }
   can::FakeBus bus;

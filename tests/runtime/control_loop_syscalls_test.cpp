@@ -94,7 +94,7 @@ void run_over_udp(bool filter) {
 
   LoopSettings s;
   s.period = 1ms;
-  s.reference = {{0.0, 0.8}};
+  s.reference.steps = {{0.0, 0.8}};
   s.encoder_timeout = 10s;  // once online, a plant thread starved by a loaded host never trips it
   s.steady_after = 100ms;
   Telemetry telemetry(1 << 12, 1 << 10);

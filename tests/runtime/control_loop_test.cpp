@@ -27,7 +27,7 @@ constexpr double kTs = 1e-3;
 LoopSettings settings() {
   LoopSettings s;
   s.period = 1ms;
-  s.reference = {{0.0, 0.8}};
+  s.reference.steps = {{0.0, 0.8}};
   s.valve_full_scale_units = 10.0;
   s.safe_spool_percent = 0.0;
   s.encoder_timeout = 50ms;

@@ -12,6 +12,7 @@
 
 #include "analysis/tuning_gate.hpp"
 #include "control/plant_model.hpp"
+#include "control/reference_profile.hpp"
 #include "control/reference_schedule.hpp"
 #include "control/robustness.hpp"
 #include "plant/disturbance.hpp"
@@ -109,8 +110,12 @@ RunResult simulate(const config::Scenario& sc, control::ControllerKind kind, con
   if (options.setup_only) return res;
   const std::size_t n = sc.samples();
   res.samples = n;
-  // The daemon's reference block, on the same sample grid.
-  control::ReferenceSchedule reference(control::ReferenceSchedule::Params{sc.reference, ts});
+  // The daemon's reference blocks, on the same sample grid: r* from the schedule, r from the profile
+  // (held at y while the controller holds, as the loop's safe state does).
+  control::ReferenceSchedule schedule(control::ReferenceSchedule::Params{sc.reference, ts});
+  control::ReferenceProfile profile(
+      control::ReferenceProfile::Params{sc.reference_rate_limit_per_s, sc.reference_accel_limit_per_s2, ts});
+  profile.reset(plant.output());
 
   const std::size_t dec = options.trace ? options.trace_decimation : 0;
   Trace* tr = nullptr;
@@ -131,8 +136,10 @@ RunResult simulate(const config::Scenario& sc, control::ControllerKind kind, con
   const auto t0 = std::chrono::steady_clock::now();
   for (std::size_t i = 0; i < n; ++i) {
     const auto k = static_cast<std::int64_t>(i);
-    const double r = reference.at(k);
     const double y = plant.output();
+    const double target = schedule.at(k);
+    if (i < options.hold_samples) profile.reset(y);
+    const double r = i < options.hold_samples ? profile.value() : profile.step(target);
     if (i < options.hold_samples) ctl->hold(options.hold_u);
     const control::Controller::Signals& s = i < options.hold_samples ? ctl->signals() : ctl->step(r, y);
     const double d = dist.step();

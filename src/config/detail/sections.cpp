@@ -124,14 +124,24 @@ control::ModelSpec parse_model(const Loader& ld, const Field& f, double ts_s) {
   return m;
 }
 
-std::vector<control::ReferenceSchedule::Step> parse_reference(const Loader& ld, const Field& f, double last_at_s,
-                                                             const std::string& at_unit) {
-  ld.expect_map(f, {"value", "at_s", "steps"});
+ReferenceSpec parse_reference(const Loader& ld, const Field& f, double last_at_s, const std::string& at_unit,
+                              const std::vector<std::string>& extra_keys, bool steps_optional) {
+  std::vector<std::string> keys = {"value", "at_s", "steps", "rate_limit_per_s", "accel_limit_per_s2"};
+  keys.insert(keys.end(), extra_keys.begin(), extra_keys.end());
+  ld.expect_map(f, keys);
+  ReferenceSpec spec;
+  // The profile's limits: > 0 up to the signal bound per second (absent: none, the paper's steps).
+  spec.rate_limit_per_s =
+      ld.number_or(f, "rate_limit_per_s", Range{0.0, kMaxSignal, true, false, "plant-output units/s"}, kInf);
+  spec.accel_limit_per_s2 =
+      ld.number_or(f, "accel_limit_per_s2", Range{0.0, kMaxSignal, true, false, "plant-output units/s²"}, kInf);
+  if (steps_optional && !Loader::child(f, "steps") && !Loader::child(f, "value") && !Loader::child(f, "at_s"))
+    return spec;
   const Range at = Range{0.0, last_at_s, false, true, at_unit};
   // Plant-output units: beyond 1e9 a unit error (and r - y, C's integrator, ISE overflow long before
   // the double range: r = 1e308 made u and the metrics inf).
   const Range signal{-kMaxSignal, kMaxSignal, false, false, "plant-output units"};
-  std::vector<control::ReferenceSchedule::Step> out;
+  std::vector<control::ReferenceSchedule::Step>& out = spec.steps;
   if (auto steps = Loader::child(f, "steps")) {
     if (Loader::child(f, "value") || Loader::child(f, "at_s"))
       ld.fail(f, "give either value/at_s or steps, not both", "{value, at_s} or {steps: [{at_s, value}, ...]}");
@@ -151,7 +161,7 @@ std::vector<control::ReferenceSchedule::Step> parse_reference(const Loader& ld, 
     step.value = ld.number(f, "value", signal);
     out.push_back(step);
   }
-  return out;
+  return spec;
 }
 
 plant::Disturbance::Params parse_disturbance(const Loader& ld, const Field& f, double ts_s, double duration_s,
@@ -560,7 +570,7 @@ can::BusSettings parse_bus(const Loader& ld, const Field& f, std::uint16_t defau
 }
 
 can::FrameLayout parse_frames(const Loader& ld, const Field& f) {
-  ld.expect_map(f, {"sync", "encoder", "valve"});
+  ld.expect_map(f, {"sync", "encoder", "valve", "setpoint"});
   can::FrameLayout l;
   if (auto s = Loader::child(f, "sync")) {
     ld.expect_map(*s, {"id", "extended", "dlc"});
@@ -590,6 +600,32 @@ can::FrameLayout parse_frames(const Loader& ld, const Field& f) {
     if (auto s = Loader::child(*v, "spool")) parse_signal(ld, *s, l.valve.spool, true);
     if (can::validate(l.valve) != can::CodecStatus::Ok)
       ld.fail(*v, "invalid valve layout", "control word and spool in distinct bytes, both within dlc");
+  }
+  if (auto p = Loader::child(f, "setpoint")) {
+    // The cell PLC's PDO: its id is the PLC program's, so there is no default.
+    ld.expect_map(*p, {"id", "extended", "dlc", "value", "command"});
+    can::SetpointLayout sp;
+    if (!Loader::child(*p, "id")) ld.fail_missing(*p, "id", "the PLC's set-point PDO id (11-bit, or 29-bit with extended: true)");
+    const can::CanId id = parse_id(ld, *p, sp.value.can_id());
+    set_id(sp.value, id);
+    set_id(sp.command, id);
+    if (auto v = Loader::child(*p, "value")) parse_signal(ld, *v, sp.value, true);
+    if (auto c = Loader::child(*p, "command")) {
+      ld.expect_map(*c, {"byte_offset", "length_bytes", "enable_bit"});
+      sp.has_command = true;
+      if (auto v = Loader::child(*c, "byte_offset")) sp.command.byte_offset = static_cast<std::uint8_t>(parse_integer(ld, *v, 0, 7));
+      std::uint64_t n = sp.command.length_bytes;
+      if (auto v = Loader::child(*c, "length_bytes")) n = parse_integer(ld, *v, 1, 2);
+      sp.command.length_bytes = static_cast<std::uint8_t>(n);
+      sp.command.max = n == 1 ? 255.0 : 65535.0;
+      if (auto v = Loader::child(*c, "enable_bit")) sp.enable_bit = static_cast<std::uint8_t>(parse_integer(ld, *v, 0, 8 * n - 1));
+    }
+    const std::uint8_t covering = sp.has_command ? std::max(sp.value.end_byte(), sp.command.end_byte()) : sp.value.end_byte();
+    sp.dlc = covering;
+    if (auto d = Loader::child(*p, "dlc")) sp.dlc = static_cast<std::uint8_t>(parse_integer(ld, *d, covering, 8));
+    if (can::validate(sp) != can::CodecStatus::Ok)
+      ld.fail(*p, "invalid set-point layout", "value and command word in distinct bytes, both within dlc");
+    l.setpoint = sp;
   }
   if (const char* why = can::check(l)) ld.fail(f, why, "valid layouts with distinct ids");
   return l;

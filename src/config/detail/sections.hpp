@@ -47,10 +47,18 @@ double zero_or(const Loader& ld, const Field& f, double lo, double hi, const std
 
 /// {kind: fopdt|ipdt|tf, ...}, checked to discretize at ts_s.
 control::ModelSpec parse_model(const Loader& ld, const Field& f, double ts_s);
+/// A reference section as pdrd and the scenarios share it: r*'s schedule and the profile's limits.
+struct ReferenceSpec {
+  std::vector<control::ReferenceSchedule::Step> steps;                  ///< empty when `steps_optional` and absent
+  double rate_limit_per_s = std::numeric_limits<double>::infinity();    ///< absent: no limit
+  double accel_limit_per_s2 = std::numeric_limits<double>::infinity();  ///< absent: no limit
+};
 /// {value, at_s} or {steps: [{at_s, value}, ...]}, at_s in [0, last_at_s) (`at_unit` says what
-/// that bound is: the simulation's duration, or pdrd's longest run).
-std::vector<control::ReferenceSchedule::Step> parse_reference(const Loader& ld, const Field& f, double last_at_s,
-                                                             const std::string& at_unit);
+/// that bound is: the simulation's duration, or pdrd's longest run), and rate_limit_per_s /
+/// accel_limit_per_s2 (> 0, units/s and units/s²). `extra_keys` are read by the caller (pdrd's
+/// source, range and timeout); with `steps_optional` neither value nor steps is required.
+ReferenceSpec parse_reference(const Loader& ld, const Field& f, double last_at_s, const std::string& at_unit,
+                              const std::vector<std::string>& extra_keys = {}, bool steps_optional = false);
 /// The longest a run of pdrd or of pdr-plant without a duration is planned for, s (31.7 years): the
 /// bound of times given from the start (reference steps, disturbance windows), so that their sample
 /// index stays well inside an int64 at any sample rate.
