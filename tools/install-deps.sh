@@ -8,7 +8,7 @@ set -euo pipefail
 
 packages=(
   build-essential cmake pkg-config
-  libeigen3-dev libspdlog-dev libfmt-dev libyaml-cpp-dev
+  libeigen3-dev libspdlog-dev libfmt-dev libyaml-cpp-dev nlohmann-json3-dev
   libgtest-dev libgmock-dev libbenchmark-dev libfftw3-dev
   gnuplot-nox
   systemd   # systemd-analyze/systemd-sysusers for tests/systemd (offline: no systemd as PID 1 needed)

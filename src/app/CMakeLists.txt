@@ -9,13 +9,17 @@ target_include_directories(pdr_app_notify PUBLIC ${PROJECT_SOURCE_DIR}/src)
 pdr_target_defaults(pdr_app_notify)
 
 # pdr::app: everything of pdrd but main(), so the tests drive the supervisor's duties directly.
+# nlohmann_json: the control socket's requests and replies (control_server.*; header-only, PUBLIC
+# because ControlRequest carries the parsed request).
 find_package(spdlog REQUIRED)
 find_package(Threads REQUIRED)
-add_library(pdr_app STATIC daemon.cpp rt_thread.cpp supervisor.cpp event_log.cpp stats_json.cpp trace_writer.cpp)
+find_package(nlohmann_json 3 REQUIRED)
+add_library(pdr_app STATIC daemon.cpp rt_thread.cpp supervisor.cpp event_log.cpp stats_json.cpp trace_writer.cpp
+            control_server.cpp)
 add_library(pdr::app ALIAS pdr_app)
 target_include_directories(pdr_app PUBLIC ${PROJECT_SOURCE_DIR}/src)
 target_link_libraries(pdr_app PUBLIC pdr::app_notify pdr::runtime pdr::config pdr::analysis pdr::can spdlog::spdlog
-                      Threads::Threads)
+                      nlohmann_json::nlohmann_json Threads::Threads)
 pdr_target_defaults(pdr_app)
 
 add_executable(pdrd main.cpp)

@@ -10,6 +10,9 @@ pdr_add_test(watchdog_gate_test watchdog_gate_test.cpp THREADED)
 pdr_add_test(heartbeat_monitor_test heartbeat_monitor_test.cpp)
 pdr_add_test(rt_thread_test rt_thread_test.cpp LIBS pdr::app THREADED)
 pdr_add_test(supervisor_test supervisor_test.cpp LIBS pdr::app THREADED)
+# control_server_test: real AF_UNIX sockets in a temporary directory, the server driven on the
+# test's thread; as root, one test forks children that connect as uid 65534 (it skips otherwise).
+pdr_add_test(control_server_test control_server_test.cpp LIBS pdr::app THREADED)
 target_include_directories(supervisor_test PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/..)
 
 pdr_add_test(pdrd_process_test pdrd_process_test.cpp LIBS pdr::can pdr::control THREADED)
