@@ -283,6 +283,13 @@ std::optional<Retuner::Tuning> Retuner::decide_engaged(double t_s, const Estimat
   return active_;
 }
 
+void Retuner::set_frozen(bool frozen) noexcept {
+  operator_frozen_ = frozen;
+  pending_retune_ = 0;
+  pending_off_ = 0;
+  candidate_ = Estimate{};
+}
+
 std::optional<Retuner::Tuning> Retuner::poll(double t_s) {
   if (t_s < next_analysis_s_) return std::nullopt;
   next_analysis_s_ = t_s + p_.update_period_s;
@@ -296,7 +303,11 @@ std::optional<Retuner::Tuning> Retuner::poll(double t_s) {
   // 2. Analyse.
   const Estimate est = analyse_window(t_s);
   last_ = est;
-  // 3. Settle.
+  // 3. Settle (or frozen by the operator).
+  if (operator_frozen_) {
+    record(t_s, RetuneEvent::Action::Hold, est, "frozen by the operator");
+    return std::nullopt;
+  }
   if (t_s < decide_after_) {
     record(t_s, RetuneEvent::Action::Hold, est, "settling after a switch");
     return std::nullopt;

@@ -110,6 +110,13 @@ class Retuner {
   /// Events dropped because nobody drained them (kMaxPendingEvents).
   std::uint64_t events_dropped() const noexcept { return events_dropped_; }
 
+  /// The operator's freeze (pdrctl retuner freeze): analyses go on (last_estimate() stays current)
+  /// but no decision is taken, so the active tuning stays; thaw restarts the confirmations.
+  void set_frozen(bool frozen) noexcept;
+  bool frozen() const noexcept { return operator_frozen_; }
+  /// Makes the next poll() analyse whatever its update period says (pdrctl retuner analyze-now).
+  void analyze_now() noexcept { next_analysis_s_ = 0.0; }
+
   const Estimate& last_estimate() const noexcept { return last_; }
   /// The estimate behind the active tuning (Kind::None while compensation is off).
   const Estimate& active_estimate() const noexcept { return active_estimate_; }
@@ -148,6 +155,7 @@ class Retuner {
   double rate_hz_ = 0.0;
   double t_ = 0.0;               ///< time of the last pushed sample
   double frozen_until_ = 0.0;
+  bool operator_frozen_ = false;
   double decide_after_ = 0.0;
   bool was_saturated_ = false;
   double next_analysis_s_ = 0.0;

@@ -26,6 +26,10 @@ namespace pdr::app {
 
 namespace {
 
+/// Operator commands in flight to the RT loop (it applies up to ControlLoop::kCommandsPerCycle a
+/// cycle; the control socket answers "busy" when the queue is full).
+constexpr std::size_t kCommandQueue = 64;
+
 // Blocks the daemon's signals in this thread (and so in every thread started after: the RT thread
 // never sees one) and returns a signalfd for them; closed at scope exit.
 class SignalFd {
@@ -59,14 +63,15 @@ int run_daemon(const config::DaemonConfig& cfg, const RunOptions& opt) {
   std::unique_ptr<can::Bus> bus = can::make_bus(cfg.bus, rx_ids);
   runtime::Telemetry telemetry(cfg.telemetry.cycle_ring, cfg.telemetry.event_ring);
   runtime::ParamMailbox<runtime::TuningRequest> tunings;
-  runtime::ControlLoop loop(cfg.loop, cfg.controller, *bus, telemetry, tunings);
+  runtime::SpscQueue<runtime::OperatorCommand> commands(kCommandQueue);
+  runtime::ControlLoop loop(cfg.loop, cfg.controller, *bus, telemetry, tunings, &commands);
   const control::Controller::Summary& design = loop.controller().summary();
   spdlog::info("pdrd: {} controller at {} Hz on {}; model {}", control::to_string(cfg.controller.kind), cfg.rate_hz,
                can::describe(cfg.bus), design.model);
   spdlog::info("pdrd: C = {}; M = {}; tau = {}", design.c, design.m,
                std::isnan(cfg.controller.tau_s) ? std::string("auto (retuner)") : format_number(cfg.controller.tau_s) + " s");
 
-  Supervisor supervisor(cfg, opt, Supervisor::Io{loop, *bus, telemetry, tunings, notifier, signals.fd()});
+  Supervisor supervisor(cfg, opt, Supervisor::Io{loop, *bus, telemetry, tunings, notifier, signals.fd(), &commands});
   RtThread rt(loop, cfg.realtime, static_cast<std::uint64_t>(std::llround(opt.duration_s * cfg.rate_hz)));
   return supervisor.run(rt);
 }

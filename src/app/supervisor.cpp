@@ -25,7 +25,8 @@ Supervisor::Supervisor(const config::DaemonConfig& config, const RunOptions& opt
       ts_s_(1.0 / config.rate_hz),
       gate_(config.controller),
       running_(&config),
-      watchdog_(io.notifier.watchdog_interval()) {
+      watchdog_(io.notifier.watchdog_interval()),
+      live_(config.rate_hz) {
   if (!options.trace_csv.empty()) trace_ = std::make_unique<TraceWriter>(options.trace_csv, options.trace_every);
   if (analysis::runs_retuner(config.controller)) {
     retuner_.emplace(config.retuner, config.controller);
@@ -33,11 +34,14 @@ Supervisor::Supervisor(const config::DaemonConfig& config, const RunOptions& opt
     spdlog::warn("controller.tau_s: auto has no effect with kind {}: it has no periodic (U2) path, so no retuner runs",
                  control::to_string(config.controller.kind));
   }
+  if (config.control.enabled) open_control_socket();
 }
 
 void Supervisor::wait() {
-  pollfd pfd{io_.signal_fd, POLLIN, 0};
-  (void)::poll(&pfd, io_.signal_fd >= 0 ? 1 : 0, static_cast<int>(kPassPeriod.count()));
+  poll_fds_.clear();
+  if (io_.signal_fd >= 0) poll_fds_.push_back(pollfd{io_.signal_fd, POLLIN, 0});
+  if (control_) control_->add_poll_fds(poll_fds_);
+  (void)::poll(poll_fds_.data(), poll_fds_.size(), static_cast<int>(kPassPeriod.count()));
 }
 
 void Supervisor::pass(Clock::time_point now, RtThread* rt) {
@@ -46,6 +50,8 @@ void Supervisor::pass(Clock::time_point now, RtThread* rt) {
   on_events();
   on_cycles();
   on_retuner();
+  on_snapshots();
+  on_control(now);
   on_bus();
   on_heartbeat(now, rt != nullptr && rt->state() == RtThread::State::Running);
 }
@@ -55,7 +61,8 @@ void Supervisor::on_signals(RtThread* rt) {
   signalfd_siginfo si{};
   while (::read(io_.signal_fd, &si, sizeof si) == static_cast<ssize_t>(sizeof si)) {
     if (si.ssi_signo == SIGHUP) {
-      reload();
+      spdlog::info("SIGHUP");
+      (void)reload();
     } else {
       spdlog::info("signal {}: stopping", si.ssi_signo == SIGTERM ? "SIGTERM" : "SIGINT");
       stop_requested_ = true;
@@ -83,6 +90,7 @@ void Supervisor::on_rt_state(const RtThread& rt) {
 void Supervisor::on_events() {
   while (const runtime::EventRecord* e = io_.telemetry.events.front()) {
     log_event(*e, ts_s_);
+    live_.on_event(*e, ts_s_);
     io_.telemetry.events.pop();
   }
 }
@@ -96,6 +104,8 @@ void Supervisor::on_cycles() {
       if (auto t = retuner_->poll(r->t_s)) publish(*t, "retuner");
     }
     if (trace_) trace_->write(*r);
+    live_.on_record(*r);
+    if (control_) control_->publish(*r);
     io_.telemetry.cycles.pop();
   }
 }
@@ -104,11 +114,23 @@ void Supervisor::on_retuner() {
   if (!retuner_ || retuner_->events().empty()) return;
   for (const analysis::RetuneEvent& e : retuner_->drain_events()) {
     if (e.action == analysis::RetuneEvent::Action::Collect) continue;
+    last_decision_ = e;
     spdlog::info("retuner [t={:.1f}s] {}: f0 = {:.5f} Hz (sd {:.2g}), tau = {:.4f} s, confidence {:.2f}{}{}", e.t_s,
                  analysis::to_string(e.action), e.f0_hz, e.f0_sd_hz, e.tau_s, e.confidence, e.detail.empty() ? "" : ": ",
                  e.detail);
   }
   summary_.retuner_events_dropped = retuner_->events_dropped();
+}
+
+void Supervisor::on_snapshots() {
+  while (const runtime::LoopSnapshot* snap = io_.telemetry.snapshots.front()) {
+    live_.on_snapshot(*snap);
+    io_.telemetry.snapshots.pop();
+  }
+}
+
+void Supervisor::on_control(Clock::time_point now) {
+  if (control_) control_->service(now);
 }
 
 void Supervisor::on_bus() { (void)io_.bus.service(); }
@@ -164,9 +186,9 @@ void Supervisor::publish(const Tuning& t, const char* origin) {
                t.compensation ? "on" : "off", t.tau_s, t.sigma_s);
 }
 
-void Supervisor::reload() {
+Supervisor::ReloadOutcome Supervisor::reload() {
   ++summary_.reloads;
-  spdlog::info("SIGHUP: reloading {}", config_.path);
+  spdlog::info("reloading {}", config_.path);
   try {
     config::DaemonConfig fresh = config::load_daemon_config(config_.path, options_.overrides);
     const std::vector<std::string> keys = config::restart_required(*running_, fresh);
@@ -174,19 +196,26 @@ void Supervisor::reload() {
       std::string list;
       for (const auto& k : keys) list += (list.empty() ? "" : ", ") + k;
       io_.loop.faults().raise(runtime::Fault::ParamRejected);
-      spdlog::error("reload refused: {} changed and need a restart (only controller.tau_s and controller.q reload live)", list);
-      return;
+      const std::string why = list + " changed and need a restart (only controller.tau_s and controller.q reload live)";
+      spdlog::error("reload refused: {}", why);
+      return {false, why};
     }
+    std::string what = "tau_s is auto, nothing to change";
     if (!std::isnan(fresh.controller.tau_s)) {
+      const std::uint64_t before = summary_.tunings_published;
       publish(fresh.tuning(), "reloaded");
+      if (summary_.tunings_published == before) return {false, "the reloaded tuning was rejected (see the log)"};
+      what = "tuning published: tau = " + format_number(fresh.controller.tau_s) + " s";
     } else {
-      spdlog::info("reload: tau_s is auto, nothing to change");
+      spdlog::info("reload: {}", what);
     }
     reloaded_ = std::move(fresh);
     running_ = &*reloaded_;
+    return {true, what};
   } catch (const std::exception& ex) {  // ConfigError, and anything else the reload throws
     io_.loop.faults().raise(runtime::Fault::ParamRejected);
     spdlog::error("reload refused, the running tuning stays: {}", ex.what());
+    return {false, ex.what()};
   }
 }
 

@@ -9,10 +9,14 @@
 ///   on_rt_state()   the RT thread's setup: its warnings once; a refusal (require_realtime) ends
 ///                   the daemon with status 1
 ///   on_events()     the RT loop's EventRecords → log lines (event_log.hpp)
-///   on_cycles()     the CycleRecords → the retuner (e, saturation), the --trace CSV, the last
-///                   record for STATUS
+///   on_cycles()     the CycleRecords → the retuner (e, saturation), the --trace CSV, LiveStats,
+///                   the control socket's subscribers, the last record for STATUS
 ///   on_retuner()    the retuner's events → log lines (drained: nothing it keeps grows); its tuning →
 ///                   publish()
+///   on_snapshots()  the loop's counter snapshots → LiveStats (what `status` shows)
+///   on_control()    the control socket (ControlServer::service: accept, read, answer, write); its
+///                   commands go to the RT loop through Io::commands; subscribers get the cycle
+///                   records on_cycles() publishes
 ///   on_bus()        Bus::service() (socket rebinds, off the RT thread)
 ///   on_heartbeat()  the RT heartbeat: a stall logged once (HeartbeatMonitor), READY=1 at the first
 ///                   beat, WATCHDOG=1 only while it advances (WatchdogGate), STATUS= every
@@ -30,11 +34,18 @@
 #include <memory>
 #include <optional>
 #include <string>
+#include <vector>
+
+#include <poll.h>
+
+#include <nlohmann/json.hpp>
 
 #include "analysis/retuner.hpp"
 #include "analysis/tuning_gate.hpp"
+#include "app/control_server.hpp"
 #include "app/daemon.hpp"
 #include "app/heartbeat_monitor.hpp"
+#include "app/live_stats.hpp"
 #include "app/rt_thread.hpp"
 #include "app/sd_notify.hpp"
 #include "app/stats_json.hpp"
@@ -61,6 +72,15 @@ class Supervisor {
     runtime::ParamMailbox<runtime::TuningRequest>& tunings;
     SdNotifier& notifier;
     int signal_fd = -1;  ///< signalfd for SIGTERM/SIGINT/SIGHUP; -1: none (tests)
+    /// The operator's commands to the RT loop (the control socket's set-reference, enable, …);
+    /// null: the loop was built without a queue, and those commands are refused.
+    runtime::SpscQueue<runtime::OperatorCommand>* commands = nullptr;
+  };
+
+  /// What a reload did (SIGHUP or the control socket's `reload`).
+  struct ReloadOutcome {
+    bool ok = false;
+    std::string message;  ///< what changed, or why it was refused
   };
 
   /// A heartbeat that has not moved for this long is logged as a stall.
@@ -87,14 +107,23 @@ class Supervisor {
   void on_events();
   void on_cycles();
   void on_retuner();
+  void on_snapshots();
+  void on_control(Clock::time_point now);
   void on_bus();
   void on_heartbeat(Clock::time_point now, bool rt_running);
+
+  /// One control-socket request (ControlServer's handler; docs/control_socket.md). Every command
+  /// that changes state is logged with the peer's pid and uid. Non-RT (supervisor_control.cpp).
+  nlohmann::json handle(const ControlRequest& req);
+  /// The `status` reply's members.
+  nlohmann::json status_json(Clock::time_point now) const;
 
   /// Validates a tuning (TuningGate) and publishes it to the RT loop; a refused one raises
   /// ParamRejected and is logged with the reason. `origin`: "retuner", "reloaded".
   void publish(const Tuning& t, const char* origin);
-  /// SIGHUP: reloads the config file with the command line's --set overrides.
-  void reload();
+  /// SIGHUP (or `reload` on the control socket): reloads the config file with the command line's
+  /// --set overrides.
+  ReloadOutcome reload();
 
   bool stop_requested() const noexcept { return stop_requested_; }
   bool ready_sent() const noexcept { return ready_; }
@@ -102,10 +131,16 @@ class Supervisor {
   const RunSummary& summary() const noexcept { return summary_; }
   const analysis::Retuner* retuner() const noexcept { return retuner_ ? &*retuner_ : nullptr; }
   const runtime::CycleRecord& last_record() const noexcept { return last_; }
+  const LiveStats& live() const noexcept { return live_; }
+  /// The control socket's server; null when control.enabled is false or its default directory is missing.
+  const ControlServer* control_server() const noexcept { return control_.get(); }
 
  private:
   void wait();
   void status_line();
+  void open_control_socket();
+  nlohmann::json queue_command(const ControlRequest& req, runtime::OperatorCommand::Kind kind, double value);
+  nlohmann::json retuner_command(const ControlRequest& req);
 
   const config::DaemonConfig& config_;
   const RunOptions& options_;
@@ -119,6 +154,12 @@ class Supervisor {
   HeartbeatMonitor heartbeat_{kStallAfter};
   WatchdogGate watchdog_;
   runtime::CycleRecord last_{};
+  LiveStats live_;
+  std::optional<analysis::RetuneEvent> last_decision_;  ///< the retuner's newest event but collect
+  std::unique_ptr<ControlServer> control_;
+  std::uint64_t next_command_serial_ = 1;
+  Clock::time_point started_ = Clock::now();
+  std::vector<pollfd> poll_fds_;
   RunSummary summary_;
   Clock::time_point next_status_{};
   bool ready_ = false;

@@ -1,5 +1,6 @@
 #include "config/daemon_config.hpp"
 
+#include <charconv>
 #include <cmath>
 #include <limits>
 
@@ -16,7 +17,8 @@ using namespace detail;
 namespace {
 
 const std::vector<std::string> kTopKeys = {"description", "loop", "realtime", "bus", "frames", "model",
-                                           "reference", "controller", "valve", "safety", "telemetry"};
+                                           "reference", "controller", "valve", "safety", "telemetry",
+                                           "control"};
 
 std::string canonical_text(const YAML::Node& n) {
   YAML::Emitter out;
@@ -226,6 +228,38 @@ DaemonConfig build(const YAML::Node& root_node, const Loader& ld) {
     // are 52 s at 20 kHz, 96 MiB (2^24 were 1.5 GiB, and pdrd --check did not allocate them).
     if (auto v = Loader::child(*t, "cycle_ring")) c.telemetry.cycle_ring = parse_integer(ld, *v, 16, 1 << 20);
     if (auto v = Loader::child(*t, "event_ring")) c.telemetry.event_ring = parse_integer(ld, *v, 16, 1 << 20);
+  }
+  if (auto k = Loader::child(root, "control")) {
+    ld.expect_map(*k, {"enabled", "socket", "group", "mode", "start_enabled", "max_clients", "max_request_bytes",
+                       "max_output_bytes", "request_timeout_s", "idle_timeout_s"});
+    ControlSettings& cs = c.control;
+    if (auto v = Loader::child(*k, "enabled")) cs.enabled = parse_bool(ld, *v);
+    if (auto v = Loader::child(*k, "socket")) {
+      cs.socket = ld.string(*v, "an absolute path shorter than 108 bytes");
+      if (cs.socket.empty() || cs.socket.front() != '/' || cs.socket.size() >= 108)
+        ld.fail(*v, "not an absolute path shorter than 108 bytes", "an absolute path shorter than 108 bytes");
+    }
+    if (auto v = Loader::child(*k, "group")) {
+      cs.group = ld.string(*v, "a group name");
+      if (cs.group.empty()) ld.fail(*v, "empty", "a group name");
+    }
+    if (auto v = Loader::child(*k, "mode")) {
+      // Octal as chmod(1) writes it (0660 or 660), not YAML's decimal reading of 0660.
+      const std::string allowed = "octal permission bits, e.g. 0660 (at most 0777)";
+      if (!v->node.IsScalar()) ld.fail(*v, "expected octal digits", allowed);
+      const std::string& text = v->node.Scalar();
+      unsigned mode = 0;
+      const auto [ptr, ec] = std::from_chars(text.data(), text.data() + text.size(), mode, 8);
+      if (text.empty() || ec != std::errc() || ptr != text.data() + text.size() || mode > 0777)
+        ld.fail(*v, "not octal permission bits", allowed);
+      cs.mode = mode;
+    }
+    if (auto v = Loader::child(*k, "start_enabled")) c.loop.start_enabled = parse_bool(ld, *v);
+    if (auto v = Loader::child(*k, "max_clients")) cs.max_clients = parse_integer(ld, *v, 1, 1024);
+    if (auto v = Loader::child(*k, "max_request_bytes")) cs.max_request_bytes = parse_integer(ld, *v, 256, 1 << 24);
+    if (auto v = Loader::child(*k, "max_output_bytes")) cs.max_output_bytes = parse_integer(ld, *v, 4096, 1 << 28);
+    cs.request_timeout_s = ld.number_or(*k, "request_timeout_s", Range{0.01, 3600.0, false, false, "s"}, cs.request_timeout_s);
+    cs.idle_timeout_s = ld.number_or(*k, "idle_timeout_s", Range{0.01, 86400.0 * 365, false, false, "s"}, cs.idle_timeout_s);
   }
   return c;
 }

@@ -11,14 +11,20 @@
 ///               prefault_stack_kib: 256}
 ///   bus:       {transport: socketcan, interface: can0, sndbuf_bytes: 0, rcvbuf_bytes: 0, require_link_up: true}
 ///              {transport: udp, udp: {local: "127.0.0.1:20000", peer: "127.0.0.1:20001"}}
-///   frames:    {sync: {id: 0x080}, encoder: {id: 0x190, velocity: {scale: 1e-4, ...}}, valve: {id: 0x220, ...}}
+///   frames:    {sync: {id: 0x080}, encoder: {id: 0x190, velocity: {scale: 1e-4, ...}}, valve: {id: 0x220, ...},
+///               setpoint: {id: 0x211, value: {scale: 1e-4, ...}, command: {byte_offset: 4, enable_bit: 0}}}
 ///   model:     {kind: fopdt, gain: K, time_constant_s: T, dead_time_s: L}     (or ipdt, tf)
-///   reference: {value: 0.8} or {steps: [{at_s, value}, ...]}   t from the loop's start, rad/s
+///   reference: {source: config | can | socket, value: 0.8 or steps: [{at_s, value}, ...] (config only,
+///               t from the loop's start), rate_limit_per_s, accel_limit_per_s2, min, max,
+///               timeout_ms, on_timeout: hold | ramp, timeout_value (can only)}   rad/s
 ///   controller: as in the scenarios (kind, lambda, beta, phi, tau_s | auto, q, lowpass_time_constant_s,
 ///               output_limits, rate_limit_per_s, max_tau_s, retuner: {...}); Ts = 1/loop.rate_hz
 ///   valve:     {full_scale_units: 10, safe_percent: 0, control_word_enable: 0x000F, control_word_safe: 0x0000}
 ///   safety:    {encoder_timeout_ms: 50, recovery_cycles: 20, diagnostic_hold_ms: 1000}
 ///   telemetry: {status_period_s: 1, cycle_ring: 16384, event_ring: 1024}   rings of 16 to 2^20 records
+///   control:   {enabled: true, socket: /run/pdr/pdrd.sock, group: pdr, mode: 0660, start_enabled: true,
+///               max_clients: 16, max_request_bytes: 65536, max_output_bytes: 1048576,
+///               request_timeout_s: 5, idle_timeout_s: 600}
 ///
 /// On SIGHUP the daemon reloads the file; only the tuning (controller.tau_s and controller.q, with a
 /// fixed tau_s) may change while running — restart_required() lists any other key that changed.
@@ -44,6 +50,23 @@ struct TelemetrySettings {
   std::size_t event_ring = 1024;      ///< events in flight
 };
 
+/// The control socket (docs/control_socket.md): served by the supervisor, never by the RT thread.
+struct ControlSettings {
+  /// Where the socket is when `control.socket` is not set: the unit's RuntimeDirectory (systemd sets
+  /// $RUNTIME_DIRECTORY) or, without it, kDefaultDir.
+  static constexpr const char* kDefaultDir = "/run/pdr";
+  static constexpr const char* kSocketName = "pdrd.sock";
+  bool enabled = true;            ///< false: no socket (set-reference, enable, … unavailable)
+  std::string socket;             ///< path; empty: the default above (then a missing directory only warns)
+  std::string group;              ///< the socket file's group; empty: the process's
+  unsigned mode = 0660;           ///< the socket file's permission bits
+  std::size_t max_clients = 16;
+  std::size_t max_request_bytes = 65536;
+  std::size_t max_output_bytes = 1 << 20;
+  double request_timeout_s = 5.0;  ///< a started request line must end within this
+  double idle_timeout_s = 600.0;   ///< a client silent this long (not subscribed) is closed
+};
+
 /// A validated pdrd.yaml.
 struct DaemonConfig {
   std::string path;                   ///< file it was loaded from
@@ -55,6 +78,7 @@ struct DaemonConfig {
   control::Design controller;         ///< kind, model, Ts, tuning, limits (tau_s NaN: auto)
   analysis::Retuner::Params retuner;  ///< controller.retuner; runs where analysis::runs_retuner(controller)
   TelemetrySettings telemetry;
+  ControlSettings control;
   /// Where the controller's design came from, for a refusal of the design as a whole
   /// (config::design_refused): the controller section's file:line, then every --set applied.
   std::string design_origin;

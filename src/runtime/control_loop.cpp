@@ -66,9 +66,12 @@ const char* to_string(CommandRefusal r) noexcept {
   return "unknown";
 }
 
-namespace {
-
-}  // namespace
+std::optional<CommandRefusal> check_command(const OperatorCommand& c, const ReferenceSettings& r) noexcept {
+  if (c.kind != OperatorCommand::Kind::SetReference) return std::nullopt;
+  if (r.source != ReferenceSource::Socket) return CommandRefusal::WrongSource;
+  if (!(c.value >= r.min && c.value <= r.max)) return CommandRefusal::OutOfRange;  // NaN fails both
+  return std::nullopt;
+}
 
 double spool_of(double u, double full_scale_units) noexcept {
   const double spool = 100.0 * u / full_scale_units;
@@ -154,6 +157,7 @@ ControlLoop::ControlLoop(const LoopSettings& settings, const control::Design& de
       commands_(commands),
       schedule_(control::ReferenceSchedule::Params{settings_.reference.steps, design.ts_s}),
       profile_(profile_params(settings_.reference, design.ts_s)),
+      snapshot_every_(std::max<std::uint64_t>(1, static_cast<std::uint64_t>(kSnapshotPeriod / settings_.period))),
       operator_enabled_(settings_.start_enabled),
       plc_enabled_(!(settings_.frames.setpoint && settings_.frames.setpoint->has_command)) {
   // Both fixed frames are encoded once here (their layouts were checked above), not every cycle.
@@ -214,9 +218,7 @@ void ControlLoop::apply(const OperatorCommand& c) noexcept {
   double x = c.value;
   switch (c.kind) {
     case OperatorCommand::Kind::SetReference: {
-      const ReferenceSettings& r = settings_.reference;
-      if (r.source != ReferenceSource::Socket) return refuse(CommandRefusal::WrongSource);
-      if (!(c.value >= r.min && c.value <= r.max)) return refuse(CommandRefusal::OutOfRange);
+      if (const auto why = check_command(c, settings_.reference)) return refuse(*why);
       target_ = c.value;
       target_set_ = true;
       break;
@@ -521,7 +523,23 @@ void ControlLoop::run_cycle(std::chrono::nanoseconds t, std::chrono::nanoseconds
   stats_.wake_latency.record(wake_latency);
   ++stats_.cycles;
   ++cycle_;
+  if (cycle_ % snapshot_every_ == 0) push_snapshot();
   heartbeat_.store(cycle_, std::memory_order_release);
+}
+
+void ControlLoop::push_snapshot() noexcept {
+  LoopSnapshot snap;
+  snap.cycle = cycle_;
+  snap.t_s = static_cast<double>(now_ns_) * 1e-9;
+  snap.counters = stats_;
+  const bool config_source = settings_.reference.source == ReferenceSource::Config;
+  snap.target = config_source ? schedule_.at(now_ns_ / settings_.period.count())
+                              : (target_set_ ? target_ : std::numeric_limits<double>::quiet_NaN());
+  snap.operator_enabled = operator_enabled_;
+  snap.plc_enabled = plc_enabled_;
+  snap.plc_seen = plc_seen_;
+  // The supervisor keeps the newest; one that finds the ring full is simply not needed.
+  (void)telemetry_.snapshots.try_push(snap);
 }
 
 void ControlLoop::run(const std::atomic<bool>& stop, std::uint64_t max_cycles) noexcept {

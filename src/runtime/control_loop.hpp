@@ -44,6 +44,7 @@
 #include <chrono>
 #include <cstdint>
 #include <limits>
+#include <optional>
 #include <vector>
 
 #include "can/bus.hpp"
@@ -138,42 +139,15 @@ enum class CommandRefusal : std::uint8_t {
   OutOfRange,   ///< r* outside [reference.min, reference.max], or not finite
 };
 const char* to_string(CommandRefusal r) noexcept;
+/// The one rule for operator commands, applied by the RT loop and, to answer at once, by the
+/// supervisor: set-reference needs source socket and a finite r* in [min, max]. RT-safe: wait-free.
+std::optional<CommandRefusal> check_command(const OperatorCommand& c, const ReferenceSettings& r) noexcept;
 
-/// Counters of the loop, written by the RT thread only (read them there or after it stopped).
-struct LoopStats {
-  std::uint64_t cycles = 0;              ///< cycles run
-  std::uint64_t skipped = 0;             ///< grid points skipped by the overrun policy
-  std::uint64_t overruns = 0;            ///< wake-ups that skipped at least one grid point
-  std::uint64_t exec_over_period = 0;    ///< cycles whose work took longer than the period
-  std::uint64_t encoder_frames = 0;      ///< valid encoder frames
-  std::uint64_t encoder_rejected = 0;    ///< encoder-id frames rejected by the codec
-  std::array<std::uint64_t, 16> rejected_by_status{};  ///< by can::CodecStatus
-  std::uint64_t setpoint_frames = 0;     ///< valid set-point frames (source can)
-  std::uint64_t setpoint_rejected = 0;   ///< set-point-id frames rejected (codec, or outside [min, max])
-  std::array<std::uint64_t, 16> setpoint_rejected_by_status{};  ///< by can::CodecStatus
-  std::uint64_t setpoint_ignored = 0;    ///< valid set-point frames ignored while SetpointStale was latched
-  std::uint64_t setpoint_stale_events = 0;  ///< SetpointStale raised
-  std::uint64_t commands_applied = 0;    ///< operator commands applied
-  std::uint64_t commands_refused = 0;    ///< operator commands refused (CommandRefused says why)
-  std::uint64_t disabled_cycles = 0;     ///< cycles with the safe command because the axis was disabled
-  std::uint64_t foreign_frames = 0;      ///< frames with another id (UDP carries everything)
-  std::uint64_t error_frames = 0;        ///< CAN error frames
-  std::uint64_t rx_faults = 0;           ///< receive() faults (LinkDown, NoDevice, IoError)
-  std::uint64_t rx_discarded = 0;        ///< receive() Discarded
-  std::uint64_t kernel_dropped = 0;      ///< frames the kernel dropped before ours (SO_RXQ_OVFL)
-  std::uint64_t valve_sent = 0;          ///< valve frames queued
-  std::uint64_t sync_sent = 0;           ///< SYNC frames queued
-  std::uint64_t tx_faults = 0;           ///< send() faults
-  std::uint64_t safe_cycles = 0;         ///< cycles with the safe command
-  std::uint64_t stale_events = 0;        ///< EncoderStale raised
-  std::uint64_t recoveries = 0;          ///< EncoderStale cleared
-  std::uint64_t tunings_started = 0;     ///< bumpless switches started
-  std::uint64_t tunings_dropped = 0;     ///< tunings taken but not started (TuningDropped says why)
-  std::uint64_t events_dropped = 0;      ///< events that did not fit the ring
-  std::uint64_t records_dropped = 0;     ///< cycle records that did not fit the ring
-  std::uint64_t encode_failures = 0;     ///< valve commands that could not be encoded (safe frame sent)
+/// Everything the loop counts: its counters (LoopCounters, also published live in LoopSnapshot)
+/// and what only the end of a run reports. Written by the RT thread only (read it there or after
+/// it stopped; the supervisor reads the live copies in Telemetry::snapshots).
+struct LoopStats : LoopCounters {
   bool safe_sent_at_stop = false;        ///< run(): the bus took the safe command after the last cycle
-  std::array<std::uint64_t, kFaultCount> fault_raised{};  ///< times each fault was raised
   long steady_minor_faults = -1;         ///< minor page faults after steady_after (-1: not reached)
   long steady_major_faults = -1;         ///< major page faults after steady_after
   LatencyHistogram wake_latency;         ///< wake-up minus deadline
@@ -196,6 +170,10 @@ class ControlLoop {
 
   /// Operator commands applied per cycle at most (the rest wait for the next cycle).
   static constexpr int kCommandsPerCycle = 8;
+  /// A LoopSnapshot goes to Telemetry::snapshots about this often (every snapshot_every() cycles).
+  static constexpr std::chrono::milliseconds kSnapshotPeriod{100};
+  /// Cycles between two snapshots (at least 1).
+  std::uint64_t snapshot_every() const noexcept { return snapshot_every_; }
 
   /// One cycle at time `t` since the loop's start (see the file comment). `wake_latency` is only
   /// recorded. RT-safe: wait-free (non-blocking bus I/O only).
@@ -238,6 +216,7 @@ class ControlLoop {
   void send_counted(const can_frame& frame, std::uint64_t& sent, std::uint32_t which) noexcept;
   void take_tuning() noexcept;
   void take_commands() noexcept;
+  void push_snapshot() noexcept;
   void apply(const OperatorCommand& c) noexcept;
   /// reset-faults: clears SetpointStale when the PLC's frames are fresh, ParamRejected, and the
   /// diagnostic faults not seen in this cycle; returns the bits cleared. EncoderStale clears only by
@@ -277,6 +256,7 @@ class ControlLoop {
   double plc_value_ = 0.0;                ///< the last valid set-point frame's value
   bool plc_seen_ = false;                 ///< a valid set-point frame arrived since start
   std::int64_t last_setpoint_ns_ = 0;     ///< earliest arrival of the last valid set-point frame
+  std::uint64_t snapshot_every_ = 1;
   bool operator_enabled_ = true;
   bool plc_enabled_ = true;               ///< the PLC's enable bit (true without a command word)
   std::array<std::int64_t, kFaultCount> last_seen_ns_{};

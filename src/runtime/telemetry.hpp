@@ -5,9 +5,11 @@
 /// counts what did not fit. The supervisor formats events with spdlog, feeds the retuner from the
 /// cycle records, writes the optional trace and builds the STATUS line.
 
+#include <array>
 #include <cstdint>
 #include <type_traits>
 
+#include "runtime/fault_latch.hpp"
 #include "runtime/spsc_queue.hpp"
 
 namespace pdr::runtime {
@@ -38,6 +40,57 @@ inline constexpr std::uint32_t kCycleSaturated = 1U << 2;   ///< the controller'
 inline constexpr std::uint32_t kCycleSwitching = 1U << 3;   ///< a bumpless tuning switch is running
 inline constexpr std::uint32_t kCycleControlled = 1U << 4;  ///< the controller computed u (not hold)
 inline constexpr std::uint32_t kCycleDisabled = 1U << 5;    ///< the axis is disabled (operator or PLC): safe command
+
+/// The loop's counters (LoopStats without its histograms): trivially copyable, so that the RT thread
+/// can hand a copy to the supervisor (LoopSnapshot) while it runs. Written by the RT thread only.
+struct LoopCounters {
+  std::uint64_t cycles = 0;              ///< cycles run
+  std::uint64_t skipped = 0;             ///< grid points skipped by the overrun policy
+  std::uint64_t overruns = 0;            ///< wake-ups that skipped at least one grid point
+  std::uint64_t exec_over_period = 0;    ///< cycles whose work took longer than the period
+  std::uint64_t encoder_frames = 0;      ///< valid encoder frames
+  std::uint64_t encoder_rejected = 0;    ///< encoder-id frames rejected by the codec
+  std::array<std::uint64_t, 16> rejected_by_status{};  ///< by can::CodecStatus
+  std::uint64_t setpoint_frames = 0;     ///< valid set-point frames (source can)
+  std::uint64_t setpoint_rejected = 0;   ///< set-point-id frames rejected (codec, or outside [min, max])
+  std::array<std::uint64_t, 16> setpoint_rejected_by_status{};  ///< by can::CodecStatus
+  std::uint64_t setpoint_ignored = 0;    ///< valid set-point frames ignored while SetpointStale was latched
+  std::uint64_t setpoint_stale_events = 0;  ///< SetpointStale raised
+  std::uint64_t commands_applied = 0;    ///< operator commands applied
+  std::uint64_t commands_refused = 0;    ///< operator commands refused (CommandRefused says why)
+  std::uint64_t disabled_cycles = 0;     ///< cycles with the safe command because the axis was disabled
+  std::uint64_t foreign_frames = 0;      ///< frames with another id (UDP carries everything)
+  std::uint64_t error_frames = 0;        ///< CAN error frames
+  std::uint64_t rx_faults = 0;           ///< receive() faults (LinkDown, NoDevice, IoError)
+  std::uint64_t rx_discarded = 0;        ///< receive() Discarded
+  std::uint64_t kernel_dropped = 0;      ///< frames the kernel dropped before ours (SO_RXQ_OVFL)
+  std::uint64_t valve_sent = 0;          ///< valve frames queued
+  std::uint64_t sync_sent = 0;           ///< SYNC frames queued
+  std::uint64_t tx_faults = 0;           ///< send() faults
+  std::uint64_t safe_cycles = 0;         ///< cycles with the safe command
+  std::uint64_t stale_events = 0;        ///< EncoderStale raised
+  std::uint64_t recoveries = 0;          ///< EncoderStale cleared
+  std::uint64_t tunings_started = 0;     ///< bumpless switches started
+  std::uint64_t tunings_dropped = 0;     ///< tunings taken but not started (TuningDropped says why)
+  std::uint64_t events_dropped = 0;      ///< events that did not fit the ring
+  std::uint64_t records_dropped = 0;     ///< cycle records that did not fit the ring
+  std::uint64_t encode_failures = 0;     ///< valve commands that could not be encoded (safe frame sent)
+  std::array<std::uint64_t, kFaultCount> fault_raised{};  ///< times each fault was raised
+};
+static_assert(std::is_trivially_copyable_v<LoopCounters>);
+
+/// What the supervisor needs of the loop between records: the counters and the reference source's
+/// state, pushed every ControlLoop::snapshot_every() cycles (the supervisor keeps the newest).
+struct LoopSnapshot {
+  std::uint64_t cycle = 0;       ///< the cycle it was taken after
+  double t_s = 0.0;              ///< cycle · period
+  LoopCounters counters{};
+  double target = 0.0;           ///< r*, the reference before the profile (NaN: none yet)
+  bool operator_enabled = true;  ///< the operator's enable (enable/disable)
+  bool plc_enabled = true;       ///< the PLC's enable bit (true without a command word)
+  bool plc_seen = false;         ///< a valid set-point frame arrived since start (source can)
+};
+static_assert(std::is_trivially_copyable_v<LoopSnapshot>);
 
 /// Something worth a log line. Codes and what a, b, x mean:
 enum class EventCode : std::uint16_t {
@@ -74,12 +127,16 @@ struct EventRecord {
 };
 static_assert(std::is_trivially_copyable_v<EventRecord>);
 
-/// The two rings between the RT thread (producer) and the supervisor (consumer).
+/// The rings between the RT thread (producer) and the supervisor (consumer).
 struct Telemetry {
-  /// Allocates both rings. Non-RT.
-  Telemetry(std::size_t cycle_capacity, std::size_t event_capacity) : cycles(cycle_capacity), events(event_capacity) {}
+  /// Allocates the rings. Non-RT.
+  Telemetry(std::size_t cycle_capacity, std::size_t event_capacity)
+      : cycles(cycle_capacity), events(event_capacity), snapshots(kSnapshotCapacity) {}
+  /// Snapshots the ring holds: the supervisor keeps only the newest, so a few are enough.
+  static constexpr std::size_t kSnapshotCapacity = 4;
   SpscQueue<CycleRecord> cycles;
   SpscQueue<EventRecord> events;
+  SpscQueue<LoopSnapshot> snapshots;
 };
 
 }  // namespace pdr::runtime

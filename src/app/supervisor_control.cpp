@@ -1,0 +1,258 @@
+/// @file
+/// The supervisor's control-socket duty: opening the socket and answering its commands
+/// (docs/control_socket.md). The transport — framing, limits, timeouts, subscriptions — is
+/// ControlServer's; what each command means is here.
+#include <grp.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
+#include <spdlog/spdlog.h>
+
+#include <cerrno>
+#include <cmath>
+#include <cstdlib>
+#include <stdexcept>
+#include <system_error>
+
+#include "app/event_log.hpp"
+#include "app/supervisor.hpp"
+#include "can/bus_settings.hpp"
+#include "can/signal_codec.hpp"
+#include "common/format.hpp"
+#include "runtime/fault_latch.hpp"
+
+namespace pdr::app {
+
+namespace {
+
+using nlohmann::json;
+
+json error_reply(const char* code, const std::string& message) {
+  return json{{"ok", false}, {"error", {{"code", code}, {"message", message}}}};
+}
+
+json percentiles(const LiveStats::Percentiles& p) {
+  return json{{"samples", p.samples}, {"p50_us", p.p50_us}, {"p99_us", p.p99_us}, {"p999_us", p.p999_us},
+              {"max_us", p.max_us}};
+}
+
+/// NaN and ±inf are not JSON: null.
+json number_or_null(double v) { return std::isfinite(v) ? json(v) : json(nullptr); }
+
+/// The socket's group: a name from the config, looked up at start (an unknown group is a start-up error).
+gid_t group_id(const std::string& name) {
+  std::vector<char> buf(16384);
+  group g{};
+  group* found = nullptr;
+  const int err = ::getgrnam_r(name.c_str(), &g, buf.data(), buf.size(), &found);
+  if (err != 0) throw std::system_error(err, std::generic_category(), "control.group: looking up '" + name + "'");
+  if (found == nullptr) throw std::invalid_argument("control.group: no group '" + name + "' on this machine");
+  return g.gr_gid;
+}
+
+}  // namespace
+
+void Supervisor::open_control_socket() {
+  const config::ControlSettings& cs = config_.control;
+  std::string path = cs.socket;
+  if (path.empty()) {
+    // The unit's RuntimeDirectory= (systemd exports it; the first entry when there are several),
+    // else the default directory. Not configured explicitly: a missing directory only warns.
+    std::string dir = config::ControlSettings::kDefaultDir;
+    if (const char* rd = std::getenv("RUNTIME_DIRECTORY"); rd != nullptr && *rd != '\0') {
+      dir = rd;
+      dir = dir.substr(0, dir.find(':'));
+    }
+    struct stat st {};
+    if (::stat(dir.c_str(), &st) != 0 || !S_ISDIR(st.st_mode)) {
+      spdlog::warn("control socket off: {} does not exist (run pdrd under its unit, create the directory, or set "
+                   "control.socket; control.enabled: false silences this)",
+                   dir);
+      return;
+    }
+    path = dir + "/" + config::ControlSettings::kSocketName;
+  }
+  ControlServer::Params p;
+  p.path = path;
+  p.mode = static_cast<mode_t>(cs.mode);
+  if (!cs.group.empty()) p.group = group_id(cs.group);
+  p.max_clients = cs.max_clients;
+  p.max_request_bytes = cs.max_request_bytes;
+  p.max_output_bytes = cs.max_output_bytes;
+  p.request_timeout = std::chrono::milliseconds(std::llround(cs.request_timeout_s * 1e3));
+  p.idle_timeout = std::chrono::milliseconds(std::llround(cs.idle_timeout_s * 1e3));
+  p.max_subscribe_hz = config_.rate_hz;
+  control_ = std::make_unique<ControlServer>(p, [this](const ControlRequest& req) { return handle(req); });
+  spdlog::info("control socket {} (mode {:04o}{}{})", path, cs.mode, cs.group.empty() ? "" : ", group ", cs.group);
+}
+
+json Supervisor::handle(const ControlRequest& req) {
+  using Kind = runtime::OperatorCommand::Kind;
+  const std::string& cmd = req.cmd;
+  if (cmd == "status") return status_json(Clock::now());
+  if (cmd == "set-reference") {
+    const auto it = req.msg.find("value");
+    if (it == req.msg.end() || !it->is_number())
+      return error_reply("bad_argument", "set-reference needs a number \"value\" (plant-output units, rad/s)");
+    return queue_command(req, Kind::SetReference, it->get<double>());
+  }
+  if (cmd == "enable") return queue_command(req, Kind::Enable, 0.0);
+  if (cmd == "disable") return queue_command(req, Kind::Disable, 0.0);
+  if (cmd == "reset-faults") return queue_command(req, Kind::ResetFaults, 0.0);
+  if (cmd == "retuner") return retuner_command(req);
+  if (cmd == "reload") {
+    spdlog::info("control: reload from pid {} uid {} (client {})", req.peer.pid, req.peer.uid, req.client);
+    const ReloadOutcome r = reload();
+    if (!r.ok) return error_reply("refused", r.message);
+    return json{{"message", r.message}};
+  }
+  return error_reply("unknown_command", "no command '" + cmd +
+                                            "' (status, set-reference, enable, disable, reset-faults, retuner, "
+                                            "reload, subscribe, unsubscribe)");
+}
+
+json Supervisor::queue_command(const ControlRequest& req, runtime::OperatorCommand::Kind kind, double value) {
+  runtime::OperatorCommand c;
+  c.kind = kind;
+  c.value = value;
+  c.serial = next_command_serial_;
+  const std::string what = kind == runtime::OperatorCommand::Kind::SetReference
+                               ? std::string(runtime::to_string(kind)) + " " + format_number(value)
+                               : std::string(runtime::to_string(kind));
+  if (const auto why = runtime::check_command(c, config_.loop.reference)) {
+    spdlog::warn("control: {} from pid {} uid {} refused: {}", what, req.peer.pid, req.peer.uid, runtime::to_string(*why));
+    const char* code = *why == runtime::CommandRefusal::WrongSource ? "wrong_source" : "out_of_range";
+    std::string message = runtime::to_string(*why);
+    if (*why == runtime::CommandRefusal::WrongSource)
+      message += " (reference.source is " + std::string(runtime::to_string(config_.loop.reference.source)) + ")";
+    else
+      message += ": [" + format_number(config_.loop.reference.min) + ", " + format_number(config_.loop.reference.max) + "]";
+    return error_reply(code, message);
+  }
+  if (io_.commands == nullptr || !io_.commands->try_push(c)) {
+    spdlog::warn("control: {} from pid {} uid {} not queued: {}", what, req.peer.pid, req.peer.uid,
+                 io_.commands ? "the command queue is full" : "this loop takes no commands");
+    return error_reply("busy", io_.commands ? "the RT loop's command queue is full; try again" : "no command queue");
+  }
+  ++next_command_serial_;
+  spdlog::info("control: {} from pid {} uid {} (client {}): queued as #{}", what, req.peer.pid, req.peer.uid, req.client,
+               c.serial);
+  return json{{"serial", c.serial}, {"queued", true}};
+}
+
+json Supervisor::retuner_command(const ControlRequest& req) {
+  const auto it = req.msg.find("action");
+  const std::string action = it != req.msg.end() && it->is_string() ? it->get<std::string>() : "";
+  if (action != "freeze" && action != "thaw" && action != "analyze-now" && action != "status")
+    return error_reply("bad_argument", "retuner needs \"action\": freeze, thaw, analyze-now or status");
+  if (!retuner_) return error_reply("no_retuner", "no retuner runs here (it needs a U2 path and controller.tau_s: auto)");
+  if (action != "status")
+    spdlog::info("control: retuner {} from pid {} uid {} (client {})", action, req.peer.pid, req.peer.uid, req.client);
+  if (action == "freeze") retuner_->set_frozen(true);
+  if (action == "thaw") retuner_->set_frozen(false);
+  if (action == "analyze-now") retuner_->analyze_now();
+  json st = status_json(Clock::now());
+  return json{{"retuner", st["retuner"]}};
+}
+
+json Supervisor::status_json(Clock::time_point now) const {
+  const runtime::CycleRecord& r = live_.last();
+  const runtime::LoopSnapshot& snap = live_.snapshot();
+  const runtime::LoopCounters& n = snap.counters;
+  json faults = json::array();
+  for (std::size_t i = 0; i < runtime::kFaultCount; ++i) {
+    const auto f = static_cast<runtime::Fault>(i);
+    const LiveStats::FaultEntry e = live_.fault(f);
+    const bool latched = (r.faults & runtime::fault_bit(f)) != 0;
+    if (!latched && e.raised == 0) continue;
+    faults.push_back(json{{"name", std::string(runtime::to_string(f))},
+                          {"latched", latched},
+                          {"safe_state", runtime::puts_valve_in_safe_state(f)},
+                          {"raised", e.raised},
+                          {"last_raised_s", e.last_raised_s >= 0.0 ? json(e.last_raised_s) : json(nullptr)}});
+  }
+  const runtime::ReferenceSettings& rs = config_.loop.reference;
+  json reference{{"source", runtime::to_string(rs.source)},
+                 {"target", live_.have_snapshot() ? number_or_null(snap.target) : json(nullptr)},
+                 {"rate_limit_per_s", number_or_null(rs.rate_limit_per_s)},
+                 {"accel_limit_per_s2", number_or_null(rs.accel_limit_per_s2)},
+                 {"min", rs.min},
+                 {"max", rs.max},
+                 {"operator_enabled", snap.operator_enabled},
+                 {"plc_enabled", snap.plc_enabled}};
+  if (rs.source == runtime::ReferenceSource::Can) reference["plc_seen"] = snap.plc_seen;
+  json retuner = nullptr;
+  if (retuner_) {
+    const analysis::Estimate& active = retuner_->active_estimate();
+    const analysis::Estimate& last = retuner_->last_estimate();
+    retuner = json{{"state", retuner_->frozen() ? "frozen" : (retuner_->active().compensation ? "engaged" : "off")},
+                   {"f0_hz", active.f0_hz > 0.0 ? json(active.f0_hz) : json(nullptr)},
+                   {"tau_s", retuner_->active().compensation ? json(retuner_->active().tau_s) : json(nullptr)},
+                   {"retunes", retuner_->retunes()},
+                   {"last_estimate", {{"f0_hz", last.f0_hz}, {"f0_sd_hz", last.f0_sd_hz}, {"tau_s", last.tau_s}}}};
+    if (last_decision_) {
+      const analysis::RetuneEvent& d = *last_decision_;
+      retuner["last_decision"] = json{{"t_s", d.t_s},        {"action", std::string(analysis::to_string(d.action))},
+                                      {"f0_hz", d.f0_hz},    {"tau_s", d.tau_s},
+                                      {"confidence", d.confidence}, {"detail", d.detail}};
+    }
+  }
+  json counters{{"cycles", n.cycles},
+                {"overruns", n.overruns},
+                {"skipped", n.skipped},
+                {"exec_over_period", n.exec_over_period},
+                {"safe_cycles", n.safe_cycles},
+                {"disabled_cycles", n.disabled_cycles},
+                {"encoder_frames", n.encoder_frames},
+                {"encoder_rejected", n.encoder_rejected},
+                {"setpoint_frames", n.setpoint_frames},
+                {"setpoint_rejected", n.setpoint_rejected},
+                {"setpoint_ignored", n.setpoint_ignored},
+                {"foreign_frames", n.foreign_frames},
+                {"error_frames", n.error_frames},
+                {"rx_faults", n.rx_faults},
+                {"kernel_dropped", n.kernel_dropped},
+                {"valve_sent", n.valve_sent},
+                {"sync_sent", n.sync_sent},
+                {"tx_faults", n.tx_faults},
+                {"records_dropped", n.records_dropped},
+                {"events_dropped", n.events_dropped},
+                {"commands_applied", n.commands_applied},
+                {"commands_refused", n.commands_refused}};
+  json rejected = json::object();
+  for (std::size_t i = 0; i < n.rejected_by_status.size(); ++i)
+    if (n.rejected_by_status[i] > 0)
+      rejected[can::to_string(static_cast<can::CodecStatus>(i))] = n.rejected_by_status[i];
+  counters["encoder_rejected_by_reason"] = rejected;
+  json sp_rejected = json::object();
+  for (std::size_t i = 0; i < n.setpoint_rejected_by_status.size(); ++i)
+    if (n.setpoint_rejected_by_status[i] > 0)
+      sp_rejected[can::to_string(static_cast<can::CodecStatus>(i))] = n.setpoint_rejected_by_status[i];
+  counters["setpoint_rejected_by_reason"] = sp_rejected;
+  return json{{"state", to_string(live_.state())},
+              {"controller", control::to_string(config_.controller.kind)},
+              {"rate_hz", config_.rate_hz},
+              {"bus", can::describe(config_.bus)},
+              {"uptime_s", std::chrono::duration<double>(now - started_).count()},
+              {"t_s", r.t_s},
+              {"r", r.r},
+              {"y", r.y},
+              {"u", r.u},
+              {"spool_percent", r.spool_percent},
+              {"e", r.e},
+              {"u_2", r.u_2},
+              {"tau_s", r.tau_s > 0.0 ? json(r.tau_s) : json(nullptr)},
+              {"faults", faults},
+              {"reference", reference},
+              {"retuner", retuner},
+              {"latency", {{"window_s", live_.window_s()},
+                           {"wake_last_window", percentiles(live_.wake_window())},
+                           {"exec_last_window", percentiles(live_.exec_window())},
+                           {"wake_since_start", percentiles(live_.wake_total())},
+                           {"exec_since_start", percentiles(live_.exec_total())}}},
+              {"counters", counters},
+              {"heartbeat_stalled", heartbeat_.stalled()},
+              {"clients", control_ ? control_->clients() : 0}};
+}
+
+}  // namespace pdr::app
