@@ -116,10 +116,13 @@ void check_settings(const LoopSettings& s, const control::Design& d) {
   if (!(r.min <= r.max) || !std::isfinite(r.min) || !std::isfinite(r.max))
     throw std::invalid_argument("reference range [" + format_number(r.min) + ", " + format_number(r.max) +
                                 "] must be finite with min <= max");
-  for (const control::ReferenceSchedule::Step& st : r.steps)
-    if (!(st.value >= r.min && st.value <= r.max))
-      throw std::invalid_argument("reference step value " + format_number(st.value) + " outside [" +
-                                  format_number(r.min) + ", " + format_number(r.max) + "]");
+  // Only source config follows the schedule: for can and socket it is the unused default {0, 0}, and
+  // their range need not contain 0.
+  if (r.source == ReferenceSource::Config)
+    for (const control::ReferenceSchedule::Step& st : r.steps)
+      if (!(st.value >= r.min && st.value <= r.max))
+        throw std::invalid_argument("reference step value " + format_number(st.value) + " outside [" +
+                                    format_number(r.min) + ", " + format_number(r.max) + "]");
   if (r.source == ReferenceSource::Can) {
     if (!s.frames.setpoint) throw std::invalid_argument("reference source can needs frames.setpoint");
     if (r.timeout < 2 * s.period) throw std::invalid_argument("set-point timeout shorter than two periods");

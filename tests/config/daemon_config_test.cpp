@@ -252,6 +252,155 @@ TEST(DaemonConfigTest, RejectsInterfaceNamesAndAddressesWithUnusualBytes) {
   EXPECT_NE(std::string(udp.what()).find("NUL"), std::string::npos) << udp.what();
 }
 
+// The reference section with its sources (config, can, socket) and the PLC's set-point PDO.
+std::string with_reference(const std::string& reference, const std::string& extra = "") {
+  std::string t = kMinimal;
+  const std::string old = "reference: {value: 0.8}\n";
+  t.replace(t.find(old), old.size(), reference + "\n");
+  return t + extra;
+}
+const std::string kSetpointFrame = "frames:\n  setpoint: {id: 0x211}\n";
+
+// The key is the error's and the message names it.
+void expect_key(const ConfigError& e, const std::string& key) {
+  EXPECT_EQ(e.key(), key) << e.what();
+  EXPECT_NE(std::string(e.what()).find(key), std::string::npos) << e.what();
+}
+
+TEST(DaemonConfigTest, ReferenceFromThePlcParsesIntoTheLoopSettings) {
+  // Its range without 0: the unused schedule of source can ({0, 0}) must not be held to it.
+  const std::string text = with_reference(
+      "reference: {source: can, rate_limit_per_s: 2, accel_limit_per_s2: 10, min: 0.5, max: 5, timeout_ms: 100,\n"
+      "            on_timeout: ramp, timeout_value: 1}",
+      "frames:\n"
+      "  setpoint:\n"
+      "    id: 0x212\n"
+      "    dlc: 7\n"
+      "    value: {scale: 1.0e-3, min: -50, max: 50}\n"
+      "    command: {byte_offset: 4, length_bytes: 2, enable_bit: 3}\n");
+  const DaemonConfig c = parse_daemon_config(text, "t.yaml");
+  const runtime::ReferenceSettings& r = c.loop.reference;
+  EXPECT_EQ(r.source, runtime::ReferenceSource::Can);
+  EXPECT_EQ(r.rate_limit_per_s, 2.0);
+  EXPECT_EQ(r.accel_limit_per_s2, 10.0);
+  EXPECT_EQ(r.min, 0.5);
+  EXPECT_EQ(r.max, 5.0);
+  EXPECT_EQ(r.timeout, std::chrono::milliseconds(100));
+  EXPECT_EQ(r.on_timeout, runtime::StaleAction::Ramp);
+  EXPECT_EQ(r.timeout_value, 1.0);
+  ASSERT_TRUE(c.loop.frames.setpoint.has_value());
+  const can::SetpointLayout& sp = *c.loop.frames.setpoint;
+  EXPECT_EQ(sp.value.id, 0x212u);
+  EXPECT_FALSE(sp.value.extended);
+  EXPECT_EQ(sp.value.byte_offset, 0u);
+  EXPECT_EQ(sp.value.length_bytes, 4u);
+  EXPECT_EQ(sp.value.scale, 1e-3);
+  EXPECT_EQ(sp.value.min, -50.0);
+  EXPECT_EQ(sp.value.max, 50.0);
+  EXPECT_TRUE(sp.has_command);
+  EXPECT_EQ(sp.command.id, 0x212u) << "one message: the command word shares the value's id";
+  EXPECT_EQ(sp.command.byte_offset, 4u);
+  EXPECT_EQ(sp.command.length_bytes, 2u);
+  EXPECT_EQ(sp.command.max, 65535.0);
+  EXPECT_EQ(sp.enable_bit, 3u);
+  EXPECT_EQ(sp.dlc, 7u);
+  EXPECT_NO_THROW(check_daemon_setup(c)) << "pdrd --check builds the loop from it";
+
+  // Defaults: dlc covers the signals (4 bytes without a command word), hold, 200 ms, no limits.
+  const DaemonConfig d = parse_daemon_config(with_reference("reference: {source: can}", kSetpointFrame), "t.yaml");
+  EXPECT_EQ(d.loop.reference.source, runtime::ReferenceSource::Can);
+  EXPECT_EQ(d.loop.reference.on_timeout, runtime::StaleAction::Hold);
+  EXPECT_EQ(d.loop.reference.timeout, std::chrono::milliseconds(200));
+  EXPECT_TRUE(std::isinf(d.loop.reference.rate_limit_per_s));
+  EXPECT_TRUE(std::isinf(d.loop.reference.accel_limit_per_s2));
+  ASSERT_TRUE(d.loop.frames.setpoint.has_value());
+  EXPECT_FALSE(d.loop.frames.setpoint->has_command);
+  EXPECT_EQ(d.loop.frames.setpoint->dlc, 4u);
+  EXPECT_NO_THROW(check_daemon_setup(d));
+
+  // Source socket, with a range of its own; source config keeps its steps and their limits.
+  const DaemonConfig s = parse_daemon_config(with_reference("reference: {source: socket, min: -3, max: -1}"), "t.yaml");
+  EXPECT_EQ(s.loop.reference.source, runtime::ReferenceSource::Socket);
+  EXPECT_EQ(s.loop.reference.min, -3.0);
+  EXPECT_EQ(s.loop.reference.max, -1.0);
+  EXPECT_FALSE(s.loop.frames.setpoint.has_value());
+  EXPECT_NO_THROW(check_daemon_setup(s));
+  const DaemonConfig k = parse_daemon_config(
+      with_reference("reference: {steps: [{at_s: 0, value: 0.2}, {at_s: 5, value: 0.8}], rate_limit_per_s: 0.5}"),
+      "t.yaml");
+  EXPECT_EQ(k.loop.reference.source, runtime::ReferenceSource::Config);
+  ASSERT_EQ(k.loop.reference.steps.size(), 2u);
+  EXPECT_EQ(k.loop.reference.steps[1].at_s, 5.0);
+  EXPECT_EQ(k.loop.reference.steps[1].value, 0.8);
+  EXPECT_EQ(k.loop.reference.rate_limit_per_s, 0.5);
+}
+
+TEST(DaemonConfigTest, ReferenceSourceMisuseNamesTheKey) {
+  // A value with source can: r* is the PLC's.
+  expect_key(error_of(with_reference("reference: {source: can, value: 0.8}", kSetpointFrame)), "reference.value");
+  expect_key(error_of(with_reference("reference: {source: socket, steps: [{at_s: 0, value: 1}]}")), "reference.steps");
+  // The PLC's timeout with source config.
+  expect_key(error_of(with_reference("reference: {value: 0.8, timeout_ms: 100}")), "reference.timeout_ms");
+  expect_key(error_of(with_reference("reference: {source: socket, on_timeout: hold}")), "reference.on_timeout");
+  // on_timeout is hold or ramp.
+  {
+    const ConfigError e = error_of(with_reference("reference: {source: can, on_timeout: stop}", kSetpointFrame));
+    expect_key(e, "reference.on_timeout");
+    EXPECT_EQ(e.value(), "stop");
+    EXPECT_NE(e.allowed().find("hold"), std::string::npos) << e.what();
+    EXPECT_NE(e.allowed().find("ramp"), std::string::npos) << e.what();
+  }
+  // timeout_value only with ramp.
+  expect_key(error_of(with_reference("reference: {source: can, timeout_value: 0.1}", kSetpointFrame)),
+             "reference.timeout_value");
+  // Source can without the PLC's PDO: the source is blamed, the allowed text names frames.setpoint.
+  {
+    const ConfigError e = error_of(with_reference("reference: {source: can}"));
+    expect_key(e, "reference.source");
+    EXPECT_NE(e.allowed().find("frames.setpoint"), std::string::npos) << e.what();
+  }
+  // A set-point PDO with source config (or socket): nobody would read it.
+  expect_key(error_of(with_reference("reference: {value: 0.8}", kSetpointFrame)), "frames.setpoint");
+  expect_key(error_of(with_reference("reference: {source: socket}", kSetpointFrame)), "frames.setpoint");
+  // The command word is 1 or 2 bytes.
+  {
+    const ConfigError e = error_of(with_reference(
+        "reference: {source: can}", "frames:\n  setpoint: {id: 0x211, command: {byte_offset: 4, length_bytes: 3}}\n"));
+    expect_key(e, "frames.setpoint.command.length_bytes");
+    EXPECT_EQ(e.value(), "3");
+  }
+  // The enable bit lies inside the command word.
+  expect_key(error_of(with_reference("reference: {source: can}",
+                                     "frames:\n  setpoint: {id: 0x211, command: {length_bytes: 1, enable_bit: 8}}\n")),
+             "frames.setpoint.command.enable_bit");
+  // The PLC program fixes the id: no default.
+  expect_key(error_of(with_reference("reference: {source: can}", "frames:\n  setpoint: {dlc: 4}\n")),
+             "frames.setpoint.id");
+  // Limits are > 0.
+  for (const char* v : {"-1", "0"}) {
+    const ConfigError e = error_of(with_reference(std::string("reference: {value: 0.8, rate_limit_per_s: ") + v + "}"));
+    expect_key(e, "reference.rate_limit_per_s");
+    EXPECT_EQ(e.value(), v);
+  }
+  expect_key(error_of(with_reference("reference: {value: 0.8, accel_limit_per_s2: -5}")), "reference.accel_limit_per_s2");
+  // Unknown source; min > max; a step outside [min, max]; a timeout shorter than two periods (2 ms at 500 Hz).
+  expect_key(error_of(with_reference("reference: {source: plc}")), "reference.source");
+  expect_key(error_of(with_reference("reference: {value: 0.8, min: 1, max: -1}")), "reference.max");
+  expect_key(error_of(with_reference("reference: {value: 0.8, min: -0.5, max: 0.5}")), "reference.value");
+  expect_key(error_of(with_reference("reference: {steps: [{at_s: 0, value: 0.2}, {at_s: 1, value: 0.9}], max: 0.5}")),
+             "reference.steps.1.value");
+  {
+    const ConfigError e = error_of(with_reference("reference: {source: can, timeout_ms: 3}", kSetpointFrame));
+    expect_key(e, "reference.timeout_ms");
+    EXPECT_NE(e.allowed().find("two periods"), std::string::npos) << e.what();
+  }
+  EXPECT_NO_THROW((void)parse_daemon_config(with_reference("reference: {source: can, timeout_ms: 4}", kSetpointFrame), "t.yaml"));
+  // timeout_value within [min, max].
+  expect_key(error_of(with_reference("reference: {source: can, min: -1, max: 1, on_timeout: ramp, timeout_value: 2}",
+                                     kSetpointFrame)),
+             "reference.timeout_value");
+}
+
 // pdrd --check builds what a start builds: the retuner was not built by --check, so a config whose
 // analysis the retuner refuses passed the check and then failed the start (exit 78). A refusal of the
 // design as a whole is a ConfigError naming the section, where it came from and every --set applied.
