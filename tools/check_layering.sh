@@ -20,7 +20,7 @@ std_headers=" algorithm any array atomic bit bitset charconv chrono compare comp
   cstdio cstdlib cstring ctime cuchar cwchar cwctype "
 # control/ is the diagram: no threads, no locks, no clocks.
 control_forbidden=" thread mutex shared_mutex condition_variable future stop_token chrono ctime atomic "
-posix_headers=" unistd.h fcntl.h poll.h pthread.h sched.h signal.h time.h malloc.h errno.h "
+posix_headers=" unistd.h fcntl.h poll.h pthread.h sched.h signal.h time.h malloc.h errno.h grp.h pwd.h "
 std_headers=" $(echo $std_headers) "  # one space between names, for the " name " matches below
 control_forbidden=" $(echo $control_forbidden) "
 
@@ -45,18 +45,19 @@ declare -A may_use=(
   [can]="std posix"
   [runtime]="std posix"
   [config]="std posix yaml"
-  [app]="std posix spdlog"
+  [app]="std posix spdlog json"
   [offline_sim]="std posix"
   [plant_emulator]="std posix spdlog"
 )
 
-category_of() {  # system header -> cat = std | posix | eigen | yaml | spdlog | fftw | other (no fork)
+category_of() {  # system header -> cat = std | posix | eigen | yaml | spdlog | fftw | json | other (no fork)
   local h=$1
   if [[ $std_headers == *" $h "* ]]; then cat=std
   elif [[ $h == Eigen/* || $h == unsupported/Eigen/* ]]; then cat=eigen
   elif [[ $h == yaml-cpp/* ]]; then cat=yaml
   elif [[ $h == spdlog/* ]]; then cat=spdlog
   elif [[ $h == fftw3.h ]]; then cat=fftw
+  elif [[ $h == nlohmann/* ]]; then cat=json
   elif [[ $h == linux/* || $h == sys/* || $h == net/* || $h == netinet/* || $h == arpa/* || $posix_headers == *" $h "* ]]; then cat=posix
   else cat=other
   fi
