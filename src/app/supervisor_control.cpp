@@ -3,7 +3,6 @@
 /// (docs/control_socket.md). The transport — framing, limits, timeouts, subscriptions — is
 /// ControlServer's; what each command means is here.
 #include <grp.h>
-#include <sys/stat.h>
 #include <unistd.h>
 
 #include <spdlog/spdlog.h>
@@ -56,21 +55,16 @@ void Supervisor::open_control_socket() {
   const config::ControlSettings& cs = config_.control;
   std::string path = cs.socket;
   if (path.empty()) {
-    // The unit's RuntimeDirectory= (systemd exports it; the first entry when there are several),
-    // else the default directory. Not configured explicitly: a missing directory only warns.
-    std::string dir = config::ControlSettings::kDefaultDir;
-    if (const char* rd = std::getenv("RUNTIME_DIRECTORY"); rd != nullptr && *rd != '\0') {
-      dir = rd;
-      dir = dir.substr(0, dir.find(':'));
-    }
-    struct stat st {};
-    if (::stat(dir.c_str(), &st) != 0 || !S_ISDIR(st.st_mode)) {
-      spdlog::warn("control socket off: {} does not exist (run pdrd under its unit, create the directory, or set "
-                   "control.socket; control.enabled: false silences this)",
-                   dir);
+    // Not configured: the unit's RuntimeDirectory= (systemd exports it; the first entry when there
+    // are several). Started by hand without control.socket: no socket, so that a test or a second
+    // pdrd never takes the service's.
+    const char* rd = std::getenv("RUNTIME_DIRECTORY");
+    if (rd == nullptr || *rd == '\0') {
+      spdlog::info("control socket off: not under the unit (no $RUNTIME_DIRECTORY) and control.socket not set");
       return;
     }
-    path = dir + "/" + config::ControlSettings::kSocketName;
+    std::string dir = rd;
+    path = dir.substr(0, dir.find(':')) + "/" + config::ControlSettings::kSocketName;
   }
   ControlServer::Params p;
   p.path = path;

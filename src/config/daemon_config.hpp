@@ -52,12 +52,12 @@ struct TelemetrySettings {
 
 /// The control socket (docs/control_socket.md): served by the supervisor, never by the RT thread.
 struct ControlSettings {
-  /// Where the socket is when `control.socket` is not set: the unit's RuntimeDirectory (systemd sets
-  /// $RUNTIME_DIRECTORY) or, without it, kDefaultDir.
-  static constexpr const char* kDefaultDir = "/run/pdr";
+  /// Where the socket is when `control.socket` is not set: kSocketName in the unit's
+  /// RuntimeDirectory (systemd sets $RUNTIME_DIRECTORY; /run/pdr for systemd/pdrd.service). Without
+  /// either (pdrd started by hand) there is no socket.
   static constexpr const char* kSocketName = "pdrd.sock";
   bool enabled = true;            ///< false: no socket (set-reference, enable, … unavailable)
-  std::string socket;             ///< path; empty: the default above (then a missing directory only warns)
+  std::string socket;             ///< path; empty: the default above
   std::string group;              ///< the socket file's group; empty: the process's
   unsigned mode = 0660;           ///< the socket file's permission bits
   std::size_t max_clients = 16;

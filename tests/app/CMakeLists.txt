@@ -14,6 +14,9 @@ pdr_add_test(supervisor_test supervisor_test.cpp LIBS pdr::app THREADED)
 # test's thread; as root, one test forks children that connect as uid 65534 (it skips otherwise).
 pdr_add_test(control_server_test control_server_test.cpp LIBS pdr::app THREADED)
 target_include_directories(supervisor_test PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/..)
+# supervisor_control_test: the control-socket duty over a real AF_UNIX socket in a temporary directory.
+pdr_add_test(supervisor_control_test supervisor_control_test.cpp LIBS pdr::app THREADED)
+target_include_directories(supervisor_control_test PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/..)
 
 pdr_add_test(pdrd_process_test pdrd_process_test.cpp LIBS pdr::can pdr::control THREADED)
 target_compile_definitions(pdrd_process_test PRIVATE PDRD_BINARY="$<TARGET_FILE:pdrd>" PDR_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

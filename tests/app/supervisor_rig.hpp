@@ -21,26 +21,34 @@
 
 namespace pdr::test {
 
-inline std::string daemon_yaml(const std::string& kind, const std::string& tau, int rate_hz = 250) {
+inline std::string daemon_yaml(const std::string& kind, const std::string& tau, int rate_hz = 250,
+                               const std::string& reference = "{value: 0.8}",
+                               const std::string& control = "{enabled: false}") {
   return "loop: {rate_hz: " + std::to_string(rate_hz) +
          "}\n"
          "realtime: {enabled: false}\n"
          "bus: {transport: udp, udp: {local: \"127.0.0.1:1\", peer: \"127.0.0.1:2\"}}\n"
          "model: {kind: fopdt, gain: 0.3103, time_constant_s: 0.8681, dead_time_s: 0.8342}\n"
-         "reference: {value: 0.8}\n"
+         "reference: " + reference + "\n"
          "controller: {kind: " + kind + ", lambda: 0.5, tau_s: " + tau + ", output_limits: [-10, 10]}\n"
-         "telemetry: {cycle_ring: 16384, event_ring: 1024}\n";
+         "telemetry: {cycle_ring: 16384, event_ring: 1024}\n"
+         "control: " + control + "\n";
 }
 
 struct SupervisorRig {
   explicit SupervisorRig(const std::string& kind = "proposed", const std::string& tau = "auto", int rate_hz = 250)
-      : config(config::parse_daemon_config(daemon_yaml(kind, tau, rate_hz), "test.yaml")),
+      : SupervisorRig(FromYaml{}, daemon_yaml(kind, tau, rate_hz)) {}
+  /// From a whole daemon YAML (daemon_yaml with another reference or control section).
+  struct FromYaml {};
+  SupervisorRig(FromYaml, const std::string& yaml)
+      : config(config::parse_daemon_config(yaml, "test.yaml")),
         bus(can::FakeBus::Config{.rx_capacity = 256, .tx_capacity = 1024, .cycle_period = config.loop.period}),
         telemetry(config.telemetry.cycle_ring, config.telemetry.event_ring),
-        loop(config.loop, config.controller, bus, telemetry, tunings) {
+        commands(64),
+        loop(config.loop, config.controller, bus, telemetry, tunings, &commands) {
     spdlog::set_level(spdlog::level::off);
-    supervisor = std::make_unique<app::Supervisor>(config, options,
-                                                   app::Supervisor::Io{loop, bus, telemetry, tunings, notifier, -1});
+    supervisor = std::make_unique<app::Supervisor>(
+        config, options, app::Supervisor::Io{loop, bus, telemetry, tunings, notifier, -1, &commands});
   }
 
   config::DaemonConfig config;
@@ -49,6 +57,7 @@ struct SupervisorRig {
   runtime::Telemetry telemetry;
   runtime::ParamMailbox<runtime::TuningRequest> tunings;
   app::SdNotifier notifier;  // disabled: no NOTIFY_SOCKET
+  runtime::SpscQueue<runtime::OperatorCommand> commands;
   runtime::ControlLoop loop;
   std::unique_ptr<app::Supervisor> supervisor;
 };
