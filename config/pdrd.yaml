@@ -36,7 +36,19 @@ frames:
 # The identified model Pm e^{-Ls} (input: valve command units, output: angular velocity rad/s).
 model: {kind: fopdt, gain: 0.3103, time_constant_s: 0.8681, dead_time_s: 0.8342}
 
-reference: {value: 0.8}      # rad/s from the loop's start
+# r*: from this file (value or steps, timed from the loop's start), from the cell PLC's set-point PDO
+# (source: can, frames.setpoint), or from the control socket (source: socket: pdrctl set-reference).
+# The profile limits r's rate and acceleration for every source; r starts at the measured speed.
+reference:
+  source: config             # config | can | socket
+  value: 0.8                 # rad/s (source config only)
+  # rate_limit_per_s: 0.5    # rad/s per s (none: r* steps straight through)
+  min: -1.2                  # r* outside [min, max] is refused (set-reference) or rejected (PDO)
+  max: 1.2
+  # source: can only:
+  # timeout_ms: 200          # PLC silent this long -> SetpointStale
+  # on_timeout: ramp         # hold | ramp
+  # timeout_value: 0.0       # ramp: r* after the timeout
 
 controller:
   kind: proposed             # pi | smith | astrom | proposed | proposed-lag
@@ -63,3 +75,10 @@ safety:
 
 telemetry:
   status_period_s: 1
+
+# The control socket (docs/control_socket.md; pdrctl). Under the unit: /run/pdr/pdrd.sock.
+control:
+  enabled: true
+  # socket: /run/pdr/pdrd.sock   # default: pdrd.sock in $RUNTIME_DIRECTORY; by hand: set it
+  mode: 0660                     # group members may command the axis
+  start_enabled: true            # false: the axis stays disabled until `pdrctl enable`

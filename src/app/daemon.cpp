@@ -59,7 +59,9 @@ int run_daemon(const config::DaemonConfig& cfg, const RunOptions& opt) {
   SdNotifier notifier = SdNotifier::from_environment();
 
   // Everything the RT thread touches is allocated here, before it starts (and before mlockall).
-  const std::vector<can::CanId> rx_ids = {cfg.loop.frames.encoder.velocity.can_id()};
+  // The kernel filter lets in exactly the frames the loop reads: the encoder's and the PLC's set-point.
+  std::vector<can::CanId> rx_ids = {cfg.loop.frames.encoder.velocity.can_id()};
+  if (cfg.loop.frames.setpoint) rx_ids.push_back(cfg.loop.frames.setpoint->value.can_id());
   std::unique_ptr<can::Bus> bus = can::make_bus(cfg.bus, rx_ids);
   runtime::Telemetry telemetry(cfg.telemetry.cycle_ring, cfg.telemetry.event_ring);
   runtime::ParamMailbox<runtime::TuningRequest> tunings;

@@ -4,6 +4,8 @@
 
 #include <gtest/gtest.h>
 
+#include <fstream>
+
 #include <cmath>
 #include <string>
 
@@ -407,7 +409,16 @@ TEST(DaemonConfigTest, ReferenceSourceMisuseNamesTheKey) {
 TEST(DaemonConfigTest, CheckDaemonSetupBuildsTheLoopAndTheRetunerAndNamesTheOverrides) {
   const DaemonConfig ok = load_daemon_config(kSource + "/config/pdrd.yaml");
   EXPECT_NO_THROW(check_daemon_setup(ok));
-  EXPECT_EQ(ok.design_origin, kSource + "/config/pdrd.yaml:42");
+  // The controller section's line, found in the file (not counted here).
+  int controller_line = 0;
+  {
+    std::ifstream in(kSource + "/config/pdrd.yaml");
+    std::string l;
+    for (int n = 1; std::getline(in, l); ++n)
+      if (l.rfind("controller:", 0) == 0) controller_line = n;
+  }
+  ASSERT_GT(controller_line, 0);
+  EXPECT_EQ(ok.design_origin, kSource + "/config/pdrd.yaml:" + std::to_string(controller_line));
 
   DaemonConfig bad_retuner = load_daemon_config(kSource + "/config/pdrd.yaml", {"model.gain=0.4"});
   bad_retuner.retuner.estimator.segment_s = 1e-9;  // past the loader: the retuner's own check is defence in depth
