@@ -9,6 +9,7 @@
 #include <sys/resource.h>
 #include <sys/socket.h>
 #include <sys/stat.h>
+#include <sys/un.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -120,14 +121,15 @@ class PlantPeer {
 
 // A pdrd config over UDP on the given ports.
 std::string write_config(const std::string& dir, std::uint16_t pdrd_port, std::uint16_t plant_port,
-                         const std::string& tau = "3.5136", const std::string& extra = "") {
+                         const std::string& tau = "3.5136", const std::string& extra = "",
+                         const std::string& reference = "{value: 0.8}") {
   const std::string path = dir + "/pdrd.yaml";
   std::ofstream out(path);
   out << "loop: {rate_hz: 1000}\n"
          "realtime: {enabled: true, priority: 50, lock_memory: true, require_realtime: false}\n"
          "bus: {transport: udp, udp: {local: \"127.0.0.1:" << pdrd_port << "\", peer: \"127.0.0.1:" << plant_port << "\"}}\n"
          "model: {kind: fopdt, gain: 0.3103, time_constant_s: 0.8681, dead_time_s: 0.8342}\n"
-         "reference: {value: 0.8}\n"
+         "reference: " << reference << "\n"
          "controller: {kind: proposed, lambda: 0.5, tau_s: " << tau << ", lowpass_time_constant_s: 0.2, output_limits: [-10, 10]}\n"
          "valve: {full_scale_units: 10, safe_percent: 0, control_word_enable: 0x000F, control_word_safe: 0x0000}\n"
          "safety: {encoder_timeout_ms: 200, recovery_cycles: 20}\n"
@@ -263,6 +265,60 @@ TEST(PdrdProcessTest, StaleEncoderGivesTheSafeCommandWithinTheTimeoutAndRecovers
   ASSERT_GT(gap, 0.0) << "no stale episode in the trace";
   EXPECT_LE(gap, 0.200 + skipped_before_safe + 1e-6) << "skipped just before: " << skipped_before_safe << " s";
   EXPECT_GE(gap, 0.200 - 2e-3) << "not early either";
+}
+
+// One request line to pdrd's control socket and its reply line (the socket may not exist yet: pdrd
+// opens it before READY, so the caller waits for READY first).
+std::string control_request(const std::string& path, const std::string& line) {
+  const int fd = ::socket(AF_UNIX, SOCK_STREAM | SOCK_CLOEXEC, 0);
+  sockaddr_un a{};
+  a.sun_family = AF_UNIX;
+  path.copy(a.sun_path, sizeof a.sun_path - 1);
+  std::string reply;
+  if (::connect(fd, reinterpret_cast<const sockaddr*>(&a), sizeof a) == 0) {
+    const std::string req = line + "\n";
+    if (::write(fd, req.data(), req.size()) == static_cast<ssize_t>(req.size())) {
+      char c = 0;
+      while (::read(fd, &c, 1) == 1 && c != '\n') reply += c;
+    }
+  }
+  ::close(fd);
+  return reply;
+}
+
+// The control socket of a running pdrd over UDP with the plant: set-reference moves the axis to the
+// new set-point (closed loop: the plant's y settles there), disable gives the valve the safe command,
+// enable resumes, and pdrd logs each state-changing command with the peer's pid.
+TEST(PdrdProcessTest, ControlSocketSetsTheReferenceDisablesAndEnables) {
+  const std::string dir = temp_dir();
+  const std::uint16_t base = free_udp_port(), peer = free_udp_port();
+  PlantPeer plant(peer, base);
+  pdr::test::NotifyListener listener;
+  const std::string sock = dir + "/pdrd.sock";
+  const std::string cfg = write_config(dir, base, peer, "3.5136", "control: {socket: " + sock + "}\n",
+                                       "{source: socket, rate_limit_per_s: 1.0, min: -1, max: 1}");
+  Process p({kPdrd, "--config", cfg}, {"NOTIFY_SOCKET=" + listener.path()});
+  ASSERT_TRUE(await(listener, "READY=1", kHang)) << p.output();
+  std::string reply = control_request(sock, R"({"cmd":"set-reference","value":0.5,"id":1})");
+  EXPECT_NE(reply.find(R"("ok":true)"), std::string::npos) << reply;
+  EXPECT_TRUE(eventually([&] { return std::abs(plant.y() - 0.5) < 0.02; })) << "y = " << plant.y() << "\n" << p.output();
+  reply = control_request(sock, R"({"cmd":"set-reference","value":3})");
+  EXPECT_NE(reply.find(R"("code":"out_of_range")"), std::string::npos) << reply;
+  reply = control_request(sock, R"({"cmd":"disable"})");
+  EXPECT_NE(reply.find(R"("ok":true)"), std::string::npos) << reply;
+  EXPECT_TRUE(eventually([&] { return plant.control_word() == 0x0000 && plant.spool() == 0.0; })) << p.output();
+  EXPECT_TRUE(eventually([&] {
+    return control_request(sock, R"({"cmd":"status"})").find(R"("state":"disabled")") != std::string::npos;
+  }));
+  reply = control_request(sock, R"({"cmd":"enable"})");
+  EXPECT_NE(reply.find(R"("ok":true)"), std::string::npos) << reply;
+  EXPECT_TRUE(eventually([&] { return plant.control_word() == 0x000F; })) << p.output();
+  kill(p.pid(), SIGTERM);
+  EXPECT_EQ(p.wait(kHang), 0) << p.output();
+  const std::string me = "from pid " + std::to_string(::getpid()) + " uid " + std::to_string(::getuid());
+  EXPECT_NE(p.output().find("set-reference 0.5 " + me), std::string::npos) << p.output();
+  EXPECT_NE(p.output().find("disable " + me), std::string::npos) << p.output();
+  EXPECT_NE(p.output().find("command #2 disable applied"), std::string::npos) << "the RT loop's acknowledgement";
 }
 
 TEST(PdrdProcessTest, SighupAppliesANewTauAndRefusesAModelChange) {
