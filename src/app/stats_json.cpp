@@ -134,6 +134,18 @@ std::string stats_json(const config::DaemonConfig& cfg, const runtime::ControlLo
   j.field("tx_enetdown", b.tx_enetdown).field("tx_enodev", b.tx_enodev);
   j.field("reopens", b.reopens);
   j.close();
+  j.key("reference").open();
+  j.field("source", runtime::to_string(cfg.loop.reference.source));
+  j.field("setpoint_valid", st.setpoint_frames).field("setpoint_rejected", st.setpoint_rejected);
+  j.key("setpoint_rejected_by_reason").open();
+  for (std::size_t i = 1; i < st.setpoint_rejected_by_status.size(); ++i)
+    if (st.setpoint_rejected_by_status[i])
+      j.field(can::to_string(static_cast<can::CodecStatus>(i)), st.setpoint_rejected_by_status[i]);
+  j.close();
+  j.field("setpoint_ignored", st.setpoint_ignored).field("setpoint_stale_events", st.setpoint_stale_events);
+  j.field("commands_applied", st.commands_applied).field("commands_refused", st.commands_refused);
+  j.field("disabled_cycles", st.disabled_cycles);
+  j.close();
   j.key("safety").open();
   j.field("safe_cycles", st.safe_cycles).field("stale_events", st.stale_events).field("recoveries", st.recoveries);
   j.field("safe_sent_at_stop", st.safe_sent_at_stop).field("encode_failures", st.encode_failures);

@@ -16,6 +16,10 @@
 #      are survived and counted in the statistics;
 #   6. candump (an independent peer) sees 0x080, 0x190 and 0x220 at the configured rate (one loop
 #      running alone, so that an emulated guest keeps up).
+#   7. the cell PLC's set-point PDO (cansend, tools/e2e/plc.sh): r follows 0.8 then 0.5 rad/s through
+#      the profile (never faster than 0.5 rad/s per s), y settles on 0.5, the out-of-range and the
+#      short frame are rejected by reason, and the PLC's silence latches SetpointStale and ramps r
+#      to reference.timeout_value (0).
 #   tests/e2e/check_e2e.sh BUILD [DURATION_S] [RATE_HZ]
 set -u
 build=$(cd "$1" && pwd) || { echo "FAIL: no build directory '$1'"; exit 1; }  # absolute: the guest shares it
@@ -42,7 +46,7 @@ fi
 where=$(cat "$out/harness" 2>/dev/null || echo "?")
 echo "e2e: the runs took $((SECONDS - t0)) s of wall time ($where)"
 [[ $where == qemu ]] && echo "e2e: in the qemu guest time is virtual (-icount): the figures below are guest time, not latency figures of this host"
-for r in astrom proposed auto faults rate; do
+for r in astrom proposed auto faults plc rate; do
   if grep -q "exit 0" "$out/$r.rc" 2>/dev/null; then pass "$r: pdrd exited 0"; else fail "$r: $(cat "$out/$r.rc" 2>/dev/null || echo 'no exit status')"; tail -5 "$out/$r.pdrd.log" 2>/dev/null; fi
 done
 
@@ -176,6 +180,39 @@ if [[ -s $out/candump.log ]]; then
   done
 else
   fail "no candump log"
+fi
+
+# 7: the PLC's set-point. Judged on the trace's values, not on times (the guest's cansend loop runs
+#    slower than its nominal 50 ms).
+p="$out/plc.stats.json"
+if [[ -f $out/plc.trace.csv ]]; then
+  # Columns: t_s r y ... ; the profile's bound per row is 0.5 rad/s per s times the time since the
+  # row before (1/rate, more if cycles were skipped), + 1e-5 for the trace's 6 significant digits.
+  read -r maxex saw08 saw05 last_r ymean ny <<<"$(awk -F, -v rate="$rate" '
+    NR == 1 { next }
+    { t = $1 + 0; r = $2 + 0; y = $3 + 0 }
+    NR > 2 { d = r - pr; if (d < 0) d = -d; ex = d - 0.5 * (t - pt) - 1e-5; if (ex > maxex) maxex = ex }
+    { pr = r; pt = t }
+    r > 0.8 - 1e-9 && r < 0.8 + 1e-9 { saw08 = 1 }
+    saw08 && r > 0.5 - 1e-9 && r < 0.5 + 1e-9 { saw05 = 1; ys[n05++] = y }
+    END { s = 0; k = 0; for (i = int(n05 / 2); i < n05; ++i) { s += ys[i]; k++ }
+          printf "%.3g %d %d %.6g %.4f %d\n", maxex + 0, saw08, saw05, pr, k ? s / k : -1, k }' "$out/plc.trace.csv")"
+  if awk -v m="$maxex" 'BEGIN { exit !(m <= 0) }'; then pass "plc: r moved at most 0.5 rad/s per s (worst excess $maxex)"; else fail "plc: r moved faster than the profile allows (excess $maxex rad/s)"; fi
+  if [[ $saw08 -eq 1 && $saw05 -eq 1 ]]; then pass "plc: r followed the PLC's 0.8, then 0.5 rad/s"; else fail "plc: r reached 0.8: $saw08, then 0.5: $saw05"; fi
+  if awk -v m="$ymean" 'BEGIN { exit !(m > 0.47 && m < 0.53) }'; then pass "plc: y settled on 0.5 rad/s (mean $ymean over the second half, $ny cycles)"; else fail "plc: y mean '$ymean' over the second half of r = 0.5 (0.5 +- 0.03 expected)"; fi
+  if awk -v r="$last_r" 'BEGIN { exit !(r > -1e-9 && r < 1e-9) }' && grep -q "fault SetpointStale" "$out/plc.pdrd.log"; then
+    pass "plc: the PLC's silence latched SetpointStale and r ramped to the timeout value 0"
+  else
+    fail "plc: last r '$last_r' (0 expected after SetpointStale); $(grep -c SetpointStale "$out/plc.pdrd.log") SetpointStale lines"
+  fi
+  for reason in OutOfRange DlcTooShort; do
+    n=$(grep -o "\"setpoint_rejected_by_reason\": {[^}]*}" "$p" | grep -o "\"$reason\": [0-9]*" | awk '{print $2}')
+    if [[ ${n:-0} -eq 1 ]]; then pass "plc: the $reason set-point frame rejected and counted"; else fail "plc: '$n' set-point frames counted as $reason (1 sent)"; fi
+  done
+  v=$(num "$p" setpoint_valid); st=$(num "$p" setpoint_stale_events)
+  if ge "${v:-0}" 100 && [[ ${st:-0} -eq 1 ]]; then pass "plc: $v valid set-point frames, $st stale event"; else fail "plc: valid '$v', stale events '$st' (>= 100, 1)"; fi
+else
+  fail "no plc trace"
 fi
 
 echo "e2e: $fails failure(s); logs in $out"

@@ -2,8 +2,9 @@
 # What runs where vcan exists (natively or in the qemu guest of tools/vcan/run.sh):
 #   tools/e2e/guest_runs.sh demo BUILD OUT DURATION_S RATE_HZ    astrom on vcan0 and proposed on vcan1, at once
 #   tools/e2e/guest_runs.sh e2e  BUILD OUT DURATION_S RATE_HZ    the demo runs, then tau_s: auto on vcan2, then
-#                                                                the fault script on vcan3, then one loop with
-#                                                                candump on vcan0, each alone
+#                                                                the fault script on vcan3, then the PLC's
+#                                                                set-point on vcan1 (plc.sh), then one loop
+#                                                                with candump on vcan0, each alone
 # Only processes run here; tests/e2e/check_e2e.sh and tools/demo.sh judge the results on the host
 # (tools/e2e/judge_run.sh first: was each run the discrete system it is compared with?).
 # In the qemu guest the processes write to the guest's own tmpfs and the results are copied to OUT
@@ -41,6 +42,8 @@ wait $p; echo "proposed: pdrd exit $?" | tee "$work/proposed.rc"
 echo "auto: pdrd exit $?" | tee "$work/auto.rc"
 "$here/faults.sh" "$build" vcan3 "$rate" "$work/faults" >"$work/faults.steps.log" 2>&1
 echo "faults: script exit $?" | tee "$work/faults.rc"
+"$here/plc.sh" "$build" vcan1 "$rate" "$work/plc" >"$work/plc.steps.log" 2>&1
+echo "plc: script exit $?" | tee "$work/plc.rc"
 # An independent peer on the bus: candump timestamps every frame of one loop, running alone.
 "$here/pair.sh" "$build" vcan0 proposed 14 "$rate" "$work/rate" &
 r=$!
