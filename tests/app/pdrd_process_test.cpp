@@ -321,6 +321,102 @@ TEST(PdrdProcessTest, ControlSocketSetsTheReferenceDisablesAndEnables) {
   EXPECT_NE(p.output().find("command #2 disable applied"), std::string::npos) << "the RT loop's acknowledgement";
 }
 
+// Connects to `path`; -1 when the connection is refused.
+int control_connect(const std::string& path) {
+  const int fd = ::socket(AF_UNIX, SOCK_STREAM | SOCK_CLOEXEC, 0);
+  sockaddr_un a{};
+  a.sun_family = AF_UNIX;
+  path.copy(a.sun_path, sizeof a.sun_path - 1);
+  if (::connect(fd, reinterpret_cast<const sockaddr*>(&a), sizeof a) != 0) {
+    ::close(fd);
+    return -1;
+  }
+  return fd;
+}
+
+// Hostile and careless clients against a running pdrd: each gets a clear error or is dropped, and
+// the loop does not notice: no record or event dropped, no stall, the status still answered, and the
+// statistics count every cycle. As root, a peer outside the socket's group is refused by the kernel.
+TEST(PdrdProcessTest, ControlSocketSurvivesHostileClients) {
+  const std::string dir = temp_dir();
+  const std::uint16_t base = free_udp_port(), peer = free_udp_port();
+  PlantPeer plant(peer, base);
+  pdr::test::NotifyListener listener;
+  const std::string sock = dir + "/pdrd.sock";
+  const std::string cfg = write_config(dir, base, peer, "3.5136",
+                                       "control: {socket: " + sock + ", max_clients: 16, max_output_bytes: 65536}\n");
+  Process p({kPdrd, "--config", cfg, "--stats-json", dir + "/stats.json"}, {"NOTIFY_SOCKET=" + listener.path()});
+  ASSERT_TRUE(await(listener, "READY=1", kHang)) << p.output();
+  auto has = [](const std::string& reply, const std::string& code) {
+    return reply.find("\"code\":\"" + code + "\"") != std::string::npos;
+  };
+  EXPECT_TRUE(has(control_request(sock, "{not json"), "bad_json"));
+  EXPECT_TRUE(has(control_request(sock, R"({"cmd":"fly"})"), "unknown_command"));
+  EXPECT_TRUE(has(control_request(sock, R"({"cmd":42})"), "bad_request"));
+  EXPECT_TRUE(has(control_request(sock, R"({"cmd":"set-reference","value":"0.5"})"), "bad_argument"));
+  EXPECT_TRUE(has(control_request(sock, R"({"cmd":"set-reference","value":0.5})"), "wrong_source"))
+      << "source config";
+  EXPECT_TRUE(has(control_request(sock, R"({"cmd":"subscribe","rate_hz":1e9})"), "bad_argument"));
+  {  // a 10 MB line: too_long, then closed (the writer sees EPIPE/ECONNRESET or the reply)
+    const int fd = control_connect(sock);
+    ASSERT_GE(fd, 0);
+    const std::string junk(10 << 20, 'x');
+    std::size_t sent = 0;
+    while (sent < junk.size()) {
+      const ssize_t n = ::send(fd, junk.data() + sent, junk.size() - sent, MSG_NOSIGNAL);
+      if (n <= 0) break;
+      sent += static_cast<std::size_t>(n);
+    }
+    std::string reply;
+    char c = 0;
+    while (::read(fd, &c, 1) == 1 && c != '\n') reply += c;
+    EXPECT_TRUE(has(reply, "too_long")) << "sent " << sent << " bytes; reply: " << reply;
+    ::close(fd);
+  }
+  // A subscriber that never reads: dropped once its output passes 64 KiB, never waited for.
+  const int lazy = control_connect(sock);
+  ASSERT_GE(lazy, 0);
+  const std::string sub = R"({"cmd":"subscribe","rate_hz":1000})" "\n";
+  ASSERT_EQ(::write(lazy, sub.data(), sub.size()), static_cast<ssize_t>(sub.size()));
+  // 100 clients connecting and dropping, 16 at a time at most (the rest get "busy" or wait).
+  int connected = 0;
+  for (int round = 0; round < 10; ++round) {
+    std::vector<int> fds;
+    for (int i = 0; i < 10; ++i)
+      if (const int fd = control_connect(sock); fd >= 0) fds.push_back(fd);
+    connected += static_cast<int>(fds.size());
+    for (int fd : fds) ::close(fd);
+  }
+  EXPECT_EQ(connected, 100);
+  if (::geteuid() == 0) {  // a peer outside the group: the socket is 0660 root:root here
+    const pid_t child = ::fork();
+    if (child == 0) {
+      (void)::setgid(65534);
+      (void)::setuid(65534);
+      const int fd = control_connect(sock);
+      _exit(fd < 0 && errno == EACCES ? 0 : 1);
+    }
+    int status = 0;
+    ::waitpid(child, &status, 0);
+    EXPECT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 0) << "uid 65534 was not refused with EACCES";
+  }
+  // The daemon is fine: status answers, the loop keeps control, and later passes have dropped the
+  // lazy subscriber.
+  std::string st;
+  EXPECT_TRUE(eventually([&] {
+    st = control_request(sock, R"({"cmd":"status"})");
+    return st.find(R"("state":"controlling")") != std::string::npos && st.find(R"("clients":1)") != std::string::npos;
+  })) << st;
+  ::close(lazy);  // "clients":1 above is the status request itself: the lazy subscriber is gone
+  EXPECT_NE(st.find(R"("heartbeat_stalled":false)"), std::string::npos) << st;
+  kill(p.pid(), SIGTERM);
+  EXPECT_EQ(p.wait(kHang), 0) << p.output();
+  const std::string stats = slurp(dir + "/stats.json");
+  EXPECT_NE(stats.find("\"records_dropped\": 0"), std::string::npos) << stats;
+  EXPECT_NE(stats.find("\"events_dropped\": 0"), std::string::npos) << stats;
+  EXPECT_NE(p.output().find("does not read"), std::string::npos) << "the lazy subscriber was dropped:\n" << p.output();
+}
+
 TEST(PdrdProcessTest, SighupAppliesANewTauAndRefusesAModelChange) {
   const std::string dir = temp_dir();
   const std::uint16_t base = free_udp_port(), peer = free_udp_port();
