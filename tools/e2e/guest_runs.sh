@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # What runs where vcan exists (natively or in the qemu guest of tools/vcan/run.sh):
-#   tools/e2e/guest_runs.sh demo BUILD OUT DURATION_S RATE_HZ    astrom on vcan0 and proposed on vcan1, at once
+#   tools/e2e/guest_runs.sh demo BUILD OUT DURATION_S RATE_HZ    astrom on vcan0 and proposed on vcan1, at once,
+#                                                                then the commanded run (commanded.sh) on vcan0
 #   tools/e2e/guest_runs.sh e2e  BUILD OUT DURATION_S RATE_HZ    the demo runs, then tau_s: auto on vcan2, then
 #                                                                the fault script on vcan3, then the PLC's
 #                                                                set-point on vcan1 (plc.sh), then one loop
@@ -24,7 +25,8 @@ if [[ ${PDR_VCAN_HARNESS:-} == qemu ]]; then
   # Into the guest's page cache before any run: the binaries, their libraries and the tools the
   # fault script starts, so no loop process pages code in over 9p mid-run (a 9p read waits for the
   # host, and how much guest time passes meanwhile depends on the host's load).
-  bins=("$build/src/app/pdrd" "$build/tools/plant_emulator/pdr-plant" "$(command -v candump)" "$(command -v cansend)")
+  bins=("$build/src/app/pdrd" "$build/tools/plant_emulator/pdr-plant" "$build/tools/pdrctl/pdrctl" "$(command -v candump)"
+        "$(command -v cansend)")
   cat "${bins[@]}" $(ldd "${bins[@]}" 2>/dev/null | awk '$(NF - 1) ~ /^\// { print $(NF - 1) } $1 ~ /^\// { print $1 }' | sort -u) >/dev/null 2>&1
 fi
 "$here/pair.sh" "$build" vcan0 astrom "$duration" "$rate" "$work/astrom" &
@@ -33,7 +35,12 @@ a=$!
 p=$!
 wait $a; echo "astrom: pdrd exit $?" | tee "$work/astrom.rc"
 wait $p; echo "proposed: pdrd exit $?" | tee "$work/proposed.rc"
-[[ $mode == demo ]] && exit 0
+if [[ $mode == demo ]]; then
+  # The demo's third run, alone: an operator's set-point change through the control socket.
+  "$here/commanded.sh" "$build" vcan0 "$rate" "$((duration * 2 / 3))" "$work/commanded"
+  echo "commanded: pdrd exit $?" | tee "$work/commanded.rc"
+  exit 0
+fi
 # One after the other, not side by side: on the guest's one vCPU the start and the exit of a pdrd
 # (mlockall, and the teardown of its locked memory) hold off another loop's RT thread for ~2 ms of
 # guest time, enough to miss an encoder answer in a judged run.
