@@ -20,7 +20,7 @@ for arg in "$@"; do
   esac
 done
 if [[ " $* " == *" --bench "* ]]; then
-  packages+=(rt-tests)
+  packages+=(rt-tests python3)   # cyclictest for loop_bench; python3 for bench/control_load.sh
 fi
 if [[ " $* " == *" --vcan "* ]]; then
   # tools/vcan/run.sh: vcan natively (ip, modprobe), or the qemu guest (busybox-static + cpio for its

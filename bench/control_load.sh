@@ -1,0 +1,59 @@
+#!/usr/bin/env bash
+# What the control socket costs the loop (docs/control_socket.md): one pdrd (config/examples/
+# pdrd_udp.yaml, 1 kHz, SCHED_FIFO where allowed) with pdr-plant over UDP on localhost, in one run:
+#   phase "idle"    PHASE_S s with no client
+#   phase "loaded"  PHASE_S s with 50 clients running `pdrctl status` in a loop and 5 subscriptions
+#                   at 100 Hz (`pdrctl record - --rate-hz 100`)
+# For each phase: the loop's wake-up latency and execution time (p50/p99/p99.9/max of that phase's
+# cycle records: pdrd's 60 s status window, so PHASE_S must be 60) and the CPU time of pdrd's
+# supervisor thread (/proc/PID/task/PID/stat utime + stime) per second of wall time.
+# A benchmark, not a test: it prints figures and judges nothing.
+#   bench/control_load.sh BUILD [PHASE_S]
+set -euo pipefail
+build=$(cd "${1:?usage: bench/control_load.sh BUILD [PHASE_S]}" && pwd)
+phase=${2:-60}
+root=$(cd "$(dirname "$0")/.." && pwd)
+work=$(mktemp -d /tmp/pdr-control-load.XXXXXX)
+sock=$work/pdrd.sock
+pdrctl=("$build/tools/pdrctl/pdrctl" --socket "$sock")
+pids=()
+cleanup() { for p in "${pids[@]}"; do kill "$p" 2>/dev/null || true; done; wait 2>/dev/null || true; }
+trap cleanup EXIT
+"$build/tools/plant_emulator/pdr-plant" --config "$root/config/plant/manipulator_udp.yaml" >"$work/plant.log" 2>&1 &
+pids+=($!)
+"$build/src/app/pdrd" --config "$root/config/examples/pdrd_udp.yaml" --set "control={socket: $sock}" \
+  --stats-json "$work/stats.json" >"$work/pdrd.log" 2>&1 &
+pdrd=$!
+pids+=($pdrd)
+for _ in $(seq 200); do [[ -S $sock ]] && break; sleep 0.05; done
+[[ -S $sock ]] || { echo "control_load: pdrd did not open $sock:"; tail "$work/pdrd.log"; exit 1; }
+tick=$(getconf CLK_TCK)
+cpu() { awk '{ print $14 + $15 }' "/proc/$pdrd/task/$pdrd/stat"; }
+report() {  # NAME CPU_TICKS WALL_S
+  "${pdrctl[@]}" --json status >"$work/$1.json"
+  python3 - "$work/$1.json" "$1" "$2" "$3" "$tick" <<'PY'
+import json, sys
+st = json.load(open(sys.argv[1])); name = sys.argv[2]
+ticks, wall, tick = float(sys.argv[3]), float(sys.argv[4]), float(sys.argv[5])
+lat = st["latency"]
+for k in ("wake_last_window", "exec_last_window"):
+    p = lat[k]
+    print(f"{name:7s} {k[:4]:4s} n={p['samples']:6d} p50 {p['p50_us']:7.1f} us  p99 {p['p99_us']:7.1f} us  "
+          f"p99.9 {p['p999_us']:7.1f} us  max {p['max_us']:7.1f} us")
+c = st["counters"]
+print(f"{name:7s} supervisor CPU {100.0 * ticks / tick / wall:.1f} % of one core; overruns {c['overruns']}, "
+      f"records dropped {c['records_dropped']}, clients now {st['clients']}")
+PY
+}
+sleep 2  # past start-up
+c0=$(cpu); t0=$(date +%s.%N)
+sleep "$phase"
+c1=$(cpu); t1=$(date +%s.%N)
+report idle "$((c1 - c0))" "$(awk -v a="$t0" -v b="$t1" 'BEGIN { print b - a }')"
+for i in $(seq 50); do ( while :; do "${pdrctl[@]}" status >/dev/null 2>&1 || true; done ) & pids+=($!); done
+for i in $(seq 5); do "${pdrctl[@]}" record - --rate-hz 100 >/dev/null 2>&1 & pids+=($!); done
+c0=$(cpu); t0=$(date +%s.%N)
+sleep "$phase"
+c1=$(cpu); t1=$(date +%s.%N)
+report loaded "$((c1 - c0))" "$(awk -v a="$t0" -v b="$t1" 'BEGIN { print b - a }')"
+echo "control_load: logs in $work"
