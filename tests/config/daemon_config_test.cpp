@@ -409,7 +409,8 @@ TEST(DaemonConfigTest, ReferenceSourceMisuseNamesTheKey) {
 TEST(DaemonConfigTest, CheckDaemonSetupBuildsTheLoopAndTheRetunerAndNamesTheOverrides) {
   const DaemonConfig ok = load_daemon_config(kSource + "/config/pdrd.yaml");
   EXPECT_NO_THROW(check_daemon_setup(ok));
-  // The controller section's line, found in the file (not counted here).
+  // Where the controller section is, found in the file (not counted here): a block mapping, whose
+  // position is that of its first key, the line after "controller:".
   int controller_line = 0;
   {
     std::ifstream in(kSource + "/config/pdrd.yaml");
@@ -418,7 +419,8 @@ TEST(DaemonConfigTest, CheckDaemonSetupBuildsTheLoopAndTheRetunerAndNamesTheOver
       if (l.rfind("controller:", 0) == 0) controller_line = n;
   }
   ASSERT_GT(controller_line, 0);
-  EXPECT_EQ(ok.design_origin, kSource + "/config/pdrd.yaml:" + std::to_string(controller_line));
+  const std::string section = kSource + "/config/pdrd.yaml:" + std::to_string(controller_line + 1);
+  EXPECT_EQ(ok.design_origin, section);
 
   DaemonConfig bad_retuner = load_daemon_config(kSource + "/config/pdrd.yaml", {"model.gain=0.4"});
   bad_retuner.retuner.estimator.segment_s = 1e-9;  // past the loader: the retuner's own check is defence in depth
@@ -427,7 +429,7 @@ TEST(DaemonConfigTest, CheckDaemonSetupBuildsTheLoopAndTheRetunerAndNamesTheOver
     ADD_FAILURE() << "no ConfigError";
   } catch (const ConfigError& e) {
     EXPECT_EQ(e.key(), "controller.retuner") << e.what();
-    EXPECT_EQ(e.where(), kSource + "/config/pdrd.yaml:42, after --set model.gain=0.4") << e.what();
+    EXPECT_EQ(e.where(), section + ", after --set model.gain=0.4") << e.what();
     EXPECT_NE(std::string(e.what()).find("retuner refused: "), std::string::npos) << e.what();
   }
 
