@@ -31,6 +31,7 @@ add_subdirectory(src/app)
 if(PDR_BUILD_TOOLS)
   add_subdirectory(tools/offline_sim)
   add_subdirectory(tools/plant_emulator)
+  add_subdirectory(tools/pdrctl)
 endif()
 
 if(PDR_BUILD_TESTS)

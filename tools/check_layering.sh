@@ -20,7 +20,7 @@ std_headers=" algorithm any array atomic bit bitset charconv chrono compare comp
   cstdio cstdlib cstring ctime cuchar cwchar cwctype "
 # control/ is the diagram: no threads, no locks, no clocks.
 control_forbidden=" thread mutex shared_mutex condition_variable future stop_token chrono ctime atomic "
-posix_headers=" unistd.h fcntl.h poll.h pthread.h sched.h signal.h time.h malloc.h errno.h grp.h pwd.h "
+posix_headers=" unistd.h fcntl.h poll.h pthread.h sched.h signal.h time.h malloc.h errno.h grp.h pwd.h termios.h "
 std_headers=" $(echo $std_headers) "  # one space between names, for the " name " matches below
 control_forbidden=" $(echo $control_forbidden) "
 
@@ -36,6 +36,7 @@ declare -A may_include=(
   [app]="common control analysis plant can runtime config"
   [offline_sim]="common control analysis plant config"
   [plant_emulator]="common control plant can runtime config"
+  [pdrctl]="common"
 )
 declare -A may_use=(
   [common]="std"
@@ -48,6 +49,7 @@ declare -A may_use=(
   [app]="std posix spdlog json"
   [offline_sim]="std posix"
   [plant_emulator]="std posix spdlog"
+  [pdrctl]="std posix json"
 )
 
 category_of() {  # system header -> cat = std | posix | eigen | yaml | spdlog | fftw | json | other (no fork)
