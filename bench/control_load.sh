@@ -3,7 +3,8 @@
 # pdrd_udp.yaml, 1 kHz, SCHED_FIFO where allowed) with pdr-plant over UDP on localhost, in one run:
 #   phase "idle"    PHASE_S s with no client
 #   phase "loaded"  PHASE_S s with 50 clients running `pdrctl status` in a loop and 5 subscriptions
-#                   at 100 Hz (`pdrctl record - --rate-hz 100`)
+#                   at 100 Hz (`pdrctl record - --rate-hz 100`); control.max_clients is raised to 64
+#                   for this (the default 16 would answer most of them "busy")
 # For each phase: the loop's wake-up latency and execution time (p50/p99/p99.9/max of that phase's
 # cycle records: pdrd's 60 s status window, so PHASE_S must be 60) and the CPU time of pdrd's
 # supervisor thread (/proc/PID/task/PID/stat utime + stime) per second of wall time.
@@ -21,7 +22,7 @@ cleanup() { for p in "${pids[@]}"; do kill "$p" 2>/dev/null || true; done; wait 
 trap cleanup EXIT
 "$build/tools/plant_emulator/pdr-plant" --config "$root/config/plant/manipulator_udp.yaml" >"$work/plant.log" 2>&1 &
 pids+=($!)
-"$build/src/app/pdrd" --config "$root/config/examples/pdrd_udp.yaml" --set "control={socket: $sock}" \
+"$build/src/app/pdrd" --config "$root/config/examples/pdrd_udp.yaml" --set "control={socket: $sock, max_clients: 64}" \
   --stats-json "$work/stats.json" >"$work/pdrd.log" 2>&1 &
 pdrd=$!
 pids+=($pdrd)

@@ -267,20 +267,29 @@ TEST(PdrdProcessTest, StaleEncoderGivesTheSafeCommandWithinTheTimeoutAndRecovers
   EXPECT_GE(gap, 0.200 - 2e-3) << "not early either";
 }
 
-// One request line to pdrd's control socket and its reply line (the socket may not exist yet: pdrd
-// opens it before READY, so the caller waits for READY first).
-std::string control_request(const std::string& path, const std::string& line) {
+// Connects to `path`; -1 when the connection is refused.
+int control_connect(const std::string& path) {
   const int fd = ::socket(AF_UNIX, SOCK_STREAM | SOCK_CLOEXEC, 0);
   sockaddr_un a{};
   a.sun_family = AF_UNIX;
   path.copy(a.sun_path, sizeof a.sun_path - 1);
+  if (::connect(fd, reinterpret_cast<const sockaddr*>(&a), sizeof a) != 0) {
+    ::close(fd);
+    return -1;
+  }
+  return fd;
+}
+
+// One request line to pdrd's control socket and its reply line ("" when it cannot connect; the
+// socket exists once pdrd is READY).
+std::string control_request(const std::string& path, const std::string& line) {
+  const int fd = control_connect(path);
+  if (fd < 0) return "";
   std::string reply;
-  if (::connect(fd, reinterpret_cast<const sockaddr*>(&a), sizeof a) == 0) {
-    const std::string req = line + "\n";
-    if (::write(fd, req.data(), req.size()) == static_cast<ssize_t>(req.size())) {
-      char c = 0;
-      while (::read(fd, &c, 1) == 1 && c != '\n') reply += c;
-    }
+  const std::string req = line + "\n";
+  if (::write(fd, req.data(), req.size()) == static_cast<ssize_t>(req.size())) {
+    char c = 0;
+    while (::read(fd, &c, 1) == 1 && c != '\n') reply += c;
   }
   ::close(fd);
   return reply;
@@ -319,19 +328,6 @@ TEST(PdrdProcessTest, ControlSocketSetsTheReferenceDisablesAndEnables) {
   EXPECT_NE(p.output().find("set-reference 0.5 " + me), std::string::npos) << p.output();
   EXPECT_NE(p.output().find("disable " + me), std::string::npos) << p.output();
   EXPECT_NE(p.output().find("command #2 disable applied"), std::string::npos) << "the RT loop's acknowledgement";
-}
-
-// Connects to `path`; -1 when the connection is refused.
-int control_connect(const std::string& path) {
-  const int fd = ::socket(AF_UNIX, SOCK_STREAM | SOCK_CLOEXEC, 0);
-  sockaddr_un a{};
-  a.sun_family = AF_UNIX;
-  path.copy(a.sun_path, sizeof a.sun_path - 1);
-  if (::connect(fd, reinterpret_cast<const sockaddr*>(&a), sizeof a) != 0) {
-    ::close(fd);
-    return -1;
-  }
-  return fd;
 }
 
 // Hostile and careless clients against a running pdrd: each gets a clear error or is dropped, and
