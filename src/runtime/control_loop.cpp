@@ -300,6 +300,8 @@ double ControlLoop::reference(bool controlling) noexcept {
       target = target_set_ ? target_ : y_;
       break;
   }
+  // What status reports as r*: none yet while a set-point source has given none (r* follows y).
+  r_target_ = rs.source == ReferenceSource::Config || target_set_ ? target : std::numeric_limits<double>::quiet_NaN();
   if (!controlling) {
     profile_.reset(y_);  // control resumes from r = y
     return profile_.value();
@@ -535,9 +537,7 @@ void ControlLoop::push_snapshot() noexcept {
   snap.cycle = cycle_;
   snap.t_s = static_cast<double>(now_ns_) * 1e-9;
   snap.counters = stats_;
-  const bool config_source = settings_.reference.source == ReferenceSource::Config;
-  snap.target = config_source ? schedule_.at(now_ns_ / settings_.period.count())
-                              : (target_set_ ? target_ : std::numeric_limits<double>::quiet_NaN());
+  snap.target = r_target_;
   snap.operator_enabled = operator_enabled_;
   snap.plc_enabled = plc_enabled_;
   snap.plc_seen = plc_seen_;

@@ -252,6 +252,7 @@ class ControlLoop {
   control::ReferenceSchedule schedule_;  ///< source config: r*(k)
   control::ReferenceProfile profile_;     ///< the rate/acceleration limit on r
   double target_ = 0.0;                   ///< r* (sources can and socket)
+  double r_target_ = std::numeric_limits<double>::quiet_NaN();  ///< this cycle's r* for LoopSnapshot (NaN: none yet)
   bool target_set_ = false;               ///< r* given (by a frame, a command, or at the first control)
   double plc_value_ = 0.0;                ///< the last valid set-point frame's value
   bool plc_seen_ = false;                 ///< a valid set-point frame arrived since start

@@ -204,14 +204,16 @@ TEST(SupervisorControlTest, StatusReportsTheCyclesCountersAndLatencies) {
 TEST(SupervisorControlTest, RetunerFreezeThawAndAnalyzeNow) {
   TempDir dir;
   Axis ax(dir.path, "proposed", "auto");
+  const analysis::Retuner* retuner = ax.rig.supervisor->retuner();
+  ASSERT_NE(retuner, nullptr);
   ax.cycles(5);
   json rep = ax.request({{"cmd", "retuner"}, {"action", "freeze"}});
   ASSERT_TRUE(rep.value("ok", false)) << rep.dump();
   EXPECT_EQ(rep["retuner"]["state"], "frozen");
-  EXPECT_TRUE(ax.rig.supervisor->retuner()->frozen());
+  EXPECT_TRUE(retuner->frozen());
   rep = ax.request({{"cmd", "retuner"}, {"action", "thaw"}});
   EXPECT_EQ(rep["retuner"]["state"], "off");
-  EXPECT_FALSE(ax.rig.supervisor->retuner()->frozen());
+  EXPECT_FALSE(retuner->frozen());
   rep = ax.request({{"cmd", "retuner"}, {"action", "spin"}});
   EXPECT_EQ(rep["error"]["code"], "bad_argument");
 }
