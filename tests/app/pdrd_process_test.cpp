@@ -239,7 +239,11 @@ TEST(PdrdProcessTest, StaleEncoderGivesTheSafeCommandWithinTheTimeoutAndRecovers
   std::ifstream trace(dir + "/trace.csv");
   std::string line;
   std::getline(trace, line);
-  double last_fresh = -1.0, gap = -1.0;
+  // The loop skips grid points after a late wake-up (skip-on-grid): cycles the trace does not have.
+  // The safe command comes in the first cycle run once the timeout can have passed, so a skip just
+  // before it moves it by the skipped time (a loaded host without SCHED_FIFO), not more.
+  constexpr double kPeriod = 0.001;
+  double last_fresh = -1.0, gap = -1.0, prev_t = -1.0, skipped_before_safe = 0.0;
   bool controlled = false;
   while (std::getline(trace, line) && gap < 0.0) {
     std::vector<std::string> col;
@@ -250,10 +254,14 @@ TEST(PdrdProcessTest, StaleEncoderGivesTheSafeCommandWithinTheTimeoutAndRecovers
     const unsigned flags = static_cast<unsigned>(std::stoul(col[10]));
     if ((flags & 1u) && !(flags & 2u)) last_fresh = t;
     if (flags & 16u) controlled = true;
-    if (controlled && (flags & 2u)) gap = t - last_fresh;
+    if (controlled && (flags & 2u)) {
+      gap = t - last_fresh;
+      skipped_before_safe = std::max(0.0, t - prev_t - kPeriod);
+    }
+    prev_t = t;
   }
   ASSERT_GT(gap, 0.0) << "no stale episode in the trace";
-  EXPECT_LE(gap, 0.200 + 1e-6);
+  EXPECT_LE(gap, 0.200 + skipped_before_safe + 1e-6) << "skipped just before: " << skipped_before_safe << " s";
   EXPECT_GE(gap, 0.200 - 2e-3) << "not early either";
 }
 
