@@ -12,6 +12,7 @@ packages=(
   libgtest-dev libgmock-dev libbenchmark-dev libfftw3-dev
   gnuplot-nox
   systemd   # systemd-analyze/systemd-sysusers for tests/systemd (offline: no systemd as PID 1 needed)
+  tmux python3   # tests/pdrctl/e2e_udp_test.sh: pdrctl watch in a tmux pane; python3 reads its CSVs
 )
 for arg in "$@"; do
   case "$arg" in

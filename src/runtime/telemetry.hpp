@@ -35,7 +35,7 @@ static_assert(std::is_trivially_copyable_v<CycleRecord>);
 
 /// CycleRecord::flags bits.
 inline constexpr std::uint32_t kCycleFresh = 1U << 0;       ///< a valid encoder frame arrived this cycle
-inline constexpr std::uint32_t kCycleSafe = 1U << 1;        ///< the valve got the safe command
+inline constexpr std::uint32_t kCycleSafe = 1U << 1;        ///< safe state: a fault gave the valve the safe command
 inline constexpr std::uint32_t kCycleSaturated = 1U << 2;   ///< the controller's command was limited
 inline constexpr std::uint32_t kCycleSwitching = 1U << 3;   ///< a bumpless tuning switch is running
 inline constexpr std::uint32_t kCycleControlled = 1U << 4;  ///< the controller computed u (not hold)

@@ -6,6 +6,7 @@
 // codes, the limits (line length, clients, output, requests per pass), decimation by t_s, the stale
 // socket rule, the file mode and group as the gate, SO_PEERCRED passed to the handler.
 #include "app/control_server.hpp"
+#include "support/temp_dir.hpp"
 
 #include <fcntl.h>
 #include <gtest/gtest.h>
@@ -54,26 +55,6 @@ constexpr gid_t kOtherGroup = 4242;
 constexpr uid_t kNobody = 65534;
 
 const Clock::time_point t0 = Clock::time_point{} + 1h;
-
-/// A fresh directory under the temporary directory, removed with everything in it.
-class TempDir {
- public:
-  TempDir() {
-    std::string templ = (fs::temp_directory_path() / "control_server_test.XXXXXX").string();
-    if (::mkdtemp(templ.data()) == nullptr) throw std::system_error(errno, std::generic_category(), "mkdtemp");
-    path_ = templ;
-  }
-  ~TempDir() {
-    std::error_code ec;
-    fs::remove_all(path_, ec);
-  }
-  TempDir(const TempDir&) = delete;
-  TempDir& operator=(const TempDir&) = delete;
-  const fs::path& path() const { return path_; }
-
- private:
-  fs::path path_;
-};
 
 sockaddr_un address_of(const std::string& path) {
   sockaddr_un addr{};
@@ -250,7 +231,7 @@ class ControlServerTest : public ::testing::Test {
     return r["error"]["message"].get<std::string>();
   }
 
-  TempDir dir_;
+  pdr::test::TempDir dir_{"control_server_test"};
   ControlServer::Params params_;
   std::unique_ptr<ControlServer> server_;
   std::vector<ControlRequest> calls_;

@@ -35,18 +35,13 @@
 #include "control/transfer_function.hpp"
 #include "support/child_process.hpp"
 #include "support/notify_listener.hpp"
+#include "support/temp_dir.hpp"
 
 namespace {
 
 using namespace std::chrono_literals;
 const std::string kPdrd = PDRD_BINARY;
 const std::string kSource = PDR_SOURCE_DIR;
-
-std::string temp_dir() {
-  char tmpl[] = "/tmp/pdrd-test-XXXXXX";
-  const char* d = mkdtemp(tmpl);
-  return d ? d : "/tmp";
-}
 
 std::string slurp(const std::string& path) {
   std::ifstream in(path);
@@ -168,7 +163,8 @@ bool await(pdr::test::NotifyListener& l, const std::string& needle, std::chrono:
 }
 
 TEST(PdrdProcessTest, CheckAcceptsTheShippedConfigsAndNamesTheBadKey) {
-  const std::string dir = temp_dir();
+  const pdr::test::TempDir tmp("pdrd_process_test");
+  const std::string dir = tmp.path().string();
   for (const char* cfg : {"/config/pdrd.yaml", "/config/examples/pdrd_udp.yaml", "/config/examples/pdrd_vcan.yaml"}) {
     Process p({kPdrd, "--config", kSource + cfg, "--check"}, {});
     EXPECT_EQ(p.wait(kHang), 0) << cfg << ": " << p.output();
@@ -185,7 +181,8 @@ TEST(PdrdProcessTest, CheckAcceptsTheShippedConfigsAndNamesTheBadKey) {
 }
 
 TEST(PdrdProcessTest, NotifiesReadyWatchdogStatusAndStoppingAndLeavesTheValveSafeOnSigterm) {
-  const std::string dir = temp_dir();
+  const pdr::test::TempDir tmp("pdrd_process_test");
+  const std::string dir = tmp.path().string();
   const std::uint16_t base = free_udp_port(), peer = free_udp_port();
   PlantPeer plant(peer, base);
   pdr::test::NotifyListener listener;
@@ -218,7 +215,8 @@ TEST(PdrdProcessTest, NotifiesReadyWatchdogStatusAndStoppingAndLeavesTheValveSaf
 // frame to the first cycle with the safe command, at most the 200 ms timeout (the frame itself
 // reached the socket after the cycle before: ControlLoopTest checks that bound on the bus).
 TEST(PdrdProcessTest, StaleEncoderGivesTheSafeCommandWithinTheTimeoutAndRecovers) {
-  const std::string dir = temp_dir();
+  const pdr::test::TempDir tmp("pdrd_process_test");
+  const std::string dir = tmp.path().string();
   const std::uint16_t base = free_udp_port(), peer = free_udp_port();
   PlantPeer plant(peer, base);
   pdr::test::NotifyListener listener;
@@ -299,7 +297,8 @@ std::string control_request(const std::string& path, const std::string& line) {
 // new set-point (closed loop: the plant's y settles there), disable gives the valve the safe command,
 // enable resumes, and pdrd logs each state-changing command with the peer's pid.
 TEST(PdrdProcessTest, ControlSocketSetsTheReferenceDisablesAndEnables) {
-  const std::string dir = temp_dir();
+  const pdr::test::TempDir tmp("pdrd_process_test");
+  const std::string dir = tmp.path().string();
   const std::uint16_t base = free_udp_port(), peer = free_udp_port();
   PlantPeer plant(peer, base);
   pdr::test::NotifyListener listener;
@@ -334,7 +333,8 @@ TEST(PdrdProcessTest, ControlSocketSetsTheReferenceDisablesAndEnables) {
 // the loop does not notice: no record or event dropped, no stall, the status still answered, and the
 // statistics count every cycle. As root, a peer outside the socket's group is refused by the kernel.
 TEST(PdrdProcessTest, ControlSocketSurvivesHostileClients) {
-  const std::string dir = temp_dir();
+  const pdr::test::TempDir tmp("pdrd_process_test");
+  const std::string dir = tmp.path().string();
   const std::uint16_t base = free_udp_port(), peer = free_udp_port();
   PlantPeer plant(peer, base);
   pdr::test::NotifyListener listener;
@@ -414,7 +414,8 @@ TEST(PdrdProcessTest, ControlSocketSurvivesHostileClients) {
 }
 
 TEST(PdrdProcessTest, SighupAppliesANewTauAndRefusesAModelChange) {
-  const std::string dir = temp_dir();
+  const pdr::test::TempDir tmp("pdrd_process_test");
+  const std::string dir = tmp.path().string();
   const std::uint16_t base = free_udp_port(), peer = free_udp_port();
   PlantPeer plant(peer, base);
   pdr::test::NotifyListener listener;
@@ -446,7 +447,8 @@ TEST(PdrdProcessTest, SighupAppliesANewTauAndRefusesAModelChange) {
 
 TEST(PdrdProcessTest, RefusesToStartWithoutRealtimeWhenRequired) {
   // As an unprivileged user with RLIMIT_RTPRIO 0, SCHED_FIFO is refused (EPERM).
-  const std::string dir = temp_dir();
+  const pdr::test::TempDir tmp("pdrd_process_test");
+  const std::string dir = tmp.path().string();
   chmod(dir.c_str(), 0755);
   const std::uint16_t base = free_udp_port(), peer = free_udp_port();
   const std::string cfg = write_config(dir, base, peer);

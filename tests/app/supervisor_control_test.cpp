@@ -20,6 +20,7 @@
 #include "app/supervisor_rig.hpp"
 #include "can/encoder_codec.hpp"
 #include "runtime/telemetry.hpp"
+#include "support/temp_dir.hpp"
 
 namespace pdr::app {
 namespace {
@@ -27,14 +28,6 @@ namespace {
 using namespace std::chrono_literals;
 using nlohmann::json;
 
-struct TempDir {
-  TempDir() {
-    char tmpl[] = "/tmp/supervisor_control_test.XXXXXX";
-    path = ::mkdtemp(tmpl);
-  }
-  ~TempDir() { std::filesystem::remove_all(path); }
-  std::string path;
-};
 
 // The rig with source socket (rate limit 0.5 /s, r* in [-1, 1]) and a control socket in `dir`.
 std::string yaml(const std::string& dir, const std::string& kind = "astrom", const std::string& tau = "auto") {
@@ -107,8 +100,9 @@ struct Axis {
 };
 
 TEST(SupervisorControlTest, SetReferenceReachesTheLoopAndRFollowsAtTheRateLimit) {
-  TempDir dir;
-  Axis ax(dir.path);
+  const pdr::test::TempDir tmp("supervisor_control_test");
+  const std::string dir_path = tmp.path().string();
+  Axis ax(dir_path);
   ASSERT_TRUE(ax.client.connected);
   ax.cycles(60);  // past recovery_cycles (20): controlling, r = y = 0.2 (no set-point yet)
   EXPECT_NEAR(ax.rig.supervisor->last_record().r, 0.2, 1e-12);
@@ -128,8 +122,9 @@ TEST(SupervisorControlTest, SetReferenceReachesTheLoopAndRFollowsAtTheRateLimit)
 }
 
 TEST(SupervisorControlTest, RefusalsAreAnsweredAtOnceWithTheRulesReason) {
-  TempDir dir;
-  Axis ax(dir.path);
+  const pdr::test::TempDir tmp("supervisor_control_test");
+  const std::string dir_path = tmp.path().string();
+  Axis ax(dir_path);
   ax.cycles(30);
   json rep = ax.request({{"cmd", "set-reference"}, {"value", 1.5}});
   EXPECT_FALSE(rep.value("ok", true));
@@ -148,10 +143,11 @@ TEST(SupervisorControlTest, RefusalsAreAnsweredAtOnceWithTheRulesReason) {
 }
 
 TEST(SupervisorControlTest, SetReferenceWithAnotherSourceIsWrongSource) {
-  TempDir dir;
+  const pdr::test::TempDir tmp("supervisor_control_test");
+  const std::string dir_path = tmp.path().string();
   test::SupervisorRig rig(test::SupervisorRig::FromYaml{},
-                          test::daemon_yaml("astrom", "auto", 250, "{value: 0.8}", "{socket: " + dir.path + "/pdrd.sock}"));
-  Client c(dir.path + "/pdrd.sock");
+                          test::daemon_yaml("astrom", "auto", 250, "{value: 0.8}", "{socket: " + dir_path + "/pdrd.sock}"));
+  Client c(dir_path + "/pdrd.sock");
   ASSERT_TRUE(c.connected);
   c.send({{"cmd", "set-reference"}, {"value", 0.5}});
   const json rep = json::parse(c.line([&] { rig.supervisor->pass(Supervisor::Clock::now(), nullptr); }));
@@ -160,8 +156,9 @@ TEST(SupervisorControlTest, SetReferenceWithAnotherSourceIsWrongSource) {
 }
 
 TEST(SupervisorControlTest, DisableGivesTheSafeCommandAndStatusSaysSo) {
-  TempDir dir;
-  Axis ax(dir.path);
+  const pdr::test::TempDir tmp("supervisor_control_test");
+  const std::string dir_path = tmp.path().string();
+  Axis ax(dir_path);
   ax.cycles(40);
   json st = ax.request({{"cmd", "status"}});
   EXPECT_EQ(st["state"], "controlling") << st.dump();
@@ -185,8 +182,9 @@ TEST(SupervisorControlTest, DisableGivesTheSafeCommandAndStatusSaysSo) {
 }
 
 TEST(SupervisorControlTest, StatusReportsTheCyclesCountersAndLatencies) {
-  TempDir dir;
-  Axis ax(dir.path);
+  const pdr::test::TempDir tmp("supervisor_control_test");
+  const std::string dir_path = tmp.path().string();
+  Axis ax(dir_path);
   ax.cycles(250);  // 1 s
   const json st = ax.request({{"cmd", "status"}});
   EXPECT_EQ(st["controller"], "astrom");
@@ -202,8 +200,9 @@ TEST(SupervisorControlTest, StatusReportsTheCyclesCountersAndLatencies) {
 }
 
 TEST(SupervisorControlTest, RetunerFreezeThawAndAnalyzeNow) {
-  TempDir dir;
-  Axis ax(dir.path, "proposed", "auto");
+  const pdr::test::TempDir tmp("supervisor_control_test");
+  const std::string dir_path = tmp.path().string();
+  Axis ax(dir_path, "proposed", "auto");
   const analysis::Retuner* retuner = ax.rig.supervisor->retuner();
   ASSERT_NE(retuner, nullptr);
   ax.cycles(5);
@@ -219,8 +218,9 @@ TEST(SupervisorControlTest, RetunerFreezeThawAndAnalyzeNow) {
 }
 
 TEST(SupervisorControlTest, ASubscriberGetsTheCycleRecordsDecimated) {
-  TempDir dir;
-  Axis ax(dir.path);
+  const pdr::test::TempDir tmp("supervisor_control_test");
+  const std::string dir_path = tmp.path().string();
+  Axis ax(dir_path);
   const json rep = ax.request({{"cmd", "subscribe"}, {"rate_hz", 25}});
   ASSERT_TRUE(rep.value("ok", false)) << rep.dump();
   ax.cycles(100);  // 0.4 s at 250 Hz: records at t = 0, 0.04, …, 0.36 → 10

@@ -16,7 +16,7 @@
 #      are survived and counted in the statistics;
 #   6. candump (an independent peer) sees 0x080, 0x190 and 0x220 at the configured rate (one loop
 #      running alone, so that an emulated guest keeps up).
-#   7. the cell PLC's set-point PDO (cansend, tools/e2e/plc.sh): r follows 0.8 then 0.5 rad/s through
+#   7. the cell PLC's set-point PDO (tools/e2e/plc_sender.py via plc.sh): r follows 0.8 then 0.5 rad/s through
 #      the profile (never faster than 0.5 rad/s per s), y settles on 0.5, the out-of-range and the
 #      short frame are rejected by reason, and the PLC's silence latches SetpointStale and ramps r
 #      to reference.timeout_value (0).
@@ -182,8 +182,8 @@ else
   fail "no candump log"
 fi
 
-# 7: the PLC's set-point. Judged on the trace's values, not on times (the guest's cansend loop runs
-#    slower than its nominal 50 ms).
+# 7: the PLC's set-point. Judged on the trace's values, not on times (the PLC's start in the guest
+#    takes guest time of its own, so the steps do not fall on the nominal seconds).
 p="$out/plc.stats.json"
 if [[ -f $out/plc.trace.csv ]]; then
   # Columns: t_s r y ... ; the profile's bound per row is 0.5 rad/s per s times the time since the

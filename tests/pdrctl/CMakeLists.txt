@@ -22,3 +22,10 @@ add_test(NAME pdrctl.bash_completion
          COMMAND ${BASH_PROGRAM} ${CMAKE_CURRENT_SOURCE_DIR}/completion_test.sh
                  ${PROJECT_SOURCE_DIR}/tools/pdrctl/pdrctl.bash-completion)
 set_tests_properties(pdrctl.bash_completion PROPERTIES LABELS unit FAIL_REGULAR_EXPRESSION "FAIL:")
+
+# pdrd + pdr-plant over UDP on loopback, driven by pdrctl (set-reference, record, disable, enable)
+# and `pdrctl watch` read back from a tmux pane (label threaded: pdrd's threads, the sanitizer trees'
+# pdrd; tools/install-deps.sh installs tmux and python3).
+add_test(NAME pdrctl.e2e_udp
+         COMMAND ${BASH_PROGRAM} ${CMAKE_CURRENT_SOURCE_DIR}/e2e_udp_test.sh ${PROJECT_BINARY_DIR} ${PROJECT_SOURCE_DIR})
+set_tests_properties(pdrctl.e2e_udp PROPERTIES LABELS threaded TIMEOUT 180 FAIL_REGULAR_EXPRESSION "FAIL:")

@@ -53,7 +53,7 @@ TEST(PdrctlReply, ClassifiesRepliesRecordsAndBrokenLines) {
 class PdrctlClientTest : public ::testing::Test {
  protected:
   std::string path() const { return (dir_.path() / "pdrd.sock").string(); }
-  test::TempDir dir_;
+  test::TempDir dir_{"pdrctl_client_test"};
 };
 
 TEST_F(PdrctlClientTest, SendsOneRequestLineWithCmdArgumentsAndAnIdAndReadsItsReplyPastRecords) {

@@ -28,32 +28,14 @@
 
 #include <nlohmann/json.hpp>
 
+#include "support/temp_dir.hpp"
+
 namespace pdr::ctl::test {
 
 namespace fs = std::filesystem;
 using nlohmann::json;
 
-/// A fresh directory under the temporary directory (mode 0755, so that another uid can reach a
-/// socket in it), removed with everything in it.
-class TempDir {
- public:
-  TempDir() {
-    std::string templ = (fs::temp_directory_path() / "pdrctl_test.XXXXXX").string();
-    if (::mkdtemp(templ.data()) == nullptr) throw std::system_error(errno, std::generic_category(), "mkdtemp");
-    path_ = templ;
-    fs::permissions(path_, fs::perms(0755));
-  }
-  ~TempDir() {
-    std::error_code ec;
-    fs::remove_all(path_, ec);
-  }
-  TempDir(const TempDir&) = delete;
-  TempDir& operator=(const TempDir&) = delete;
-  const fs::path& path() const { return path_; }
-
- private:
-  fs::path path_;
-};
+using pdr::test::TempDir;
 
 /// {"ok":true,"id":<the request's>, members…} and its '\n', as pdrd's ControlServer lays a reply out.
 inline std::string ok_line(const json& request, const json& members = json::object()) {

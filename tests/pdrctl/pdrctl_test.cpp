@@ -95,7 +95,7 @@ class PdrctlTest : public ::testing::Test {
  protected:
   std::string sock() const { return (dir_.path() / "pdrd.sock").string(); }
   std::string file(const char* name) const { return (dir_.path() / name).string(); }
-  test::TempDir dir_;
+  test::TempDir dir_{"pdrctl_test"};
 };
 
 // ---- requests -------------------------------------------------------------------------------------
@@ -274,6 +274,13 @@ TEST_F(PdrctlTest, UsageErrorsAreExitStatus2AndConnectNowhere) {
       {"record", "a.csv", "b.csv"},
       {"record", "a.csv", "--rate-hz", "0"},
       {"record", "a.csv", "--duration-s", "-1"},
+      {"record", "0", "a.csv"},
+      {"record", "-5", "a.csv"},
+      {"record", "5x", "a.csv"},
+      {"record", "min", "a.csv"},
+      {"record", "2e9", "a.csv"},
+      {"record", "10", "a.csv", "--duration-s", "10"},
+      {"record", "1", "2", "a.csv"},
       {"watch", "--rate-hz", "2"},
       {"watch", "--window-s", "0"},
       {"status", "--rate-hz", "10"},
@@ -433,6 +440,30 @@ TEST_F(PdrctlTest, RecordToStdoutAndAsJsonLines) {
   rows = lines_of(r.out);
   ASSERT_EQ(rows.size(), 5u) << r.out;
   EXPECT_EQ(rows[0] + "\n", test::simple_record(0)) << "the record lines as pdrd sent them";
+}
+
+TEST_F(PdrctlTest, RecordTakesTheDurationAsATimeSpanBeforeTheFile) {
+  // `record DURATION FILE`: a plain number is seconds, like --duration-s.
+  {
+    FakePdrd server(sock(), happy, test::simple_record);
+    for (const std::string d : {"0.1", "0.1s"}) {
+      const Outcome r = run({"--socket", sock(), "record", d, "-"});
+      EXPECT_EQ(r.status, 0) << d << ": " << r.err;
+      EXPECT_EQ(lines_of(r.out).size(), 11u) << d << ": header and t_s = 0.01 ... 0.10\n" << r.out;
+    }
+  }
+  // Minutes: records 10 s apart (t_s = 10, 20, ...), 2 min from the first keeps t_s < 130.
+  FakePdrd server(sock(), happy, [](std::uint64_t n) {
+    return test::record_line(std::to_string(10 * (n + 1)), "1.5", "1.25", "0.5", "3.125", "0.25", "0", "0", "0", "1",
+                             "16", "12.5", "3.5");
+  });
+  for (const std::string d : {"2min", "2m"}) {
+    const Outcome r = run({"--socket", sock(), "record", d, "-"});
+    EXPECT_EQ(r.status, 0) << d << ": " << r.err;
+    const std::vector<std::string> rows = lines_of(r.out);
+    ASSERT_EQ(rows.size(), 13u) << d << ": header and t_s = 10 ... 120\n" << r.out;
+    EXPECT_EQ(rows.back().substr(0, 11), "120.000000,") << d;
+  }
 }
 
 TEST_F(PdrctlTest, RecordStopsCleanlyAtSigintAndFlushes) {

@@ -120,7 +120,7 @@ int record(const std::string& sock, const std::string& out, const char* duration
 }
 
 TEST(PdrctlTraceCompat, RecordOfTheControlSocketIsTheTraceOfTheSameCycles) {
-  test::TempDir dir;
+  test::TempDir dir{"pdrctl_trace_compat_test"};
   const std::string sock = (dir.path() / "pdrd.sock").string();
   const std::string trace = (dir.path() / "trace.csv").string();
   const std::string recorded = (dir.path() / "recorded.csv").string();
@@ -151,7 +151,7 @@ TEST(PdrctlTraceCompat, RecordOfTheControlSocketIsTheTraceOfTheSameCycles) {
 }
 
 TEST(PdrctlTraceCompat, InfinityCannotCrossTheProtocolAndIsWrittenAsNan) {
-  test::TempDir dir;
+  test::TempDir dir{"pdrctl_trace_compat_test"};
   const std::string sock = (dir.path() / "pdrd.sock").string();
   const std::string trace = (dir.path() / "trace.csv").string();
   const std::string recorded = (dir.path() / "recorded.csv").string();

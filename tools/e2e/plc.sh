@@ -1,13 +1,18 @@
 #!/usr/bin/env bash
 # The cell PLC's set-point over the bus (reference.source: can) on a live loop (pdr-plant + pdrd on
-# IFACE). cansend is the PLC, an independent writer of the set-point PDO (0x211, int32 LE, 1e-4 rad/s):
+# IFACE). tools/e2e/plc_sender.py is the PLC, an independent writer of the set-point PDO (Python's own
+# CAN_RAW socket, none of pdr's code; 0x211, int32 LE, 1e-4 rad/s):
 #   t = 1 s   r* = 0.8 rad/s, a frame every 50 ms
 #   t = 8 s   one frame out of range (5.0 rad/s > reference.max) and one too short (DLC 2): both
 #             rejected and counted by reason, r* unchanged
 #   t = 18 s  r* = 0.5 rad/s
-#   t = 30 s  the PLC falls silent: SetpointStale after reference.timeout_ms (200 ms) and r* ramps to
+#   t = 48 s  the PLC falls silent: SetpointStale after reference.timeout_ms (200 ms) and r* ramps to
 #             reference.timeout_value (0.0) through the profile
-#   t = 38 s  pdrd stopped by SIGTERM
+#   t = 56 s  pdrd stopped by SIGTERM
+# (30 s at 0.5 rad/s: y's mean over its second half, which check_e2e.sh requires within 0.5 +- 0.03,
+# varies by 0.005 rms from one 15 s window to the next in a steady run, measured on the proposed run's
+# trace; over 10 s, by 0.007 with extremes of +-0.017.) The times are nominal: the PLC's own start
+# (python3) adds guest time.
 # pdrd's profile: 0.5 rad/s per s, so r never moves more than 0.5/RATE per cycle.
 #   tools/e2e/plc.sh BUILD IFACE RATE_HZ OUT_PREFIX
 set -u
@@ -21,24 +26,19 @@ start_plant "$build" "$iface" "$rate" "$prefix" || exit 1
   --set 'frames.setpoint={id: 0x211}' \
   --trace "$prefix.trace.csv" --stats-json "$prefix.stats.json" >"$prefix.pdrd.log" 2>&1 &
 pdrd=$!
-# The PLC: `plc VALUE_HEX SECONDS` sends the frame every 50 ms for that long (sleep counts guest time).
-plc() {
-  local frame=$1 n
-  n=$(awk -v s="$2" 'BEGIN { printf "%d", s / 0.05 }')
-  for ((i = 0; i < n; ++i)); do
-    cansend "$iface" "211#$frame"
-    sleep 0.05
-  done
-}
+# The PLC, one process on a 50 ms grid (plc_sender.py; not a cansend per frame, whose fork and exec
+# cost tens of ms of guest time each, more on a loaded host, and could leave a gap longer than the
+# 200 ms timeout). 401F0000 = 8000 counts = 0.8 rad/s; 50C30000 = 5.0 rad/s: OutOfRange; 0011:
+# DLC 2, DlcTooShort; 88130000 = 0.5 rad/s. Then 8 s of silence. Debian's python3 (tools/install-deps.sh),
+# not whatever python3 comes first on PATH (a pyenv shim is a script that starts more processes).
 sleep 1
-plc 401F0000 7                 # 8000 counts = 0.8 rad/s
-cansend "$iface" 211#50C30000  # 50000 counts = 5.0 rad/s: OutOfRange
-cansend "$iface" 211#0011      # DLC 2: DlcTooShort
-plc 401F0000 10
-plc 88130000 12                # 5000 counts = 0.5 rad/s
-sleep 8                        # silent
+/usr/bin/python3 "$root/tools/e2e/plc_sender.py" "$iface" 0x211 50 hold:7:401F0000 once:50C30000 once:0011 \
+  hold:10:401F0000 hold:30:88130000
+plc=$?
+sleep 8
 kill -TERM "$pdrd"
 wait "$pdrd"
 rc=$?
 stop_plant
+((plc == 0)) || { echo "plc.sh: plc_sender.py failed (status $plc)" >&2; ((rc == 0)) && rc=1; }
 exit $rc

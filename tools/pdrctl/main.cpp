@@ -26,6 +26,7 @@
 #include <stdexcept>
 #include <string>
 #include <string_view>
+#include <utility>
 #include <vector>
 
 #include <nlohmann/json.hpp>
@@ -64,10 +65,11 @@ constexpr std::string_view kUsage =
     "                             full-screen view: header and plots of r, y and u over the last S s\n"
     "                             (default 10 Hz, >= 5; 30 s); q or Ctrl-C quits. Needs a terminal; with\n"
     "                             --json it streams the records as JSON lines instead\n"
-    "  record FILE [--rate-hz N] [--duration-s S]\n"
+    "  record [DURATION] FILE [--rate-hz N] [--duration-s S]\n"
     "                             the cycle records as CSV with pdrd --trace's header and formats (pdr-report\n"
     "                             reads it), at N Hz (default 100; pdr-report's integral metrics need one row\n"
-    "                             per cycle: the loop's rate), for S s of loop time or until SIGINT/SIGTERM;\n"
+    "                             per cycle: the loop's rate), for DURATION (30, 30s, 2min, 1h) or S s of loop\n"
+    "                             time, else until SIGINT/SIGTERM;\n"
     "                             FILE - is stdout; --json writes the record lines instead\n"
     "  metrics                    the status as Prometheus text (node_exporter's textfile collector)\n"
     "\n"
@@ -113,6 +115,25 @@ double positive(const std::string& option, const std::string& text, double max) 
   if (!v || !(*v > 0.0) || *v > max)
     throw UsageError(option + " " + text + ": expected a number in (0, " + format_number(max) + "]");
   return *v;
+}
+
+/// A time span: a number with an optional unit s, min (or m), h; seconds without one.
+double duration_seconds(const std::string& what, const std::string& text) {
+  static constexpr std::pair<const char*, double> kUnits[] = {{"min", 60.0}, {"s", 1.0}, {"m", 60.0}, {"h", 3600.0}};
+  std::string number = text;
+  double unit = 1.0;
+  for (const auto& [suffix, seconds] : kUnits) {
+    const std::string sfx = suffix;
+    if (text.size() > sfx.size() && text.compare(text.size() - sfx.size(), sfx.size(), sfx) == 0) {
+      number = text.substr(0, text.size() - sfx.size());
+      unit = seconds;
+      break;
+    }
+  }
+  const auto v = parse_number(number);
+  if (!v || !(*v > 0.0) || *v * unit > 1e9)
+    throw UsageError(what + " " + text + ": DURATION must be a positive time span, e.g. 30, 30s, 2min, 1h");
+  return *v * unit;
 }
 
 Options parse_cli(int argc, char** argv) {
@@ -190,7 +211,13 @@ Options parse_cli(int argc, char** argv) {
     if (o.rate_hz && *o.rate_hz < 5.0)
       throw UsageError("watch --rate-hz " + format_number(*o.rate_hz) + ": at least 5 (the screen refreshes 5 times a second)");
   } else if (c == "record") {
-    nargs(1, "needs one FILE (- for stdout)");
+    // record [DURATION] FILE: DURATION as in systemd's time spans (30, 30s, 2min, 1h; plain = s)
+    if (o.args.size() == 2) {
+      if (o.duration_s) throw UsageError("record: a DURATION and --duration-s; give one");
+      o.duration_s = duration_seconds("record", o.args[0]);
+      o.args.erase(o.args.begin());
+    }
+    nargs(1, "needs [DURATION] FILE (FILE - for stdout)");
   } else {
     throw UsageError("unknown command '" + c + "'");
   }
