@@ -42,7 +42,7 @@ model: {kind: fopdt, gain: 0.3103, time_constant_s: 0.8681, dead_time_s: 0.8342}
 reference:
   source: config             # config | can | socket
   value: 0.8                 # rad/s (source config only)
-  # rate_limit_per_s: 0.5    # rad/s per s (none: r* steps straight through)
+  # rate_limit_per_s: 0.5    # rad/s per s; required with source can or socket (none: r* steps)
   min: -1.2                  # r* outside [min, max] is refused (set-reference) or rejected (PDO)
   max: 1.2
   # source: can only:

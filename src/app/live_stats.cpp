@@ -61,8 +61,11 @@ LiveStats::FaultEntry LiveStats::fault(runtime::Fault f) const noexcept {
   return e;
 }
 
-LiveStats::Percentiles LiveStats::window_percentiles(const std::vector<std::int32_t>& ring) const {
-  Percentiles p;
+LiveStats::Percentiles LiveStats::window_percentiles(const std::vector<std::int32_t>& ring, Cached& cache) const {
+  if (cache.records == records_) return cache.p;
+  Percentiles& p = cache.p;
+  p = Percentiles{};
+  cache.records = records_;
   p.samples = filled_;
   if (filled_ == 0) return p;
   // The filled part of the ring (all of it once it wrapped), ranked like LatencyHistogram: the

@@ -65,20 +65,27 @@ class LiveStats {
   std::uint64_t records() const noexcept { return records_; }
   double window_s() const noexcept { return window_s_; }
 
-  Percentiles wake_window() const { return window_percentiles(wake_); }
-  Percentiles exec_window() const { return window_percentiles(exec_); }
+  /// The window's percentiles: worked out once per new record, however many clients ask (a
+  /// `status` costs a copy and three nth_element passes over the window only the first time).
+  Percentiles wake_window() const { return window_percentiles(wake_, wake_cache_); }
+  Percentiles exec_window() const { return window_percentiles(exec_, exec_cache_); }
   Percentiles wake_total() const { return histogram_percentiles(wake_total_); }
   Percentiles exec_total() const { return histogram_percentiles(exec_total_); }
   FaultEntry fault(runtime::Fault f) const noexcept;
 
  private:
-  Percentiles window_percentiles(const std::vector<std::int32_t>& ring) const;
+  struct Cached {
+    std::uint64_t records = UINT64_MAX;  ///< records_ when `p` was worked out
+    Percentiles p;
+  };
+  Percentiles window_percentiles(const std::vector<std::int32_t>& ring, Cached& cache) const;
   static Percentiles histogram_percentiles(const runtime::LatencyHistogram& h);
 
   double window_s_;
   std::vector<std::int32_t> wake_, exec_;  ///< rings of the last window's samples, ns
   std::size_t filled_ = 0, next_ = 0;
   mutable std::vector<std::int32_t> scratch_;  ///< for nth_element, sized like the rings
+  mutable Cached wake_cache_, exec_cache_;
   runtime::LatencyHistogram wake_total_, exec_total_;
   runtime::CycleRecord last_{};
   runtime::LoopSnapshot snapshot_{};

@@ -71,6 +71,12 @@ runtime::ReferenceSettings parse_loop_reference(const Loader& ld, const Field& r
                       {"source", "min", "max", "timeout_ms", "on_timeout", "timeout_value"}, !from_config);
   if (from_config && spec.steps.empty()) ld.fail_missing(f, "value", "{value} or {steps: [...]} with source config");
   if (!spec.steps.empty()) r.steps = spec.steps;
+  // r* from a PLC or an operator changes at any moment: without a rate limit r would jump with it
+  // (an axis commanded through a socket or a PDO must not). A step test sets a large limit.
+  if (!from_config && !Loader::child(f, "rate_limit_per_s"))
+    ld.fail_missing(f, "rate_limit_per_s",
+                    "a rate limit in plant-output units/s with source " + std::string(runtime::to_string(r.source)) +
+                        " (r must not jump when r* does; e.g. 0.5, or 1e6 for step tests)");
   r.rate_limit_per_s = spec.rate_limit_per_s;
   r.accel_limit_per_s2 = spec.accel_limit_per_s2;
   r.min = ld.number_or(f, "min", Range{-kMaxSignal, kMaxSignal, false, false, "plant-output units"}, r.min);

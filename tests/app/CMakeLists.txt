@@ -8,6 +8,7 @@
 pdr_add_test(sd_notify_test sd_notify_test.cpp LIBS pdr::app_notify THREADED)
 pdr_add_test(watchdog_gate_test watchdog_gate_test.cpp THREADED)
 pdr_add_test(heartbeat_monitor_test heartbeat_monitor_test.cpp)
+pdr_add_test(live_stats_test live_stats_test.cpp LIBS pdr::app)
 pdr_add_test(rt_thread_test rt_thread_test.cpp LIBS pdr::app THREADED)
 pdr_add_test(supervisor_test supervisor_test.cpp LIBS pdr::app THREADED)
 # control_server_test: real AF_UNIX sockets in a temporary directory, the server driven on the

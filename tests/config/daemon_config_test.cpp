@@ -308,12 +308,13 @@ TEST(DaemonConfigTest, ReferenceFromThePlcParsesIntoTheLoopSettings) {
   EXPECT_EQ(sp.dlc, 7u);
   EXPECT_NO_THROW(check_daemon_setup(c)) << "pdrd --check builds the loop from it";
 
-  // Defaults: dlc covers the signals (4 bytes without a command word), hold, 200 ms, no limits.
-  const DaemonConfig d = parse_daemon_config(with_reference("reference: {source: can}", kSetpointFrame), "t.yaml");
+  // Defaults: dlc covers the signals (4 bytes without a command word), hold, 200 ms, no acceleration
+  // limit; the rate limit has none (r* from the PLC or the socket needs one).
+  const DaemonConfig d = parse_daemon_config(with_reference("reference: {source: can, rate_limit_per_s: 1}", kSetpointFrame), "t.yaml");
   EXPECT_EQ(d.loop.reference.source, runtime::ReferenceSource::Can);
   EXPECT_EQ(d.loop.reference.on_timeout, runtime::StaleAction::Hold);
   EXPECT_EQ(d.loop.reference.timeout, std::chrono::milliseconds(200));
-  EXPECT_TRUE(std::isinf(d.loop.reference.rate_limit_per_s));
+  EXPECT_EQ(d.loop.reference.rate_limit_per_s, 1.0);
   EXPECT_TRUE(std::isinf(d.loop.reference.accel_limit_per_s2));
   ASSERT_TRUE(d.loop.frames.setpoint.has_value());
   EXPECT_FALSE(d.loop.frames.setpoint->has_command);
@@ -321,7 +322,7 @@ TEST(DaemonConfigTest, ReferenceFromThePlcParsesIntoTheLoopSettings) {
   EXPECT_NO_THROW(check_daemon_setup(d));
 
   // Source socket, with a range of its own; source config keeps its steps and their limits.
-  const DaemonConfig s = parse_daemon_config(with_reference("reference: {source: socket, min: -3, max: -1}"), "t.yaml");
+  const DaemonConfig s = parse_daemon_config(with_reference("reference: {source: socket, rate_limit_per_s: 1, min: -3, max: -1}"), "t.yaml");
   EXPECT_EQ(s.loop.reference.source, runtime::ReferenceSource::Socket);
   EXPECT_EQ(s.loop.reference.min, -3.0);
   EXPECT_EQ(s.loop.reference.max, -1.0);
@@ -339,44 +340,44 @@ TEST(DaemonConfigTest, ReferenceFromThePlcParsesIntoTheLoopSettings) {
 
 TEST(DaemonConfigTest, ReferenceSourceMisuseNamesTheKey) {
   // A value with source can: r* is the PLC's.
-  expect_key(error_of(with_reference("reference: {source: can, value: 0.8}", kSetpointFrame)), "reference.value");
-  expect_key(error_of(with_reference("reference: {source: socket, steps: [{at_s: 0, value: 1}]}")), "reference.steps");
+  expect_key(error_of(with_reference("reference: {source: can, rate_limit_per_s: 1, value: 0.8}", kSetpointFrame)), "reference.value");
+  expect_key(error_of(with_reference("reference: {source: socket, rate_limit_per_s: 1, steps: [{at_s: 0, value: 1}]}")), "reference.steps");
   // The PLC's timeout with source config.
   expect_key(error_of(with_reference("reference: {value: 0.8, timeout_ms: 100}")), "reference.timeout_ms");
-  expect_key(error_of(with_reference("reference: {source: socket, on_timeout: hold}")), "reference.on_timeout");
+  expect_key(error_of(with_reference("reference: {source: socket, rate_limit_per_s: 1, on_timeout: hold}")), "reference.on_timeout");
   // on_timeout is hold or ramp.
   {
-    const ConfigError e = error_of(with_reference("reference: {source: can, on_timeout: stop}", kSetpointFrame));
+    const ConfigError e = error_of(with_reference("reference: {source: can, rate_limit_per_s: 1, on_timeout: stop}", kSetpointFrame));
     expect_key(e, "reference.on_timeout");
     EXPECT_EQ(e.value(), "stop");
     EXPECT_NE(e.allowed().find("hold"), std::string::npos) << e.what();
     EXPECT_NE(e.allowed().find("ramp"), std::string::npos) << e.what();
   }
   // timeout_value only with ramp.
-  expect_key(error_of(with_reference("reference: {source: can, timeout_value: 0.1}", kSetpointFrame)),
+  expect_key(error_of(with_reference("reference: {source: can, rate_limit_per_s: 1, timeout_value: 0.1}", kSetpointFrame)),
              "reference.timeout_value");
   // Source can without the PLC's PDO: the source is blamed, the allowed text names frames.setpoint.
   {
-    const ConfigError e = error_of(with_reference("reference: {source: can}"));
+    const ConfigError e = error_of(with_reference("reference: {source: can, rate_limit_per_s: 1}"));
     expect_key(e, "reference.source");
     EXPECT_NE(e.allowed().find("frames.setpoint"), std::string::npos) << e.what();
   }
   // A set-point PDO with source config (or socket): nobody would read it.
   expect_key(error_of(with_reference("reference: {value: 0.8}", kSetpointFrame)), "frames.setpoint");
-  expect_key(error_of(with_reference("reference: {source: socket}", kSetpointFrame)), "frames.setpoint");
+  expect_key(error_of(with_reference("reference: {source: socket, rate_limit_per_s: 1}", kSetpointFrame)), "frames.setpoint");
   // The command word is 1 or 2 bytes.
   {
     const ConfigError e = error_of(with_reference(
-        "reference: {source: can}", "frames:\n  setpoint: {id: 0x211, command: {byte_offset: 4, length_bytes: 3}}\n"));
+        "reference: {source: can, rate_limit_per_s: 1}", "frames:\n  setpoint: {id: 0x211, command: {byte_offset: 4, length_bytes: 3}}\n"));
     expect_key(e, "frames.setpoint.command.length_bytes");
     EXPECT_EQ(e.value(), "3");
   }
   // The enable bit lies inside the command word.
-  expect_key(error_of(with_reference("reference: {source: can}",
+  expect_key(error_of(with_reference("reference: {source: can, rate_limit_per_s: 1}",
                                      "frames:\n  setpoint: {id: 0x211, command: {length_bytes: 1, enable_bit: 8}}\n")),
              "frames.setpoint.command.enable_bit");
   // The PLC program fixes the id: no default.
-  expect_key(error_of(with_reference("reference: {source: can}", "frames:\n  setpoint: {dlc: 4}\n")),
+  expect_key(error_of(with_reference("reference: {source: can, rate_limit_per_s: 1}", "frames:\n  setpoint: {dlc: 4}\n")),
              "frames.setpoint.id");
   // Limits are > 0.
   for (const char* v : {"-1", "0"}) {
@@ -385,6 +386,16 @@ TEST(DaemonConfigTest, ReferenceSourceMisuseNamesTheKey) {
     EXPECT_EQ(e.value(), v);
   }
   expect_key(error_of(with_reference("reference: {value: 0.8, accel_limit_per_s2: -5}")), "reference.accel_limit_per_s2");
+  // r* from the PLC or the socket needs a rate limit (r must not jump with it); from the config not.
+  using Case = std::pair<std::string, std::string>;
+  for (const auto& [ref, frames] : {Case{"reference: {source: socket}", ""},
+                                    Case{"reference: {source: can, accel_limit_per_s2: 1}", kSetpointFrame}}) {
+    const ConfigError e = error_of(with_reference(ref, frames));
+    expect_key(e, "reference.rate_limit_per_s");
+    EXPECT_NE(std::string(e.what()).find("missing"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("must not jump"), std::string::npos) << e.what();
+  }
+  EXPECT_NO_THROW((void)parse_daemon_config(with_reference("reference: {value: 0.8}"), "t.yaml"));
   // Unknown source; min > max; a step outside [min, max]; a timeout shorter than two periods (2 ms at 500 Hz).
   expect_key(error_of(with_reference("reference: {source: plc}")), "reference.source");
   expect_key(error_of(with_reference("reference: {value: 0.8, min: 1, max: -1}")), "reference.max");
@@ -392,13 +403,13 @@ TEST(DaemonConfigTest, ReferenceSourceMisuseNamesTheKey) {
   expect_key(error_of(with_reference("reference: {steps: [{at_s: 0, value: 0.2}, {at_s: 1, value: 0.9}], max: 0.5}")),
              "reference.steps.1.value");
   {
-    const ConfigError e = error_of(with_reference("reference: {source: can, timeout_ms: 3}", kSetpointFrame));
+    const ConfigError e = error_of(with_reference("reference: {source: can, rate_limit_per_s: 1, timeout_ms: 3}", kSetpointFrame));
     expect_key(e, "reference.timeout_ms");
     EXPECT_NE(e.allowed().find("two periods"), std::string::npos) << e.what();
   }
-  EXPECT_NO_THROW((void)parse_daemon_config(with_reference("reference: {source: can, timeout_ms: 4}", kSetpointFrame), "t.yaml"));
+  EXPECT_NO_THROW((void)parse_daemon_config(with_reference("reference: {source: can, rate_limit_per_s: 1, timeout_ms: 4}", kSetpointFrame), "t.yaml"));
   // timeout_value within [min, max].
-  expect_key(error_of(with_reference("reference: {source: can, min: -1, max: 1, on_timeout: ramp, timeout_value: 2}",
+  expect_key(error_of(with_reference("reference: {source: can, rate_limit_per_s: 1, min: -1, max: 1, on_timeout: ramp, timeout_value: 2}",
                                      kSetpointFrame)),
              "reference.timeout_value");
 }

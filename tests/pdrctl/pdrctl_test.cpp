@@ -119,7 +119,7 @@ TEST_F(PdrctlTest, EachCommandSendsItsRequest) {
       {{"retuner", "thaw"}, {{"cmd", "retuner"}, {"action", "thaw"}}},
       {{"retuner", "analyze-now"}, {{"cmd", "retuner"}, {"action", "analyze-now"}}},
       {{"retuner", "status"}, {{"cmd", "retuner"}, {"action", "status"}}},
-      {{"record", "OUT", "--duration-s", "0.05"}, {{"cmd", "subscribe"}, {"rate_hz", 100.0}}},
+      {{"record", "OUT", "--rate-hz", "100", "--duration-s", "0.05"}, {{"cmd", "subscribe"}, {"rate_hz", 100.0}}},
       {{"record", "OUT", "--rate-hz", "50", "--duration-s", "0.05"}, {{"cmd", "subscribe"}, {"rate_hz", 50.0}}},
       {{"watch", "--json", "--rate-hz=20"}, {{"cmd", "subscribe"}, {"rate_hz", 20.0}}},
   };
@@ -442,6 +442,39 @@ TEST_F(PdrctlTest, RecordToStdoutAndAsJsonLines) {
   EXPECT_EQ(rows[0] + "\n", test::simple_record(0)) << "the record lines as pdrd sent them";
 }
 
+TEST_F(PdrctlTest, RecordWithoutARateAsksTheLoopsRateAndTakesEveryCycle) {
+  // pdr-report's integral metrics sum rows times Ts: one row per cycle, so the loop's rate.
+  {
+    FakePdrd server(sock(), happy, test::simple_record);
+    const Outcome r = run({"--socket", sock(), "record", file("out.csv"), "--duration-s", "0.05"});
+    EXPECT_EQ(r.status, 0) << r.err;
+    const auto reqs = server.requests();
+    ASSERT_EQ(reqs.size(), 2u);
+    EXPECT_EQ(reqs[0]["cmd"], "status");
+    EXPECT_EQ(reqs[1]["cmd"], "subscribe");
+    EXPECT_EQ(reqs[1]["rate_hz"], test::sample_status()["rate_hz"]) << reqs[1];
+  }
+  // A status without a usable rate_hz is a protocol error (exit 4), a refused one a refusal (1).
+  for (const json& rate : {json(nullptr), json("250"), json(0), json(-5)}) {
+    FakePdrd server(sock(), [&rate](const json& req) {
+      if (req.value("cmd", "") != "status") return happy(req);
+      json st = test::sample_status();
+      st["rate_hz"] = rate;
+      return FakePdrd::Answer{{test::ok_line(req, st)}};
+    });
+    const Outcome r = run({"--socket", sock(), "record", file("out.csv"), "--duration-s", "0.05"});
+    EXPECT_EQ(r.status, 4) << rate << ": " << r.err;
+    EXPECT_NE(r.err.find("rate_hz"), std::string::npos) << r.err;
+    EXPECT_EQ(server.requests().size(), 1u) << "no subscription";
+  }
+  FakePdrd server(sock(), [](const json& req) {
+    return FakePdrd::Answer{{test::error_line(req, "internal", "status failed")}};
+  });
+  const Outcome r = run({"--socket", sock(), "record", file("out.csv")});
+  EXPECT_EQ(r.status, 1) << r.err;
+  EXPECT_NE(r.err.find("status failed"), std::string::npos) << r.err;
+}
+
 TEST_F(PdrctlTest, RecordTakesTheDurationAsATimeSpanBeforeTheFile) {
   // `record DURATION FILE`: a plain number is seconds, like --duration-s.
   {
@@ -491,7 +524,7 @@ TEST_F(PdrctlTest, RecordKeepsItsRowsWhenTheConnectionIsLostAndExits4) {
     return a;
   });
   const std::string out = file("lost.csv");
-  const Outcome r = run({"--socket", sock(), "record", out});
+  const Outcome r = run({"--socket", sock(), "record", out, "--rate-hz", "100"});
   EXPECT_EQ(r.status, 4) << r.err;
   EXPECT_NE(r.err.find("closed the connection"), std::string::npos) << r.err;
   EXPECT_EQ(lines_of(read_file(out)).size(), 8u);
@@ -500,7 +533,7 @@ TEST_F(PdrctlTest, RecordKeepsItsRowsWhenTheConnectionIsLostAndExits4) {
 
 TEST_F(PdrctlTest, RecordWithoutRecordsTimesOutWithExit4) {
   FakePdrd server(sock(), happy);  // subscribes, sends nothing
-  const Outcome r = run({"--socket", sock(), "--timeout-s", "0.3", "record", file("none.csv")});
+  const Outcome r = run({"--socket", sock(), "--timeout-s", "0.3", "record", file("none.csv"), "--rate-hz", "100"});
   EXPECT_EQ(r.status, 4) << r.err;
   EXPECT_NE(r.err.find("no record from pdrd within 0.31 s"), std::string::npos) << r.err;  // 0.3 s and 1/100 Hz
   EXPECT_EQ(read_file(file("none.csv")), std::string(kCsvHeader));

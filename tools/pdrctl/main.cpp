@@ -67,8 +67,8 @@ constexpr std::string_view kUsage =
     "                             --json it streams the records as JSON lines instead\n"
     "  record [DURATION] FILE [--rate-hz N] [--duration-s S]\n"
     "                             the cycle records as CSV with pdrd --trace's header and formats (pdr-report\n"
-    "                             reads it), at N Hz (default 100; pdr-report's integral metrics need one row\n"
-    "                             per cycle: the loop's rate), for DURATION (30, 30s, 2min, 1h) or S s of loop\n"
+    "                             reads it), at N Hz (default: the loop's rate, one row per cycle, which\n"
+    "                             pdr-report's integral metrics need), for DURATION (30, 30s, 2min, 1h) or S s of loop\n"
     "                             time, else until SIGINT/SIGTERM;\n"
     "                             FILE - is stdout; --json writes the record lines instead\n"
     "  metrics                    the status as Prometheus text (node_exporter's textfile collector)\n"
@@ -286,12 +286,23 @@ void print_queued(const std::string& what, const json& reply) {
 
 /// Subscribes and writes each record (CSV rows, or the record lines as received with `raw_json`) to
 /// `file` until `duration_s` of loop time, SIGINT or SIGTERM. `report`: print the rows written.
-int stream(const Options& o, const std::string& file, double rate_hz, std::optional<double> duration_s, bool raw_json,
-           bool report) {
+/// Without `requested_hz`, at the loop's rate (status's rate_hz): one row per cycle, which pdr-report's
+/// integral metrics (sums times Ts) need.
+int stream(const Options& o, const std::string& file, std::optional<double> requested_hz,
+           std::optional<double> duration_s, bool raw_json, bool report) {
   ::signal(SIGPIPE, SIG_IGN);
   const auto timeout = seconds(o.timeout_s);
   auto deadline = Clock::now() + timeout;
   Connection c(o.socket, deadline);
+  double rate_hz = requested_hz.value_or(0.0);
+  if (!requested_hz) {
+    const Reply st = c.call("status", json::object(), deadline);
+    if (!st.ok) return refused(o.command + " (status, for the loop's rate)", st);
+    const auto r = st.body.find("rate_hz");
+    if (r == st.body.end() || !r->is_number() || !(r->get<double>() > 0.0))
+      throw ProtocolError("status reply without a positive rate_hz: " + st.line);
+    rate_hz = r->get<double>();
+  }
   const Reply sub = c.call("subscribe", json{{"rate_hz", rate_hz}}, deadline);
   if (!sub.ok) return refused(o.command, sub);
   // From here SIGINT and SIGTERM end the recording (flushed); before, they end pdrctl at once.
@@ -428,7 +439,7 @@ int run(const Options& o) {
       const auto rt = r.find("retuner");
       std::cout << retuner_text(rt != r.end() ? *rt : json());
     });
-  if (c == "record") return stream(o, o.args[0], o.rate_hz.value_or(100.0), o.duration_s, o.json, true);
+  if (c == "record") return stream(o, o.args[0], o.rate_hz, o.duration_s, o.json, true);
   if (c == "watch") {
     const double rate = o.rate_hz.value_or(10.0);
     if (o.json) return stream(o, "-", rate, std::nullopt, true, false);
