@@ -11,6 +11,7 @@
 #include <sys/stat.h>
 #include <sys/un.h>
 #include <sys/wait.h>
+#include <grp.h>
 #include <unistd.h>
 
 #include <gtest/gtest.h>
@@ -20,6 +21,7 @@
 #include <cstdlib>
 #include <fstream>
 #include <functional>
+#include <iostream>
 #include <optional>
 #include <sstream>
 #include <string>
@@ -384,17 +386,23 @@ TEST(PdrdProcessTest, ControlSocketSurvivesHostileClients) {
     for (int fd : fds) ::close(fd);
   }
   EXPECT_EQ(connected, 100);
-  if (::geteuid() == 0) {  // a peer outside the group: the socket is 0660 root:root here
+  // A peer outside the group: the socket is 0660 root:root here. Only root can become one (the
+  // control_server_test case skips, and so fails tools/test.sh, without it; here it is said).
+  if (::geteuid() == 0) {
     const pid_t child = ::fork();
     if (child == 0) {
-      (void)::setgid(65534);
-      (void)::setuid(65534);
+      // Supplementary groups first: root's (group 0 after `sudo -i`) would let the child in.
+      if (::setgroups(0, nullptr) != 0 || ::setgid(65534) != 0 || ::setuid(65534) != 0) _exit(126);
       const int fd = control_connect(sock);
       _exit(fd < 0 && errno == EACCES ? 0 : 1);
     }
     int status = 0;
     ::waitpid(child, &status, 0);
-    EXPECT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 0) << "uid 65534 was not refused with EACCES";
+    ASSERT_TRUE(WIFEXITED(status)) << "the uid 65534 child did not exit";
+    EXPECT_NE(WEXITSTATUS(status), 126) << "the child could not drop to uid/gid 65534";
+    EXPECT_EQ(WEXITSTATUS(status), 0) << "uid 65534 was not refused with EACCES";
+  } else {
+    std::cout << "note: not root, the peer outside the socket's group was not tried\n";
   }
   // The daemon is fine: status answers, the loop keeps control, and later passes have dropped the
   // lazy subscriber.
