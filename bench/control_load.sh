@@ -2,9 +2,10 @@
 # What the control socket costs the loop (docs/control_socket.md): one pdrd (config/examples/
 # pdrd_udp.yaml, 1 kHz, SCHED_FIFO where allowed) with pdr-plant over UDP on localhost, in one run:
 #   phase "idle"    PHASE_S s with no client
-#   phase "loaded"  PHASE_S s with 50 clients running `pdrctl status` in a loop and 5 subscriptions
-#                   at 100 Hz (`pdrctl record - --rate-hz 100`); control.max_clients is raised to 64
-#                   for this (the default 16 would answer most of them "busy")
+#   phase "loaded"  PHASE_S s with 50 clients hammering `status` (50 connections held open, each
+#                   sending the next request as soon as its reply is in: bench/status_hammer.py) and 5
+#                   subscriptions at 100 Hz (`pdrctl record - --rate-hz 100`); control.max_clients is
+#                   raised to 64 for this (the default 16 would answer most of them "busy")
 # For each phase: the loop's wake-up latency and execution time (p50/p99/p99.9/max of that phase's
 # cycle records: pdrd's 60 s status window, so PHASE_S must be 60) and the CPU time of pdrd's
 # supervisor thread (/proc/PID/task/PID/stat utime + stime) per second of wall time.
@@ -51,10 +52,12 @@ c0=$(cpu); t0=$(date +%s.%N)
 sleep "$phase"
 c1=$(cpu); t1=$(date +%s.%N)
 report idle "$((c1 - c0))" "$(awk -v a="$t0" -v b="$t1" 'BEGIN { print b - a }')"
-for i in $(seq 50); do ( while :; do "${pdrctl[@]}" status >/dev/null 2>&1 || true; done ) & pids+=($!); done
+python3 "$root/bench/status_hammer.py" "$sock" 50 "$work/hammer.json" & hammer=$!
+pids+=($hammer)
 for i in $(seq 5); do "${pdrctl[@]}" record - --rate-hz 100 >/dev/null 2>&1 & pids+=($!); done
 c0=$(cpu); t0=$(date +%s.%N)
 sleep "$phase"
 c1=$(cpu); t1=$(date +%s.%N)
 report loaded "$((c1 - c0))" "$(awk -v a="$t0" -v b="$t1" 'BEGIN { print b - a }')"
+kill "$hammer"; wait "$hammer" 2>/dev/null || true  # it prints its replies/s at SIGTERM
 echo "control_load: logs in $work"
