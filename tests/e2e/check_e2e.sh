@@ -16,10 +16,11 @@
 #      are survived and counted in the statistics;
 #   6. candump (an independent peer) sees 0x080, 0x190 and 0x220 at the configured rate (one loop
 #      running alone, so that an emulated guest keeps up).
-#   7. the cell PLC's set-point PDO (tools/e2e/plc_sender.py via plc.sh): r follows 0.8 then 0.5 rad/s through
-#      the profile (never faster than 0.5 rad/s per s), y settles on 0.5, the out-of-range and the
-#      short frame are rejected by reason, and the PLC's silence latches SetpointStale and ramps r
-#      to reference.timeout_value (0).
+#   7. the cell PLC's set-point PDO (tools/e2e/plc_sender.py via plc.sh): r follows 0.8 then 0.5
+#      rad/s through the profile (never faster than 0.5 rad/s per s), the PLC's enable bit clear
+#      gives the safe command with r held at y and set again resumes from r = y, y settles on 0.5,
+#      the out-of-range and the short frame are rejected by reason, and the PLC's silence latches
+#      SetpointStale and ramps r to reference.timeout_value (0).
 #   tests/e2e/check_e2e.sh BUILD [DURATION_S] [RATE_HZ]
 set -u
 build=$(cd "$1" && pwd) || { echo "FAIL: no build directory '$1'"; exit 1; }  # absolute: the guest shares it
@@ -186,18 +187,31 @@ fi
 #    takes guest time of its own, so the steps do not fall on the nominal seconds).
 p="$out/plc.stats.json"
 if [[ -f $out/plc.trace.csv ]]; then
-  # Columns: t_s r y ... ; the profile's bound per row is 0.5 rad/s per s times the time since the
-  # row before (1/rate, more if cycles were skipped), + 1e-5 for the trace's 6 significant digits.
-  read -r maxex saw08 saw05 last_r ymean ny <<<"$(awk -F, -v rate="$rate" '
+  # Columns: t_s r y u spool_percent ... flags (11th); the profile's bound per row is 0.5 rad/s per s
+  # times the time since the row before (1/rate, more if cycles were skipped), + 1e-5 for the trace's
+  # 6 significant digits. While the PLC's enable bit is clear (flags bit 32, disabled) r is held at
+  # y, which moves as the plant does: those rows are not bound by the profile, but the first enabled
+  # row after them is (control resumes from r = y).
+  read -r maxex saw08 saw05 last_r ymean ny ndis badis <<<"$(awk -F, -v rate="$rate" '
     NR == 1 { next }
-    { t = $1 + 0; r = $2 + 0; y = $3 + 0 }
-    NR > 2 { d = r - pr; if (d < 0) d = -d; ex = d - 0.5 * (t - pt) - 1e-5; if (ex > maxex) maxex = ex }
+    { t = $1 + 0; r = $2 + 0; y = $3 + 0; dis = int($11 / 32) % 2 }
+    dis && ($5 + 0 != 0 || r - y > 1e-5 || y - r > 1e-5) { badis++ }
+    dis && en { ndis++ }
+    !dis { en = 1 }
+    NR > 2 && !dis { d = r - pr; if (d < 0) d = -d; ex = d - 0.5 * (t - pt) - 1e-5; if (ex > maxex) maxex = ex }
     { pr = r; pt = t }
     r > 0.8 - 1e-9 && r < 0.8 + 1e-9 { saw08 = 1 }
-    saw08 && r > 0.5 - 1e-9 && r < 0.5 + 1e-9 { saw05 = 1; ys[n05++] = y }
+    saw08 && !dis && r > 0.5 - 1e-9 && r < 0.5 + 1e-9 { saw05 = 1; ys[n05++] = y }
     END { s = 0; k = 0; for (i = int(n05 / 2); i < n05; ++i) { s += ys[i]; k++ }
-          printf "%.3g %d %d %.6g %.4f %d\n", maxex + 0, saw08, saw05, pr, k ? s / k : -1, k }' "$out/plc.trace.csv")"
-  if awk -v m="$maxex" 'BEGIN { exit !(m <= 0) }'; then pass "plc: r moved at most 0.5 rad/s per s (worst excess $maxex)"; else fail "plc: r moved faster than the profile allows (excess $maxex rad/s)"; fi
+          printf "%.3g %d %d %.6g %.4f %d %d %d\n", maxex + 0, saw08, saw05, pr, k ? s / k : -1, k, ndis, badis }' "$out/plc.trace.csv")"
+  if awk -v m="$maxex" 'BEGIN { exit !(m <= 0) }'; then pass "plc: r moved at most 0.5 rad/s per s while enabled, and from r = y at the enable (worst excess $maxex)"; else fail "plc: r moved faster than the profile allows (excess $maxex rad/s)"; fi
+  # 3 s of frames with the enable bit clear: >= 2.5 s of disabled cycles after the first enabled one
+  # (before the PLC's first frame the axis is disabled too), each the safe command with r = y.
+  if ge "$ndis" "$((rate * 5 / 2))" && [[ $badis -eq 0 ]]; then
+    pass "plc: the PLC's enable bit clear: $ndis disabled cycles, each the safe command (spool 0 %) with r held at y"
+  else
+    fail "plc: $ndis disabled cycles (>= $((rate * 5 / 2)) expected), $badis of them not the safe command with r = y"
+  fi
   if [[ $saw08 -eq 1 && $saw05 -eq 1 ]]; then pass "plc: r followed the PLC's 0.8, then 0.5 rad/s"; else fail "plc: r reached 0.8: $saw08, then 0.5: $saw05"; fi
   if awk -v m="$ymean" 'BEGIN { exit !(m > 0.47 && m < 0.53) }'; then pass "plc: y settled on 0.5 rad/s (mean $ymean over the second half, $ny cycles)"; else fail "plc: y mean '$ymean' over the second half of r = 0.5 (0.5 +- 0.03 expected)"; fi
   if awk -v r="$last_r" 'BEGIN { exit !(r > -1e-9 && r < 1e-9) }' && grep -q "fault SetpointStale" "$out/plc.pdrd.log"; then
