@@ -6,6 +6,7 @@
 
 #include <unistd.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -202,6 +203,29 @@ TEST(SimulationTest, HoldSamplesStartLikePdrdBumplessly) {
   EXPECT_NE(held.metrics.ise, plain.metrics.ise);
   o.hold_samples = 0;
   EXPECT_EQ(simulate(sc, ControllerKind::Proposed, o).metrics.ise, plain.metrics.ise) << "0 = the default";
+}
+
+TEST(SimulationTest, ReferenceProfileOfTheScenarioRampsRLikePdrd) {
+  // reference.rate_limit_per_s: r rises from y = 0 by 0.5 Ts per sample, r(k) = min(0.8, 0.5 (k + 1) Ts)
+  // (the profile starts from the measured output and steps at once), exactly as pdrd's loop runs it.
+  const auto sc = scenario("c_manipulator", {"duration_s=4", "metrics.to_s=4", "metrics.steady_from_s=3",
+                                             "reference.rate_limit_per_s=0.5"});
+  RunOptions o = fast();
+  o.trace = true;
+  const RunResult ramp = simulate(sc, ControllerKind::Proposed, o);
+  ASSERT_TRUE(ramp.trace);
+  const std::vector<double>& r = ramp.trace->r;
+  ASSERT_EQ(r.size(), 4000u);
+  for (std::size_t k = 0; k < r.size(); ++k)
+    ASSERT_NEAR(r[k], std::min(0.8, 0.5 * static_cast<double>(k + 1) * 1e-3), 1e-12) << "k = " << k;
+  // r(k) = r(k-1) + v h leaves rounding of ~1e-14 at k = 1599; the next step lands on r* exactly.
+  EXPECT_EQ(r[1600], 0.8);
+  EXPECT_EQ(r.back(), 0.8);
+  // Without the limit r steps to 0.8 at k = 0 (the paper's step), and ISE is larger for it.
+  const RunResult step = simulate(scenario("c_manipulator", {"duration_s=4", "metrics.to_s=4", "metrics.steady_from_s=3"}),
+                                  ControllerKind::Proposed, o);
+  EXPECT_DOUBLE_EQ(step.trace->r[0], 0.8);
+  EXPECT_GT(step.metrics.ise, ramp.metrics.ise);
 }
 
 TEST(SimulationTest, ImportedPdrdTraceOfTheSameLoopHasThePredictedMetricsAndStart) {
