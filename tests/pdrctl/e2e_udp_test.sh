@@ -102,9 +102,11 @@ sleep 2
 first=$(tmux capture-pane -p -t "$session")
 sleep 1
 second=$(tmux capture-pane -p -t "$session")
-head -n 1 <<<"$first" | grep -q '^pdrd controlling' || fail "watch's first line is not 'pdrd controlling ...':
+head -n 1 <<<"$first" | grep -Eq '^pdrd controlling  faults: [A-Za-z, ]+  proposed 250 Hz  up ' ||
+  fail "watch's first line is not 'pdrd controlling  faults: ...  proposed 250 Hz  up ...':
 $first"
-sed -n 2p <<<"$first" | grep -q "^r $target  y " || fail "watch's second line does not show r $target:
+sed -n 2p <<<"$first" | grep -Eq "^r $target  y -?[0-9.e-]+  e -?[0-9.e-]+  u -?[0-9.e-]+ \\(" ||
+  fail "watch's second line does not show r $target and numbers for y, e and u:
 $first"
 grep -q -- '-- r (.) and y (o), last 30 s' <<<"$first" || fail "watch shows no r/y plot:
 $first"
