@@ -38,8 +38,21 @@ void LiveStats::on_record(const runtime::CycleRecord& r) {
 }
 
 void LiveStats::on_event(const runtime::EventRecord& e, double ts_s) {
-  if (e.code != runtime::EventCode::FaultRaised || e.a >= runtime::kFaultCount) return;
-  last_raised_s_[e.a] = static_cast<double>(e.cycle) * ts_s;
+  using runtime::EventCode;
+  const double t = static_cast<double>(e.cycle) * ts_s;
+  if (e.code == EventCode::FaultRaised && e.a < runtime::kFaultCount) {
+    last_raised_s_[e.a] = t;
+  } else if (e.code == EventCode::CommandApplied || e.code == EventCode::CommandRefused) {
+    // Applied: a = kind; refused: a = kind | refusal << 8 (ControlLoop::apply); b = serial, x = value.
+    CommandOutcome c;
+    c.serial = e.b;
+    c.kind = static_cast<runtime::OperatorCommand::Kind>(e.a & 0xFF);
+    c.applied = e.code == EventCode::CommandApplied;
+    if (!c.applied) c.refusal = static_cast<runtime::CommandRefusal>(e.a >> 8);
+    c.value = e.x;
+    c.t_s = t;
+    last_command_ = c;
+  }
 }
 
 AxisState LiveStats::state() const noexcept {

@@ -9,7 +9,8 @@
 ///  - wake-up latency and execution time: percentiles over the last `window` of records (a ring of
 ///    samples, allocated at construction) and since start (histograms, as the loop's own);
 ///  - per fault: raises (the loop's exact count from the snapshot) and the loop time of the newest
-///    raise (from the FaultRaised events).
+///    raise (from the FaultRaised events);
+///  - the newest operator command's outcome (applied, or refused and why: its events).
 /// Records the ring dropped (LoopCounters::records_dropped) are missing from the window; the
 /// since-start figures of the loop itself come with --stats-json at exit.
 /// Non-RT (the supervisor's thread).
@@ -17,9 +18,11 @@
 #include <array>
 #include <chrono>
 #include <cstdint>
+#include <optional>
 #include <string>
 #include <vector>
 
+#include "runtime/control_loop.hpp"
 #include "runtime/fault_latch.hpp"
 #include "runtime/latency_histogram.hpp"
 #include "runtime/telemetry.hpp"
@@ -42,6 +45,16 @@ class LiveStats {
   struct Percentiles {
     std::uint64_t samples = 0;
     double p50_us = 0.0, p99_us = 0.0, p999_us = 0.0, max_us = 0.0;
+  };
+  /// The newest operator command the loop applied or refused (from its CommandApplied and
+  /// CommandRefused events): what a client that queued one learns of its outcome.
+  struct CommandOutcome {
+    std::uint64_t serial = 0;       ///< the serial the supervisor answered with ("queued as #N")
+    runtime::OperatorCommand::Kind kind = runtime::OperatorCommand::Kind::SetReference;
+    bool applied = false;
+    runtime::CommandRefusal refusal{};  ///< why, when !applied
+    double value = 0.0;             ///< set-reference's value
+    double t_s = 0.0;               ///< loop time of the cycle that took it
   };
   /// One fault's history.
   struct FaultEntry {
@@ -72,6 +85,8 @@ class LiveStats {
   Percentiles wake_total() const { return histogram_percentiles(wake_total_); }
   Percentiles exec_total() const { return histogram_percentiles(exec_total_); }
   FaultEntry fault(runtime::Fault f) const noexcept;
+  /// The newest command's outcome; none before the loop has taken one.
+  const std::optional<CommandOutcome>& last_command() const noexcept { return last_command_; }
 
  private:
   struct Cached {
@@ -92,6 +107,7 @@ class LiveStats {
   bool have_snapshot_ = false;
   std::uint64_t records_ = 0;
   std::array<double, runtime::kFaultCount> last_raised_s_{};
+  std::optional<CommandOutcome> last_command_;
 };
 
 }  // namespace pdr::app

@@ -223,6 +223,15 @@ json Supervisor::status_json(Clock::time_point now) const {
     if (n.setpoint_rejected_by_status[i] > 0)
       sp_rejected[can::to_string(static_cast<can::CodecStatus>(i))] = n.setpoint_rejected_by_status[i];
   counters["setpoint_rejected_by_reason"] = sp_rejected;
+  json last_command = nullptr;
+  if (const auto& c = live_.last_command()) {
+    last_command = json{{"serial", c->serial},
+                        {"cmd", runtime::to_string(c->kind)},
+                        {"outcome", c->applied ? "applied" : "refused"},
+                        {"t_s", c->t_s}};
+    if (!c->applied) last_command["reason"] = runtime::to_string(c->refusal);
+    if (c->kind == runtime::OperatorCommand::Kind::SetReference) last_command["value"] = c->value;
+  }
   return json{{"state", to_string(live_.state())},
               {"controller", control::to_string(config_.controller.kind)},
               {"rate_hz", config_.rate_hz},
@@ -245,6 +254,7 @@ json Supervisor::status_json(Clock::time_point now) const {
                            {"wake_since_start", percentiles(live_.wake_total())},
                            {"exec_since_start", percentiles(live_.exec_total())}}},
               {"counters", counters},
+              {"last_command", last_command},
               {"heartbeat_stalled", heartbeat_.stalled()},
               {"clients", control_ ? control_->clients() : 0}};
 }

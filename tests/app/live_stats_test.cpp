@@ -115,5 +115,41 @@ TEST(LiveStatsTest, FaultHistoryIsTheSnapshotsCountAndTheNewestRaisesTime) {
   EXPECT_DOUBLE_EQ(s.fault(Fault::EncoderStale).last_raised_s, -1.0) << "only FaultRaised events count";
 }
 
+TEST(LiveStatsTest, LastCommandIsTheNewestAppliedOrRefusedOneDecodedFromItsEvent) {
+  using runtime::CommandRefusal;
+  using runtime::EventCode;
+  using Kind = runtime::OperatorCommand::Kind;
+  LiveStats s(250.0);
+  EXPECT_FALSE(s.last_command().has_value());
+  runtime::EventRecord e;  // as ControlLoop::apply emits them: a = kind (| refusal << 8), b = serial, x = value
+  e.code = EventCode::CommandApplied;
+  e.a = static_cast<std::uint32_t>(Kind::SetReference);
+  e.b = 3;
+  e.x = 0.5;
+  e.cycle = 250;
+  s.on_event(e, 0.004);
+  ASSERT_TRUE(s.last_command().has_value());
+  EXPECT_EQ(s.last_command()->serial, 3u);
+  EXPECT_EQ(s.last_command()->kind, Kind::SetReference);
+  EXPECT_TRUE(s.last_command()->applied);
+  EXPECT_DOUBLE_EQ(s.last_command()->value, 0.5);
+  EXPECT_DOUBLE_EQ(s.last_command()->t_s, 1.0);
+  e.code = EventCode::CommandRefused;
+  e.a = static_cast<std::uint32_t>(Kind::SetReference) | static_cast<std::uint32_t>(CommandRefusal::OutOfRange) << 8;
+  e.b = 4;
+  e.x = 9.0;
+  s.on_event(e, 0.004);
+  EXPECT_EQ(s.last_command()->serial, 4u);
+  EXPECT_EQ(s.last_command()->kind, Kind::SetReference);
+  EXPECT_FALSE(s.last_command()->applied);
+  EXPECT_EQ(s.last_command()->refusal, CommandRefusal::OutOfRange);
+  e.code = EventCode::CommandApplied;
+  e.a = static_cast<std::uint32_t>(Kind::Disable);
+  e.b = 5;
+  s.on_event(e, 0.004);
+  EXPECT_EQ(s.last_command()->kind, Kind::Disable);
+  EXPECT_TRUE(s.last_command()->applied);
+}
+
 }  // namespace
 }  // namespace pdr::app

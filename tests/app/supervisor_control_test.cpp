@@ -106,6 +106,7 @@ TEST(SupervisorControlTest, SetReferenceReachesTheLoopAndRFollowsAtTheRateLimit)
   ASSERT_TRUE(ax.client.connected);
   ax.cycles(60);  // past recovery_cycles (20): controlling, r = y = 0.2 (no set-point yet)
   EXPECT_NEAR(ax.rig.supervisor->last_record().r, 0.2, 1e-12);
+  EXPECT_TRUE(ax.request({{"cmd", "status"}})["last_command"].is_null()) << "no command yet";
   const json rep = ax.request({{"cmd", "set-reference"}, {"value", 0.6}, {"id", 7}});
   ASSERT_TRUE(rep.value("ok", false)) << rep.dump();
   EXPECT_EQ(rep["id"], 7);
@@ -119,6 +120,15 @@ TEST(SupervisorControlTest, SetReferenceReachesTheLoopAndRFollowsAtTheRateLimit)
   ax.cycles(150);  // 0.4 / 0.002 = 200 cycles in all: there
   EXPECT_NEAR(ax.rig.supervisor->last_record().r, 0.6, 1e-12);
   EXPECT_EQ(ax.rig.loop.stats().commands_applied, 1u);
+  // Status tells the client what became of the command it queued: #serial, applied, at cycle 60.
+  const json last = ax.request({{"cmd", "status"}})["last_command"];
+  ASSERT_TRUE(last.is_object()) << last;
+  EXPECT_EQ(last["serial"], rep["serial"]);
+  EXPECT_EQ(last["cmd"], "set-reference");
+  EXPECT_EQ(last["outcome"], "applied");
+  EXPECT_FALSE(last.contains("reason"));
+  EXPECT_DOUBLE_EQ(last["value"].get<double>(), 0.6);
+  EXPECT_NEAR(last["t_s"].get<double>(), 60 * 0.004, 1e-9);
 }
 
 TEST(SupervisorControlTest, RefusalsAreAnsweredAtOnceWithTheRulesReason) {

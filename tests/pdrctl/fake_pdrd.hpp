@@ -261,6 +261,8 @@ inline json sample_status() {
                  "records_dropped": 0, "events_dropped": 0, "commands_applied": 3, "commands_refused": 1,
                  "encoder_rejected_by_reason": {"DlcTooShort": 3, "OutOfRange": 1},
                  "setpoint_rejected_by_reason": {}},
+    "last_command": {"serial": 7, "cmd": "set-reference", "outcome": "refused",
+                     "reason": "outside [reference.min, reference.max]", "t_s": 3701.5, "value": 9},
     "heartbeat_stalled": false, "clients": 1
   })");
 }

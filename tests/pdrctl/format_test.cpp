@@ -448,7 +448,8 @@ TEST(PdrctlStatusText, ShowsWhatTheBriefAsksFor) {
         "last at t = 3700.250 s (19.8s ago)", "Overrun", "cleared, raised once", "engaged", "2 retunes",
         "last decision at t = 300 s: retune", "confidence 0.98", "moved by 6 sigma", "wake-up, last 60 s",
         "execution, since start", "loop time 3720.004 s", "   40.2", "  250.0", "930001 run, 1 overruns", "encoder 929000 (4 rejected: DlcTooShort 3, OutOfRange 1)",
-        "heartbeat  ok"})
+        "heartbeat  ok",
+        "the last, #7 set-reference 9 refused (outside [reference.min, reference.max]) at t = 3701.500 s"})
     EXPECT_NE(t.find(want), std::string::npos) << "missing '" << want << "' in:\n" << t;
 }
 
@@ -468,6 +469,8 @@ TEST(PdrctlStatusText, NeverThrowsOnMissingOrOddMembers) {
   EXPECT_NE(retuner_text(rt).find("; no estimate yet"), std::string::npos) << retuner_text(rt);
   EXPECT_NE(t.find("retuner    none"), std::string::npos) << t;
   EXPECT_NE(t.find("cycles     - run"), std::string::npos) << t;
+  st["last_command"] = nullptr;  // before the loop has taken a command
+  EXPECT_EQ(status_text(st).find("the last, #"), std::string::npos);
 }
 
 TEST(PdrctlDuration, Formats) {

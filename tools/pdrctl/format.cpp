@@ -421,7 +421,15 @@ std::string status_text(const json& st) {
        ", rx faults " + count(c, "rx_faults") + ", tx faults " + count(c, "tx_faults") + ", kernel dropped " +
        count(c, "kernel_dropped") + "\n";
   s += "telemetry  records dropped " + count(c, "records_dropped") + ", events dropped " + count(c, "events_dropped") +
-       "; operator commands applied " + count(c, "commands_applied") + ", refused " + count(c, "commands_refused") + "\n";
+       "; operator commands applied " + count(c, "commands_applied") + ", refused " + count(c, "commands_refused");
+  if (const json& lc = object_or_empty(st, "last_command"); !lc.empty()) {
+    s += "; the last, #" + num(lc, "serial") + " " + string_or(lc, "cmd", "?");
+    if (number(lc, "value")) s += " " + num(lc, "value");
+    s += " " + string_or(lc, "outcome", "?");
+    if (lc.contains("reason")) s += " (" + string_or(lc, "reason", "?") + ")";
+    if (const auto t = number(lc, "t_s")) s += " at t = " + printf_text("%.3f", *t) + " s";
+  }
+  s += "\n";
   const auto stalled = boolean(st, "heartbeat_stalled");
   s += std::string("heartbeat  ") +
        (stalled ? (*stalled ? "STALLED: the RT loop's heartbeat stopped" : "ok") : "-") + "\n";
