@@ -51,10 +51,18 @@ struct Outcome {
   Clock::duration took{};
 };
 
-Outcome run(std::vector<std::string> args, const std::vector<std::string>& env = {}, std::function<void()> in_child = {}) {
-  args.insert(args.begin(), PDRCTL_EXE);
+/// PDRCTL_EXE, then `args` (built by appending: GCC 12 at -O2 warns of a null dereference inside
+/// vector::insert at begin(), a false positive).
+std::vector<std::string> pdrctl_argv(const std::vector<std::string>& args) {
+  std::vector<std::string> argv{PDRCTL_EXE};
+  for (const std::string& a : args) argv.push_back(a);
+  return argv;
+}
+
+Outcome run(const std::vector<std::string>& args, const std::vector<std::string>& env = {},
+            std::function<void()> in_child = {}) {
   const auto t0 = Clock::now();
-  pdr::test::ChildProcess p(args, env, std::move(in_child));
+  pdr::test::ChildProcess p(pdrctl_argv(args), env, std::move(in_child));
   const std::optional<int> st = p.wait(std::chrono::duration_cast<std::chrono::milliseconds>(kHang));
   Outcome r;
   r.took = Clock::now() - t0;
@@ -129,9 +137,7 @@ TEST_F(PdrctlTest, EachCommandSendsItsRequest) {
     for (const std::string& a : c.args) args.push_back(a == "OUT" ? file("out.csv") : a);
     Outcome r;
     if (c.args[0] == "watch") {  // streams until SIGINT
-      std::vector<std::string> argv = {PDRCTL_EXE};
-      argv.insert(argv.end(), args.begin(), args.end());
-      pdr::test::ChildProcess p(argv);
+      pdr::test::ChildProcess p(pdrctl_argv(args));
       const auto deadline = Clock::now() + kHang;
       while (server.requests().empty() && Clock::now() < deadline) std::this_thread::sleep_for(10ms);
       std::this_thread::sleep_for(100ms);
@@ -568,8 +574,7 @@ class PtyChild {
     ws.ws_row = static_cast<unsigned short>(rows);
     int slave = -1;
     if (::openpty(&master_, &slave, nullptr, nullptr, &ws) != 0) throw std::system_error(errno, std::generic_category(), "openpty");
-    std::vector<std::string> argv = args;
-    argv.insert(argv.begin(), PDRCTL_EXE);
+    std::vector<std::string> argv = pdrctl_argv(args);
     pid_ = ::fork();
     if (pid_ == 0) {
       ::setsid();
