@@ -401,7 +401,11 @@ TEST(PdrdProcessTest, ControlSocketSurvivesHostileClients) {
   std::string st;
   EXPECT_TRUE(eventually([&] {
     st = control_request(sock, R"({"cmd":"status"})");
-    return st.find(R"("state":"controlling")") != std::string::npos && st.find(R"("clients":1)") != std::string::npos;
+    // "clients":1 followed by the next member (the keys are sorted: "controller" comes next): a
+    // bare "clients":1 also matched 10..16 while the flood of connections was still being taken in,
+    // and the test stopped pdrd before the lazy subscriber had filled its output (a loaded host).
+    return st.find(R"("state":"controlling")") != std::string::npos &&
+           (st.find(R"("clients":1,)") != std::string::npos || st.find(R"("clients":1})") != std::string::npos);
   })) << st;
   ::close(lazy);  // "clients":1 above is the status request itself: the lazy subscriber is gone
   EXPECT_NE(st.find(R"("heartbeat_stalled":false)"), std::string::npos) << st;
