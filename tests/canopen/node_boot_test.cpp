@@ -1,0 +1,295 @@
+#include "canopen/node_boot.hpp"
+
+#include <gtest/gtest.h>
+
+#include <deque>
+#include <map>
+#include <string>
+
+#include "canopen/nmt.hpp"
+#include "canopen/sdo.hpp"
+#include "canopen_test_util.hpp"
+
+namespace pdr::canopen {
+namespace {
+
+using namespace std::chrono_literals;
+using test::text;
+
+/// Collects what the boot sends.
+struct Sink : FrameSink {
+  std::deque<can_frame> out;
+  std::vector<std::string> log;  // every frame sent, candump notation
+  bool refuse = false;
+  bool send(const can_frame& f) noexcept override {
+    log.push_back(text(f));
+    if (refuse) return false;
+    out.push_back(f);
+    return true;
+  }
+};
+
+/// A slave written from CiA 301 for this test: an object dictionary, NMT, expedited SDO server.
+struct Slave {
+  NodeId node = 0x10;
+  std::map<std::pair<std::uint16_t, std::uint8_t>, std::uint32_t> od;
+  std::map<std::pair<std::uint16_t, std::uint8_t>, std::uint8_t> sizes;  // bytes of each object (default 4)
+  std::map<std::pair<std::uint16_t, std::uint8_t>, std::uint32_t> aborts;  // object → abort code
+  int drop_requests = 0;        // SDO requests ignored before answering
+  int reset_after_requests = -1;  // send a boot-up (as after a reset) when this many requests came in
+  bool silent = false;          // no boot-up, no heartbeat
+  bool heartbeat_on_start = true;
+  int requests = 0;
+  NmtState state = NmtState::PreOperational;
+
+  std::vector<can_frame> take(const can_frame& f) {
+    std::vector<can_frame> replies;
+    if ((f.can_id & CAN_SFF_MASK) == kNmtCobId) {
+      const NmtFrame n = decode_nmt(f);
+      if (n.status != can::CodecStatus::Ok || (n.node != 0 && n.node != node) || silent) return replies;
+      if (n.command == NmtCommand::ResetCommunication || n.command == NmtCommand::ResetNode) {
+        state = NmtState::PreOperational;
+        replies.push_back(make_heartbeat(node, NmtState::BootUp));
+      } else if (n.command == NmtCommand::Start) {
+        state = NmtState::Operational;
+        if (heartbeat_on_start) replies.push_back(make_heartbeat(node, state));
+      }
+      return replies;
+    }
+    const SdoRequest r = decode_sdo_request(f, node);
+    if (r.status != can::CodecStatus::Ok) return replies;
+    ++requests;
+    if (requests == reset_after_requests) {
+      replies.push_back(make_heartbeat(node, NmtState::BootUp));
+      return replies;
+    }
+    if (drop_requests > 0) {
+      --drop_requests;
+      return replies;
+    }
+    const auto key = std::pair{r.at.index, r.at.sub};
+    if (auto a = aborts.find(key); a != aborts.end()) {
+      replies.push_back(make_sdo_abort(node, r.at, a->second, true));
+      return replies;
+    }
+    if (r.kind == SdoRequestKind::Download) {
+      od[key] = r.value;
+      sizes[key] = r.size == 0 ? 4 : r.size;
+      replies.push_back(make_sdo_download_done(node, r.at));
+    } else if (r.kind == SdoRequestKind::Upload) {
+      auto it = od.find(key);
+      if (it == od.end()) replies.push_back(make_sdo_abort(node, r.at, abort_code::kNoObject, true));
+      else replies.push_back(make_sdo_upload_data(node, r.at, it->second, sizes.count(key) ? sizes[key] : 4));
+    }
+    return replies;
+  }
+};
+
+/// Runs the boot against the slave, 1 ms per step, until it ends or `limit` passes.
+std::chrono::nanoseconds run(NodeBoot& boot, Slave& slave, Sink& sink, std::chrono::nanoseconds limit = 10s) {
+  std::chrono::nanoseconds now{0};
+  boot.start(now, sink);
+  while (boot.status() == BootStatus::Running && now < limit) {
+    while (!sink.out.empty()) {
+      const can_frame f = sink.out.front();
+      sink.out.pop_front();
+      for (const can_frame& reply : slave.take(f)) boot.on_frame(reply, now, sink);
+    }
+    now += 1ms;
+    boot.poll(now, sink);
+  }
+  return now;
+}
+
+std::vector<BootStep> encoder_script() {
+  using K = BootStep::Kind;
+  return {
+      {K::ResetCommunication, {}, 0, 0, 0, false, "reset"},
+      {K::Read, {0x1000, 0}, 0x0196, 0, 0xFFFF, false, "device type"},
+      {K::Read, {0x6001, 0}, 0, 0, 0, false, "resolution"},
+      {K::Write, {0x1800, 1}, 0x80000190, 4, 0, false, "TPDO1 disable"},
+      {K::Write, {0x1A00, 0}, 0, 1, 0, false, "TPDO1 mapping count 0"},
+      {K::Write, {0x1A00, 1}, 0x60040020, 4, 0, true, "TPDO1 mapping entry 1"},
+      {K::Write, {0x1A00, 0}, 1, 1, 0, true, "TPDO1 mapping count"},
+      {K::Write, {0x1800, 1}, 0x00000190, 4, 0, true, "TPDO1 enable"},
+      {K::Start, {}, 0, 0, 0, false, "start"},
+  };
+}
+
+Slave encoder() {
+  Slave s;
+  s.od[{0x1000, 0}] = 0x00020196;
+  s.od[{0x6001, 0}] = 65536;
+  return s;
+}
+
+TEST(NodeBootTest, BootsAConformingSlaveInScriptOrderAndKeepsWhatItRead) {
+  NodeBoot boot({.node = 0x10}, encoder_script());
+  Slave slave = encoder();
+  Sink sink;
+  run(boot, slave, sink);
+  ASSERT_EQ(boot.status(), BootStatus::Done) << boot.failure_text();
+  EXPECT_EQ(boot.values()[2], 65536U);
+  EXPECT_EQ(slave.od[(std::pair<std::uint16_t, std::uint8_t>{0x1A00, 1})], 0x60040020U);
+  EXPECT_EQ(slave.state, NmtState::Operational);
+  // The frames in order: reset, two reads, each write (with its read-back where verified), start.
+  const std::vector<std::string> expected = {
+      "000#8210", "610#4000100000000000", "610#4001600000000000", "610#2300180190010080",
+      "610#2F001A0000000000", "610#23001A0120000460", "610#40001A0100000000", "610#2F001A0001000000",
+      "610#40001A0000000000", "610#2300180190010000", "610#4000180100000000", "000#0110"};
+  EXPECT_EQ(sink.log, expected);
+  EXPECT_EQ(boot.take_records().size(), encoder_script().size());
+  EXPECT_TRUE(boot.take_records().empty());
+}
+
+TEST(NodeBootTest, ADeviceTypeOfAnotherProfileFailsNamingTheStepAndBothValues) {
+  NodeBoot boot({.node = 0x10}, encoder_script());
+  Slave slave = encoder();
+  slave.od[{0x1000, 0}] = 0x00010198;  // a CiA 408 device where a 406 one was expected
+  Sink sink;
+  run(boot, slave, sink);
+  ASSERT_EQ(boot.status(), BootStatus::Failed);
+  EXPECT_EQ(boot.failure(), BootFailure::Mismatch);
+  EXPECT_EQ(boot.step(), 1U);
+  EXPECT_EQ(boot.failure_text(),
+            "node 16 step 2/9 (device type: read 0x1000:00 (expect 0x00000196 under mask 0x0000FFFF)): read "
+            "0x00010198, expected 0x00000196 under mask 0x0000FFFF");
+  EXPECT_EQ(slave.state, NmtState::PreOperational) << "never started";
+}
+
+TEST(NodeBootTest, AnAbortEndsTheBootAtOnceWithTheCodeByName) {
+  NodeBoot boot({.node = 0x10}, encoder_script());
+  Slave slave = encoder();
+  slave.aborts[{0x1A00, 1}] = abort_code::kNotMappable;
+  Sink sink;
+  run(boot, slave, sink);
+  ASSERT_EQ(boot.status(), BootStatus::Failed);
+  EXPECT_EQ(boot.failure(), BootFailure::SdoAbort);
+  EXPECT_EQ(boot.failure_code(), abort_code::kNotMappable);
+  EXPECT_NE(boot.failure_text().find("TPDO1 mapping entry 1: write 0x1A00:01 = 0x60040020, read back): SDO abort "
+                                     "0x06040041 (object cannot be mapped to the PDO)"),
+            std::string::npos)
+      << boot.failure_text();
+}
+
+TEST(NodeBootTest, ALostRequestIsSentAgainAfterTheSdoTimeoutUpToTheRetries) {
+  NodeBoot boot({.node = 0x10, .sdo_timeout = 50ms, .sdo_retries = 3}, encoder_script());
+  Slave slave = encoder();
+  slave.drop_requests = 3;  // the first request and two retries are lost
+  Sink sink;
+  const auto took = run(boot, slave, sink);
+  ASSERT_EQ(boot.status(), BootStatus::Done) << boot.failure_text();
+  EXPECT_GE(took, 150ms);
+  EXPECT_LT(took, 200ms);
+  const auto records = boot.take_records();
+  EXPECT_EQ(records[1].attempts, 4);
+}
+
+TEST(NodeBootTest, ASilentServerFailsAfterTimeoutTimesOnePlusRetriesAndIsToldSo) {
+  NodeBoot boot({.node = 0x10, .sdo_timeout = 20ms, .sdo_retries = 2}, encoder_script());
+  Slave slave = encoder();
+  slave.drop_requests = 1000;
+  Sink sink;
+  const auto took = run(boot, slave, sink);
+  ASSERT_EQ(boot.status(), BootStatus::Failed);
+  EXPECT_EQ(boot.failure(), BootFailure::SdoTimeout);
+  EXPECT_EQ(took, 60ms);
+  EXPECT_EQ(sink.log.back(), "610#8000100000000405") << "abort 0x05040000 (SDO protocol timed out)";
+  EXPECT_NE(boot.failure_text().find("no SDO reply within 20 ms (sent 3 times)"), std::string::npos)
+      << boot.failure_text();
+}
+
+TEST(NodeBootTest, ANodeThatNeverSendsItsBootUpFailsAfterTheResetsAndItsTimeouts) {
+  NodeBoot boot({.node = 0x10, .boot_timeout = 300ms, .boot_retries = 2}, encoder_script());
+  Slave slave = encoder();
+  slave.silent = true;
+  Sink sink;
+  const auto took = run(boot, slave, sink);
+  ASSERT_EQ(boot.status(), BootStatus::Failed);
+  EXPECT_EQ(boot.failure(), BootFailure::NoBootUp);
+  EXPECT_EQ(took, 900ms);
+  EXPECT_EQ(std::count(sink.log.begin(), sink.log.end(), "000#8210"), 3);
+  EXPECT_NE(boot.failure_text().find("no boot-up message within 300 ms of the reset (sent 3 times)"),
+            std::string::npos);
+}
+
+TEST(NodeBootTest, ANodeWithoutHeartbeatAfterStartFailsAsNotOperational) {
+  NodeBoot boot({.node = 0x10, .boot_timeout = 200ms}, encoder_script());
+  Slave slave = encoder();
+  slave.heartbeat_on_start = false;
+  Sink sink;
+  run(boot, slave, sink);
+  ASSERT_EQ(boot.status(), BootStatus::Failed);
+  EXPECT_EQ(boot.failure(), BootFailure::NotOperational);
+  EXPECT_EQ(std::count(sink.log.begin(), sink.log.end(), "000#0110"), 1) << "start is not repeated";
+}
+
+TEST(NodeBootTest, AResetInTheMiddleRestartsTheConfigurationAfterTheResetStep) {
+  NodeBoot boot({.node = 0x10}, encoder_script());
+  Slave slave = encoder();
+  slave.reset_after_requests = 5;  // the 5th SDO request (mapping entry 1) finds the node rebooting
+  Sink sink;
+  run(boot, slave, sink);
+  ASSERT_EQ(boot.status(), BootStatus::Done) << boot.failure_text();
+  EXPECT_EQ(std::count(sink.log.begin(), sink.log.end(), "000#8210"), 1) << "no second NMT reset";
+  EXPECT_EQ(std::count(sink.log.begin(), sink.log.end(), "610#4000100000000000"), 2) << "device type read again";
+}
+
+TEST(NodeBootTest, AReadBackThatDiffersIsAMismatchNamingBothValues) {
+  NodeBoot boot({.node = 0x10}, encoder_script());
+  Slave slave = encoder();
+  Sink sink;
+  // A device that keeps bit 30 set in its COB-ID (many do): the enable read-back differs.
+  slave.od[{0x1800, 1}] = 0;
+  auto take = [&](const can_frame& f) {
+    auto replies = slave.take(f);
+    slave.od[{0x1800, 1}] |= 0x40000000;
+    return replies;
+  };
+  std::chrono::nanoseconds now{0};
+  boot.start(now, sink);
+  while (boot.status() == BootStatus::Running && now < 5s) {
+    while (!sink.out.empty()) {
+      const can_frame f = sink.out.front();
+      sink.out.pop_front();
+      for (const can_frame& r : take(f)) boot.on_frame(r, now, sink);
+    }
+    now += 1ms;
+    boot.poll(now, sink);
+  }
+  ASSERT_EQ(boot.status(), BootStatus::Failed);
+  EXPECT_EQ(boot.failure(), BootFailure::Mismatch);
+  EXPECT_NE(boot.failure_text().find("read back 0x40000190, wrote 0x00000190"), std::string::npos)
+      << boot.failure_text();
+}
+
+TEST(NodeBootTest, StrayRepliesAndOtherNodesFramesDoNotAdvanceTheScript) {
+  NodeBoot boot({.node = 0x10}, encoder_script());
+  Sink sink;
+  boot.start(0ns, sink);
+  EXPECT_TRUE(boot.on_frame(make_heartbeat(0x10, NmtState::BootUp), 1ms, sink));
+  ASSERT_EQ(boot.step(), 1U);  // reading the device type
+  // A reply to another object, another node's reply and a heartbeat change nothing.
+  EXPECT_TRUE(boot.on_frame(make_sdo_upload_data(0x10, {0x6001, 0}, 1, 4), 2ms, sink));
+  EXPECT_FALSE(boot.on_frame(make_sdo_upload_data(0x11, {0x1000, 0}, 0x196, 4), 2ms, sink));
+  EXPECT_TRUE(boot.on_frame(make_heartbeat(0x10, NmtState::PreOperational), 2ms, sink));
+  EXPECT_EQ(boot.step(), 1U);
+  EXPECT_TRUE(boot.on_frame(make_sdo_upload_data(0x10, {0x1000, 0}, 0x00020196, 4), 3ms, sink));
+  EXPECT_EQ(boot.step(), 2U);
+}
+
+TEST(NodeBootTest, RefusesScriptsAndSettingsItCannotRun) {
+  EXPECT_THROW(NodeBoot({.node = 0}, {}), std::invalid_argument);
+  EXPECT_THROW(NodeBoot({.node = 128}, {}), std::invalid_argument);
+  EXPECT_THROW(NodeBoot({.node = 1, .sdo_timeout = 0ms}, {}), std::invalid_argument);
+  EXPECT_THROW(NodeBoot({.node = 1, .sdo_retries = -1}, {}), std::invalid_argument);
+  EXPECT_THROW(NodeBoot({.node = 1}, {{BootStep::Kind::Write, {0x2000, 0}, 0, 5, 0, false, "x"}}),
+               std::invalid_argument);
+  NodeBoot empty({.node = 1}, {});
+  Sink sink;
+  empty.start(0ns, sink);
+  EXPECT_EQ(empty.status(), BootStatus::Done);
+}
+
+}  // namespace
+}  // namespace pdr::canopen
