@@ -24,19 +24,52 @@ std::string object(ObjectAddress at) {
   return buf;
 }
 
+/// The value read as a signed integer of `size` bytes.
+std::int64_t as_signed(std::uint32_t v, std::uint8_t size) noexcept {
+  switch (size) {
+    case 1: return static_cast<std::int8_t>(v & 0xFF);
+    case 2: return static_cast<std::int16_t>(v & 0xFFFF);
+    default: return static_cast<std::int32_t>(v);
+  }
+}
+
+std::string expectation(const BootStep& s) {
+  switch (s.check) {
+    case BootStep::Check::None: return "";
+    case BootStep::Check::Equal:
+      return s.mask == 0xFFFFFFFF ? "expected " + hex(s.value, 8)
+                                  : "expected " + hex(s.value & s.mask, 8) + " under mask " + hex(s.mask, 8);
+    case BootStep::Check::AtLeast: return "expected at least " + std::to_string(s.bound);
+    case BootStep::Check::AtMost: return "expected at most " + std::to_string(s.bound);
+  }
+  return "";
+}
+
 std::string describe(const BootStep& s) {
   switch (s.kind) {
     case BootStep::Kind::ResetCommunication: return s.what + ": NMT reset communication";
     case BootStep::Kind::Start: return s.what + ": NMT start";
     case BootStep::Kind::Read:
-      return s.what + ": read " + object(s.at) + (s.mask != 0 ? " (expect " + hex(s.value, 8) + " under mask " +
-                                                                    hex(s.mask, 8) + ")"
-                                                              : std::string());
+      return s.what + ": read " + object(s.at) + (s.check != BootStep::Check::None ? ", " + expectation(s) : "");
     case BootStep::Kind::Write:
       return s.what + ": write " + object(s.at) + " = " + hex(s.value, 2 * s.size) +
-             (s.verify ? ", read back" : "");
+             (s.check != BootStep::Check::None ? ", read back" : "");
   }
   return s.what;
+}
+
+/// True when `got` passes the step's check.
+bool passes(const BootStep& s, std::uint32_t got) noexcept {
+  switch (s.check) {
+    case BootStep::Check::None: return true;
+    case BootStep::Check::Equal: {
+      const std::uint32_t m = s.kind == BootStep::Kind::Write ? s.mask & low_bytes(0xFFFFFFFF, s.size) : s.mask;
+      return (got & m) == (s.value & m);
+    }
+    case BootStep::Check::AtLeast: return as_signed(got, s.size) >= s.bound;
+    case BootStep::Check::AtMost: return as_signed(got, s.size) <= s.bound;
+  }
+  return false;
 }
 
 }  // namespace
@@ -76,6 +109,10 @@ NodeBoot::NodeBoot(BootSettings settings, std::vector<BootStep> script)
     if (s.kind == BootStep::Kind::Write && (s.size < 1 || s.size > 4))
       throw std::invalid_argument("NodeBoot: step '" + s.what + "' writes " + std::to_string(s.size) +
                                   " bytes (an expedited SDO carries 1..4)");
+    if ((s.check == BootStep::Check::AtLeast || s.check == BootStep::Check::AtMost) && s.size != 1 &&
+        s.size != 2 && s.size != 4)
+      throw std::invalid_argument("NodeBoot: step '" + s.what + "' compares a signed integer of " +
+                                  std::to_string(s.size) + " bytes (1, 2 or 4)");
   }
 }
 
@@ -214,7 +251,7 @@ void NodeBoot::on_sdo(const SdoReply& reply, std::chrono::nanoseconds now, Frame
       return;
     case SdoReplyKind::DownloadDone:
       if (s.kind != BootStep::Kind::Write || phase_ != Phase::AwaitReply) return;  // not an answer to this
-      if (!s.verify) {
+      if (s.check == BootStep::Check::None) {
         finish_step(now, sink);
         return;
       }
@@ -227,12 +264,7 @@ void NodeBoot::on_sdo(const SdoReply& reply, std::chrono::nanoseconds now, Frame
       if (s.kind == BootStep::Kind::Write && phase_ != Phase::AwaitReadBack) return;
       // Compared as numbers, zero-extended: a server may answer a u8 object with 1 byte or with 4.
       const std::uint32_t got = reply.value;
-      if (s.kind == BootStep::Kind::Write) {
-        if (low_bytes(got, s.size) != low_bytes(s.value, s.size)) {
-          fail(BootFailure::Mismatch, got);
-          return;
-        }
-      } else if (s.mask != 0 && (got & s.mask) != (s.value & s.mask)) {
+      if (!passes(s, got)) {
         fail(BootFailure::Mismatch, got);
         return;
       }
@@ -265,9 +297,10 @@ std::string NodeBoot::failure_text() const {
       return t + "the object holds " + std::to_string(failure_code_) +
              " bytes, more than an expedited SDO carries";
     case BootFailure::Mismatch:
-      return t + (phase_ == Phase::AwaitReadBack ? "read back " : "read ") + hex(failure_code_, 8) +
-             (s.kind == BootStep::Kind::Write ? ", wrote " + hex(s.value, 2 * s.size)
-                                              : ", expected " + hex(s.value & s.mask, 8) + " under mask " + hex(s.mask, 8));
+      if (s.check == BootStep::Check::AtLeast || s.check == BootStep::Check::AtMost)
+        return t + "read " + std::to_string(as_signed(failure_code_, s.size)) + ", " + expectation(s);
+      return t + (s.kind == BootStep::Kind::Write ? "read back " + hex(failure_code_, 8) + ", wrote " + hex(s.value, 2 * s.size)
+                                                  : "read " + hex(failure_code_, 8) + ", " + expectation(s));
   }
   return t;
 }

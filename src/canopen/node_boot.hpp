@@ -8,10 +8,11 @@
 ///      (the reset is sent again up to boot_retries times; a node that is already pre-operational and
 ///      silent still answers a reset with its boot-up)
 ///   2. reads that check the device: device type 0x1000, identity 0x1018:01..03 (compared under a mask)
+///      and values the configuration depends on (the valve's reference value and limits)
 ///   3. reads the caller needs: the encoder's resolution 0x6001, the valve's reference 0x6311:01, …
 ///   4. writes: PDO communication and mapping objects (disable, count 0, entries, count, type, enable),
 ///      heartbeat producer 0x1017, the consumer of the master's heartbeat 0x1016:01, device mode
-///      0x6042, the config's extra writes; a write marked `verify` is read back and compared
+///      0x6042, the config's extra writes; a write with check Equal is read back and compared
 ///   5. NMT start → the node's heartbeat says OPERATIONAL within boot_timeout
 ///
 /// SDO requests are expedited, one at a time: a reply must come within sdo_timeout, a request that
@@ -47,17 +48,25 @@ class FrameSink {
 struct BootStep {
   enum class Kind : std::uint8_t {
     ResetCommunication,  ///< NMT reset communication, then await the boot-up message
-    Read,                ///< SDO upload; with mask ≠ 0, (read & mask) must equal (value & mask)
-    Write,               ///< SDO download of `size` bytes; with verify, read back and compared
+    Read,                ///< SDO upload, then `check`
+    Write,               ///< SDO download of `size` bytes; with check Equal, read back and compared
     Start,               ///< NMT start, then await a heartbeat saying OPERATIONAL
+  };
+  /// What the value read (a Read's, or a Write's read-back) must satisfy.
+  enum class Check : std::uint8_t {
+    None,     ///< Read: the value is only kept (values()); Write: no read-back
+    Equal,    ///< (read & mask) == (value & mask)
+    AtLeast,  ///< the read, as a signed integer of `size` bytes (1, 2 or 4), >= bound
+    AtMost,   ///< likewise <= bound
   };
   Kind kind = Kind::Read;
   ObjectAddress at{};
-  std::uint32_t value = 0;  ///< Write: the value; Read: the expected value (under mask)
-  std::uint8_t size = 4;    ///< Write: 1..4 bytes (Read: unused; a reply is taken at any size)
-  std::uint32_t mask = 0;   ///< Read: the bits compared (0: nothing, the value is only kept)
-  bool verify = false;      ///< Write: upload afterwards and compare (all `size` bytes)
-  std::string what;         ///< for logs: "device type", "TPDO1 mapping entry 1", …
+  std::uint32_t value = 0;           ///< Write: the value; Read with Equal: the expected value
+  std::uint8_t size = 4;             ///< Write: 1..4 bytes; AtLeast/AtMost: the object's width
+  Check check = Check::None;
+  std::uint32_t mask = 0xFFFFFFFF;   ///< Equal: the bits compared (a COB-ID's read-back skips bit 30)
+  std::int64_t bound = 0;            ///< AtLeast/AtMost
+  std::string what;                  ///< for logs: "device type", "TPDO1 mapping entry 1", …
 };
 
 /// Timeouts and retries of one node's boot (canopen.nodes[].boot_*, sdo_*).
@@ -81,7 +90,7 @@ enum class BootFailure : std::uint8_t {
   SdoTimeout,    ///< no reply to a request (and its retries)
   SdoAbort,      ///< the device aborted the transfer (code in failure_code())
   Segmented,     ///< the object is larger than 4 bytes (segmented transfer: not supported)
-  Mismatch,      ///< a read (or a verify read-back) differs from what was expected (as numbers)
+  Mismatch,      ///< a read (or a write's read-back) fails its check (compared as numbers)
 };
 const char* to_string(BootFailure f) noexcept;
 

@@ -103,16 +103,17 @@ std::chrono::nanoseconds run(NodeBoot& boot, Slave& slave, Sink& sink, std::chro
 
 std::vector<BootStep> encoder_script() {
   using K = BootStep::Kind;
+  using C = BootStep::Check;
   return {
-      {K::ResetCommunication, {}, 0, 0, 0, false, "reset"},
-      {K::Read, {0x1000, 0}, 0x0196, 0, 0xFFFF, false, "device type"},
-      {K::Read, {0x6001, 0}, 0, 0, 0, false, "resolution"},
-      {K::Write, {0x1800, 1}, 0x80000190, 4, 0, false, "TPDO1 disable"},
-      {K::Write, {0x1A00, 0}, 0, 1, 0, false, "TPDO1 mapping count 0"},
-      {K::Write, {0x1A00, 1}, 0x60040020, 4, 0, true, "TPDO1 mapping entry 1"},
-      {K::Write, {0x1A00, 0}, 1, 1, 0, true, "TPDO1 mapping count"},
-      {K::Write, {0x1800, 1}, 0x00000190, 4, 0, true, "TPDO1 enable"},
-      {K::Start, {}, 0, 0, 0, false, "start"},
+      {.kind = K::ResetCommunication, .what = "reset"},
+      {.kind = K::Read, .at = {0x1000, 0}, .value = 0x0196, .check = C::Equal, .mask = 0xFFFF, .what = "device type"},
+      {.kind = K::Read, .at = {0x6001, 0}, .what = "resolution"},
+      {.kind = K::Write, .at = {0x1800, 1}, .value = 0x80000190, .size = 4, .what = "TPDO1 disable"},
+      {.kind = K::Write, .at = {0x1A00, 0}, .value = 0, .size = 1, .what = "TPDO1 mapping count 0"},
+      {.kind = K::Write, .at = {0x1A00, 1}, .value = 0x60040020, .size = 4, .check = C::Equal, .what = "TPDO1 mapping entry 1"},
+      {.kind = K::Write, .at = {0x1A00, 0}, .value = 1, .size = 1, .check = C::Equal, .what = "TPDO1 mapping count"},
+      {.kind = K::Write, .at = {0x1800, 1}, .value = 0x00000190, .size = 4, .check = C::Equal, .what = "TPDO1 enable"},
+      {.kind = K::Start, .what = "start"},
   };
 }
 
@@ -152,7 +153,7 @@ TEST(NodeBootTest, ADeviceTypeOfAnotherProfileFailsNamingTheStepAndBothValues) {
   EXPECT_EQ(boot.failure(), BootFailure::Mismatch);
   EXPECT_EQ(boot.step(), 1U);
   EXPECT_EQ(boot.failure_text(),
-            "node 16 step 2/9 (device type: read 0x1000:00 (expect 0x00000196 under mask 0x0000FFFF)): read "
+            "node 16 step 2/9 (device type: read 0x1000:00, expected 0x00000196 under mask 0x0000FFFF): read "
             "0x00010198, expected 0x00000196 under mask 0x0000FFFF");
   EXPECT_EQ(slave.state, NmtState::PreOperational) << "never started";
 }
@@ -278,12 +279,43 @@ TEST(NodeBootTest, StrayRepliesAndOtherNodesFramesDoNotAdvanceTheScript) {
   EXPECT_EQ(boot.step(), 2U);
 }
 
+TEST(NodeBootTest, RangeChecksReadTheObjectAsASignedIntegerOfItsWidth) {
+  using K = BootStep::Kind;
+  using C = BootStep::Check;
+  // A valve whose lower spool limit is -8192 (50 %) while the controller may command -80 %.
+  NodeBoot boot({.node = 0x20}, {{.kind = K::Read, .at = {0x6320, 1}, .size = 2, .check = C::AtLeast, .bound = 13107,
+                                  .what = "upper spool limit"},
+                                 {.kind = K::Read, .at = {0x6321, 1}, .size = 2, .check = C::AtMost, .bound = -13107,
+                                  .what = "lower spool limit"}});
+  Slave slave;
+  slave.node = 0x20;
+  slave.od[{0x6320, 1}] = 16384;
+  slave.od[{0x6321, 1}] = 0xE000;  // -8192 as INT16
+  slave.sizes[{0x6320, 1}] = 2;
+  slave.sizes[{0x6321, 1}] = 2;
+  Sink sink;
+  run(boot, slave, sink);
+  ASSERT_EQ(boot.status(), BootStatus::Failed);
+  EXPECT_EQ(boot.step(), 1U);
+  EXPECT_NE(boot.failure_text().find("(lower spool limit: read 0x6321:01, expected at most -13107): read -8192, "
+                                     "expected at most -13107"),
+            std::string::npos)
+      << boot.failure_text();
+  slave.od[{0x6321, 1}] = 0xC000;  // -16384
+  run(boot, slave, sink);
+  EXPECT_EQ(boot.status(), BootStatus::Done) << boot.failure_text();
+  EXPECT_EQ(boot.values()[1], 0xC000U);
+}
+
 TEST(NodeBootTest, RefusesScriptsAndSettingsItCannotRun) {
   EXPECT_THROW(NodeBoot({.node = 0}, {}), std::invalid_argument);
   EXPECT_THROW(NodeBoot({.node = 128}, {}), std::invalid_argument);
   EXPECT_THROW(NodeBoot({.node = 1, .sdo_timeout = 0ms}, {}), std::invalid_argument);
   EXPECT_THROW(NodeBoot({.node = 1, .sdo_retries = -1}, {}), std::invalid_argument);
-  EXPECT_THROW(NodeBoot({.node = 1}, {{BootStep::Kind::Write, {0x2000, 0}, 0, 5, 0, false, "x"}}),
+  EXPECT_THROW(NodeBoot({.node = 1}, {{.kind = BootStep::Kind::Write, .at = {0x2000, 0}, .size = 5, .what = "x"}}),
+               std::invalid_argument);
+  EXPECT_THROW(NodeBoot({.node = 1}, {{.kind = BootStep::Kind::Read, .at = {0x6320, 1}, .size = 3,
+                                       .check = BootStep::Check::AtLeast, .what = "x"}}),
                std::invalid_argument);
   NodeBoot empty({.node = 1}, {});
   Sink sink;
