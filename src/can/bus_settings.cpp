@@ -15,6 +15,12 @@ const char* check(const FrameLayout& layout) noexcept {
     const CanId sp = layout.setpoint->value.can_id();
     if (sp == sync || sp == encoder || sp == valve) return "the set-point needs an id of its own (not sync, encoder or valve)";
   }
+  if (layout.valve_status) {
+    if (validate(*layout.valve_status) != CodecStatus::Ok) return "valve_status: invalid layout";
+    const CanId vs = layout.valve_status->spool.can_id();
+    if (vs == sync || vs == encoder || vs == valve || (layout.setpoint && vs == layout.setpoint->value.can_id()))
+      return "the valve status needs an id of its own (not sync, encoder, valve or set-point)";
+  }
   return nullptr;
 }
 

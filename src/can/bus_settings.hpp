@@ -9,6 +9,8 @@
 ///   0x190  encoder TPDO1 (node 0x10): int32 LE position (counts), int32 LE velocity (1e-4 rad/s)
 ///   0x220  valve RPDO1 (node 0x20): uint16 LE control word, int16 LE spool set-point (±16384 = ±100 %)
 ///   (id)   the cell PLC's set-point PDO, when reference.source is can (setpoint_codec.hpp)
+///   0x1A0  valve TPDO1 (node 0x20), with CANopen: uint16 LE status word, int16 LE actual spool
+///          (the ValveLayout shape: status word in `control_word`, actual spool in `spool`)
 
 #include <memory>
 #include <optional>
@@ -31,6 +33,14 @@ struct FrameLayout {
   EncoderLayout encoder{};
   ValveLayout valve{};
   std::optional<SetpointLayout> setpoint;  ///< only with reference.source: can
+  std::optional<ValveLayout> valve_status;  ///< only with canopen: the valve's status word and actual spool
+
+  /// valve_status's default: the valve layout's shape on TPDO1 of node 0x20. RT-safe: wait-free.
+  static ValveLayout default_valve_status() noexcept {
+    ValveLayout l;
+    l.control_word.id = l.spool.id = 0x1A0;
+    return l;
+  }
 };
 
 /// Checks every layout and that the messages have distinct identifiers. Returns nullptr when

@@ -1,10 +1,13 @@
 #include "config/daemon_config.hpp"
 
+#include <algorithm>
 #include <charconv>
 #include <cmath>
+#include <numbers>
 #include <limits>
 
 #include "can/fake_bus.hpp"
+#include "config/detail/canopen_section.hpp"
 #include "config/detail/sections.hpp"
 #include "runtime/param_mailbox.hpp"
 #include "runtime/telemetry.hpp"
@@ -18,12 +21,22 @@ namespace {
 
 const std::vector<std::string> kTopKeys = {"description", "loop", "realtime", "bus", "frames", "model",
                                            "reference", "controller", "valve", "safety", "telemetry",
-                                           "control"};
+                                           "control", "canopen"};
 
 std::string canonical_text(const YAML::Node& n) {
   YAML::Emitter out;
   out << YAML::Flow << n;
   return out.c_str();
+}
+
+/// The spool counts the controller may command (output limits → % → counts of frames.valve.spool).
+canopen::SpoolRange spool_counts(const DaemonConfig& c) {
+  const double scale = c.loop.frames.valve.spool.scale;
+  const double a = runtime::spool_of(c.controller.limits.u_min, c.loop.valve_full_scale_units) / scale;
+  const double b = runtime::spool_of(c.controller.limits.u_max, c.loop.valve_full_scale_units) / scale;
+  const double safe = c.loop.safe_spool_percent / scale;
+  return {static_cast<std::int64_t>(std::floor(std::min({a, b, safe}))),
+          static_cast<std::int64_t>(std::ceil(std::max({a, b, safe})))};
 }
 
 runtime::RtSettings parse_realtime(const Loader& ld, const Field& f) {
@@ -118,6 +131,90 @@ runtime::ReferenceSettings parse_loop_reference(const Loader& ld, const Field& r
   return r;
 }
 
+/// The `canopen` section and what it changes in the others: the encoder's speed scale, the valve's
+/// status frame, the boot scripts (built here, so that --check refuses what a start would), and the
+/// ids the CANopen services of the configured nodes take.
+/// The velocity scale the canopen section gives (0x6030:01 counts steps, 1/resolution of a turn, per
+/// second or per millisecond); nullopt without one.
+std::optional<double> speed_scale(const CanopenSection& co) {
+  if (!co.master.enabled || co.speed == EncoderSpeedUnit::None) return std::nullopt;
+  const double per_s = co.speed == EncoderSpeedUnit::StepsPerMs ? 1000.0 : 1.0;
+  return 2.0 * std::numbers::pi * per_s / co.master.encoder.resolution;
+}
+
+void parse_canopen_wiring(const Loader& ld, const Field& root, DaemonConfig& c, const CanopenSection& co) {
+  const auto fr = Loader::child(root, "frames");
+  const auto frame_field = [&](const char* name) { return fr ? Loader::child(*fr, name) : std::nullopt; };
+  const auto section = Loader::child(root, "canopen");
+  c.canopen = co.master;
+  if (!c.canopen.enabled) {
+    if (auto vs = frame_field("valve_status"))
+      ld.fail(*vs, "the valve's status frame is read only with CANopen", "remove it, or add canopen: {enabled: true, ...}");
+    return;
+  }
+  const Field& s = *section;
+  const Field nodes = ld.require(s, "nodes", "{encoder: {...}, valve: {...}}");
+  const Field enc = Loader::child(nodes, "encoder").value_or(nodes);
+  const Field valve = Loader::child(nodes, "valve").value_or(nodes);
+  can::FrameLayout& frames = c.loop.frames;
+  if (speed_scale(co)) {
+    // parse_frames() took the scale as the velocity's default; a scale written there as well is one too many.
+    std::optional<Field> scale;
+    if (auto e = frame_field("encoder"))
+      if (auto v = Loader::child(*e, "velocity")) scale = Loader::child(*v, "scale");
+    if (scale)
+      ld.fail(*scale, "set twice: canopen.nodes.encoder.speed and resolution give the velocity's scale",
+              "remove frames.encoder.velocity.scale, or canopen.nodes.encoder.speed");
+    if (can::validate(frames.encoder.velocity) != can::CodecStatus::Ok)
+      ld.fail(*Loader::child(enc, "speed"), "the velocity field cannot hold frames.encoder.velocity [min, max] at this scale",
+              "a wider velocity field (length_bytes), or a narrower [min, max]");
+  }
+  if (c.canopen.valve.profile == canopen::DeviceProfile::Cia408) {
+    if (!frames.valve_status) frames.valve_status = can::FrameLayout::default_valve_status();
+    if (auto v = Loader::child(root, "valve"))
+      for (const char* key : {"control_word_enable", "control_word_safe"})
+        if (auto w = Loader::child(*v, key))
+          ld.fail(*w, "the control word is CiA 408's state machine with canopen.nodes.valve.profile: cia408",
+                  "remove valve." + std::string(key) + " (canopen.nodes.valve.safe_state chooses the safe state)");
+  }
+  if (const char* why = can::check(frames)) ld.fail(fr.value_or(root), why, "valid layouts with distinct ids");
+  try {
+    (void)canopen::encoder_script(c.canopen, frames.encoder);
+  } catch (const std::invalid_argument& e) {
+    ld.fail(enc, std::string("cannot map the encoder frame: ") + e.what(), "a little-endian frame of at most 8 entries");
+  }
+  if (c.canopen.valve.profile == canopen::DeviceProfile::Cia408) {
+    try {
+      (void)canopen::valve_script(c.canopen, frames.valve, *frames.valve_status, spool_counts(c));
+    } catch (const std::invalid_argument& e) {
+      ld.fail(valve, std::string("cannot map the valve frames: ") + e.what(), "little-endian frames of at most 8 entries");
+    }
+  }
+  // A PDO or SYNC on an id a CANopen service of the bus already takes would be read as that service.
+  std::vector<std::pair<std::uint32_t, std::string>> services = {{canopen::kNmtCobId, "NMT"}};
+  for (canopen::NodeId n : {c.canopen.node, c.canopen.encoder.node, c.canopen.valve.node}) {
+    const std::string node = " of node " + std::to_string(n);
+    services.push_back({canopen::kEmcyBase + n, "EMCY" + node});
+    services.push_back({canopen::kSdoResponseBase + n, "SDO reply" + node});
+    services.push_back({canopen::kSdoRequestBase + n, "SDO request" + node});
+    services.push_back({canopen::kHeartbeatBase + n, "heartbeat" + node});
+  }
+  std::vector<std::pair<can::CanId, const char*>> messages = {{frames.sync.can_id(), "sync"},
+                                                              {frames.encoder.velocity.can_id(), "encoder"},
+                                                              {frames.valve.spool.can_id(), "valve"}};
+  if (frames.setpoint) messages.push_back({frames.setpoint->value.can_id(), "setpoint"});
+  if (frames.valve_status) messages.push_back({frames.valve_status->spool.can_id(), "valve_status"});
+  for (const auto& [id, name] : messages) {
+    if (id.extended) continue;
+    for (const auto& [service, what] : services)
+      if (id.id == service) {
+        const auto mf = frame_field(name);
+        ld.fail(mf ? Loader::child(*mf, "id").value_or(*mf) : s, "frames." + std::string(name) + " has the id of the " + what,
+                "an id no CANopen service of the bus uses");
+      }
+  }
+}
+
 DaemonConfig build(const YAML::Node& root_node, const Loader& ld) {
   const Field root{root_node, ""};
   if (!root.node.IsMap())
@@ -147,7 +244,14 @@ DaemonConfig build(const YAML::Node& root_node, const Loader& ld) {
   if (auto r = Loader::child(root, "realtime")) c.realtime = parse_realtime(ld, *r);
   c.bus = parse_bus(ld, ld.require(root, "bus", "{transport: socketcan, interface: can0}"), can::kPdrdUdpPort,
                     can::kPlantUdpPort);
-  if (auto f = Loader::child(root, "frames")) c.loop.frames = parse_frames(ld, *f);
+  // canopen first: the encoder's speed unit and resolution give the velocity's scale (a default
+  // that frames.encoder.velocity's own range is checked against).
+  const auto co_field = Loader::child(root, "canopen");
+  const CanopenSection co = co_field ? parse_canopen(ld, *co_field, 1.0 / c.rate_hz) : CanopenSection{};
+  can::FrameLayout frame_defaults;
+  if (const auto scale = speed_scale(co)) frame_defaults.encoder.velocity.scale = *scale;
+  c.loop.frames = frame_defaults;
+  if (auto f = Loader::child(root, "frames")) c.loop.frames = parse_frames(ld, *f, frame_defaults);
 
   const control::ModelSpec model = parse_model(ld, ld.require(root, "model", "{kind: fopdt|ipdt|tf, ...}"), ts);
   c.loop.reference = parse_loop_reference(ld, root, ld.require(root, "reference", "{value} or {steps: [...]}"),
@@ -235,6 +339,7 @@ DaemonConfig build(const YAML::Node& root_node, const Loader& ld) {
     if (auto v = Loader::child(*t, "cycle_ring")) c.telemetry.cycle_ring = parse_integer(ld, *v, 16, 1 << 20);
     if (auto v = Loader::child(*t, "event_ring")) c.telemetry.event_ring = parse_integer(ld, *v, 16, 1 << 20);
   }
+  parse_canopen_wiring(ld, root, c, co);
   if (auto k = Loader::child(root, "control")) {
     ld.expect_map(*k, {"enabled", "socket", "group", "mode", "start_enabled", "max_clients", "max_request_bytes",
                        "max_output_bytes", "request_timeout_s", "idle_timeout_s"});

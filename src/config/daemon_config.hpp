@@ -25,6 +25,8 @@
 ///   control:   {enabled: true, socket: /run/pdr/pdrd.sock, group: pdr, mode: 0660, start_enabled: true,
 ///               max_clients: 16, max_request_bytes: 65536, max_output_bytes: 1048576,
 ///               request_timeout_s: 5, idle_timeout_s: 600}
+///   canopen:   {enabled: true, node_id: 1, heartbeat_producer_ms: 50, nodes: {encoder: {...}, valve: {...}}}
+///              (config/detail/canopen_section.hpp, docs/canopen.md); absent: raw mode
 ///
 /// On SIGHUP the daemon reloads the file; only the tuning (controller.tau_s and controller.q, with a
 /// fixed tau_s) may change while running — restart_required() lists any other key that changed.
@@ -34,6 +36,7 @@
 #include <vector>
 
 #include "can/bus_settings.hpp"
+#include "canopen/boot_script.hpp"
 #include "config/config_error.hpp"
 #include "analysis/retuner.hpp"
 #include "control/controller.hpp"
@@ -79,6 +82,7 @@ struct DaemonConfig {
   analysis::Retuner::Params retuner;  ///< controller.retuner; runs where analysis::runs_retuner(controller)
   TelemetrySettings telemetry;
   ControlSettings control;
+  canopen::MasterSettings canopen;    ///< enabled false: raw mode
   /// Where the controller's design came from, for a refusal of the design as a whole
   /// (config::design_refused): the controller section's file:line, then every --set applied.
   std::string design_origin;

@@ -569,9 +569,9 @@ can::BusSettings parse_bus(const Loader& ld, const Field& f, std::uint16_t defau
   return b;
 }
 
-can::FrameLayout parse_frames(const Loader& ld, const Field& f) {
-  ld.expect_map(f, {"sync", "encoder", "valve", "setpoint"});
-  can::FrameLayout l;
+can::FrameLayout parse_frames(const Loader& ld, const Field& f, can::FrameLayout defaults) {
+  ld.expect_map(f, {"sync", "encoder", "valve", "setpoint", "valve_status"});
+  can::FrameLayout l = std::move(defaults);
   if (auto s = Loader::child(f, "sync")) {
     ld.expect_map(*s, {"id", "extended", "dlc"});
     const can::CanId id = parse_id(ld, *s, l.sync.can_id());
@@ -590,16 +590,22 @@ can::FrameLayout parse_frames(const Loader& ld, const Field& f) {
     if (can::validate(l.encoder) != can::CodecStatus::Ok)
       ld.fail(*e, "invalid encoder layout", "position and velocity in distinct bytes, both within dlc");
   }
-  if (auto v = Loader::child(f, "valve")) {
-    ld.expect_map(*v, {"id", "extended", "dlc", "control_word", "spool"});
-    const can::CanId id = parse_id(ld, *v, l.valve.spool.can_id());
-    set_id(l.valve.control_word, id);
-    set_id(l.valve.spool, id);
-    if (auto d = Loader::child(*v, "dlc")) l.valve.dlc = static_cast<std::uint8_t>(parse_integer(ld, *d, 1, 8));
-    if (auto c = Loader::child(*v, "control_word")) parse_signal(ld, *c, l.valve.control_word, false);
-    if (auto s = Loader::child(*v, "spool")) parse_signal(ld, *s, l.valve.spool, true);
-    if (can::validate(l.valve) != can::CodecStatus::Ok)
-      ld.fail(*v, "invalid valve layout", "control word and spool in distinct bytes, both within dlc");
+  // The valve's command and (with CANopen) its status: the same two-field shape.
+  const auto valve_layout = [&](const Field& v, can::ValveLayout& layout, const char* first, const char* second) {
+    ld.expect_map(v, {"id", "extended", "dlc", first, second});
+    const can::CanId id = parse_id(ld, v, layout.spool.can_id());
+    set_id(layout.control_word, id);
+    set_id(layout.spool, id);
+    if (auto d = Loader::child(v, "dlc")) layout.dlc = static_cast<std::uint8_t>(parse_integer(ld, *d, 1, 8));
+    if (auto c = Loader::child(v, first)) parse_signal(ld, *c, layout.control_word, false);
+    if (auto s = Loader::child(v, second)) parse_signal(ld, *s, layout.spool, true);
+    if (can::validate(layout) != can::CodecStatus::Ok)
+      ld.fail(v, "invalid valve layout", std::string(first) + " and " + second + " in distinct bytes, both within dlc");
+  };
+  if (auto v = Loader::child(f, "valve")) valve_layout(*v, l.valve, "control_word", "spool");
+  if (auto v = Loader::child(f, "valve_status")) {
+    l.valve_status = can::FrameLayout::default_valve_status();
+    valve_layout(*v, *l.valve_status, "status_word", "spool");
   }
   if (auto p = Loader::child(f, "setpoint")) {
     // The cell PLC's PDO: its id is the PLC program's, so there is no default.

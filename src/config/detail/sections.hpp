@@ -88,6 +88,6 @@ can::BusSettings parse_bus(const Loader& ld, const Field& f, std::uint16_t defau
 /// frames: {sync: {id, extended, dlc}, encoder: {id, extended, dlc, position: {...}, velocity: {...}},
 ///          valve: {id, extended, dlc, control_word: {...}, spool: {...}}}; every part optional
 /// (defaults: the CANopen-style layout of can/bus_settings.hpp).
-can::FrameLayout parse_frames(const Loader& ld, const Field& f);
+can::FrameLayout parse_frames(const Loader& ld, const Field& f, can::FrameLayout defaults = {});
 
 }  // namespace pdr::config::detail

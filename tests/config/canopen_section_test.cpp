@@ -1,0 +1,134 @@
+// pdrd.yaml's canopen section (config/detail/canopen_section.hpp) and what it changes in the rest of
+// the config: defaults, the derived speed scale and valve status frame, and an error for each way
+// the section can be wrong, naming key, value, allowed range and line.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <numbers>
+#include <string>
+
+#include "config/daemon_config.hpp"
+
+namespace pdr::config {
+namespace {
+
+const std::string kBase = R"(loop: {rate_hz: 500}
+bus: {transport: socketcan, interface: vcan0}
+model: {kind: fopdt, gain: 0.3103, time_constant_s: 0.8681, dead_time_s: 0.8342}
+reference: {value: 0.8}
+controller: {kind: proposed, lambda: 0.5, tau_s: 3.5136, output_limits: [-10, 10]}
+)";
+
+const std::string kCanopen = kBase + "canopen:\n  nodes: {encoder: {node_id: 0x10}, valve: {node_id: 0x20}}\n";
+
+ConfigError error_of(const std::string& text, const std::vector<std::string>& overrides = {}) {
+  try {
+    (void)parse_daemon_config(text, "t.yaml", overrides);
+  } catch (const ConfigError& e) {
+    return e;
+  }
+  ADD_FAILURE() << "no ConfigError";
+  return ConfigError("", "", "", "", "");
+}
+
+TEST(CanopenSectionTest, WithoutTheSectionPdrdStaysInRawMode) {
+  const DaemonConfig c = parse_daemon_config(kBase, "t.yaml");
+  EXPECT_FALSE(c.canopen.enabled);
+  EXPECT_FALSE(c.loop.frames.valve_status.has_value());
+  const DaemonConfig off = parse_daemon_config(kBase + "canopen: {enabled: false, nodes: {}}\n", "t.yaml");
+  EXPECT_FALSE(off.canopen.enabled);
+}
+
+TEST(CanopenSectionTest, DefaultsAreThePredefinedConnectionSetAndCiA301Practice) {
+  const DaemonConfig c = parse_daemon_config(kCanopen, "t.yaml");
+  ASSERT_TRUE(c.canopen.enabled);
+  EXPECT_EQ(c.canopen.node, 1);
+  EXPECT_EQ(c.canopen.heartbeat_producer.count(), 50);
+  EXPECT_EQ(c.canopen.encoder.profile, canopen::DeviceProfile::Cia406);
+  EXPECT_EQ(c.canopen.valve.profile, canopen::DeviceProfile::Cia408);
+  EXPECT_EQ(c.canopen.valve.rpdo_transmission, 255);
+  EXPECT_EQ(c.canopen.valve.safe_state, canopen::ValveSafeState::Disabled);
+  ASSERT_TRUE(c.loop.frames.valve_status.has_value()) << "a CiA 408 valve reports its status word";
+  EXPECT_EQ(c.loop.frames.valve_status->spool.id, 0x1A0U);
+}
+
+TEST(CanopenSectionTest, TheEncoderSpeedUnitAndResolutionGiveTheVelocityScale) {
+  const DaemonConfig per_s = parse_daemon_config(
+      kBase + "canopen:\n  nodes: {encoder: {resolution: 4096, speed: steps_per_s}, valve: {}}\n", "t.yaml");
+  EXPECT_DOUBLE_EQ(per_s.loop.frames.encoder.velocity.scale, 2 * std::numbers::pi / 4096);
+  const DaemonConfig per_ms = parse_daemon_config(
+      kBase + "frames: {encoder: {velocity: {length_bytes: 2, min: -20, max: 20}}}\n"
+              "canopen:\n  nodes: {encoder: {resolution: 65536, speed: steps_per_ms}, valve: {}}\n",
+      "t.yaml");
+  EXPECT_DOUBLE_EQ(per_ms.loop.frames.encoder.velocity.scale, 2 * std::numbers::pi * 1000 / 65536);
+  {
+    const ConfigError e = error_of(kBase + "canopen:\n  nodes: {encoder: {speed: steps_per_s}, valve: {}}\n");
+    EXPECT_EQ(e.key(), "canopen.nodes.encoder.resolution") << e.what();
+  }
+  {
+    const ConfigError e = error_of(kBase + "frames: {encoder: {velocity: {scale: 1e-4}}}\n"
+                                           "canopen:\n  nodes: {encoder: {resolution: 4096, speed: steps_per_s}, valve: {}}\n");
+    EXPECT_EQ(e.key(), "frames.encoder.velocity.scale") << e.what();
+    EXPECT_NE(std::string(e.what()).find("set twice"), std::string::npos) << e.what();
+  }
+}
+
+TEST(CanopenSectionTest, ErrorsNameTheKeyTheValueAndWhatIsAllowed) {
+  struct Case {
+    std::string yaml, key, in_allowed_or_problem;
+  };
+  const std::vector<Case> cases = {
+      {"canopen:\n  nodes: {encoder: {node_id: 0}, valve: {}}\n", "canopen.nodes.encoder.node_id", "1"},
+      {"canopen:\n  nodes: {encoder: {node_id: 0x20}, valve: {}}\n", "canopen.nodes.encoder.node_id", "distinct"},
+      {"canopen:\n  nodes: {encoder: {node_id: 0x21}, valve: {node_id: 0x21}}\n", "canopen.nodes.valve.node_id", "distinct"},
+      {"canopen:\n  node_id: 0x10\n  nodes: {encoder: {}, valve: {}}\n", "canopen.node_id", "other than 16"},
+      {"canopen:\n  nodes: {encoder: {profile: cia408}, valve: {}}\n", "canopen.nodes.encoder.profile", "cia406 or raw"},
+      {"canopen:\n  nodes: {encoder: {heartbeat_producer_ms: 200}, valve: {}}\n",
+       "canopen.nodes.encoder.heartbeat_consumer_ms", "> heartbeat_producer_ms = 200"},
+      {"canopen:\n  nodes: {encoder: {heartbeat_consumer_ms: 40}, valve: {}}\n",
+       "canopen.nodes.encoder.heartbeat_consumer_ms", "> heartbeat_producer_ms = 50"},
+      {"canopen:\n  nodes: {encoder: {heartbeat_consumer_ms: 1}, valve: {}}\n",
+       "canopen.nodes.encoder.heartbeat_consumer_ms", "4"},  // two periods at 500 Hz
+      {"canopen:\n  nodes: {encoder: {}, valve: {rpdo_transmission: 252}}\n", "canopen.nodes.valve.rpdo_transmission",
+       "255"},
+      {"canopen:\n  heartbeat_producer_ms: 200\n  nodes: {encoder: {}, valve: {}}\n",
+       "canopen.nodes.valve.master_heartbeat_timeout_ms", "> canopen.heartbeat_producer_ms = 200"},
+      {"canopen:\n  nodes: {encoder: {}, valve: {safe_state: off}}\n", "canopen.nodes.valve.safe_state", "hold"},
+      {"canopen:\n  nodes: {encoder: {sdo: [{index: 0x6000, sub_index: 0, value: 70000, size: 2}]}, valve: {}}\n",
+       "canopen.nodes.encoder.sdo.0.value", "65535"},
+      {"canopen:\n  nodes: {encoder: {sdo: [{index: 0x6000, sub_index: 0, value: 1, size: 3}]}, valve: {}}\n",
+       "canopen.nodes.encoder.sdo.0.size", "1, 2 or 4"},
+      {"canopen:\n  nodes: {encoder: {sdo: [{index: 0x6000, value: 1, size: 2}]}, valve: {}}\n",
+       "canopen.nodes.encoder.sdo.0.sub_index", "0..255"},
+      {"canopen:\n  nodes: {encoder: {nodeid: 3}, valve: {}}\n", "canopen.nodes.encoder.nodeid", "node_id"},
+      {"canopen:\n  nodes: {encoder: {}, valve: {}, plc: {}}\n", "canopen.nodes.plc", "encoder"},
+      {"valve: {control_word_enable: 0x7}\ncanopen:\n  nodes: {encoder: {}, valve: {}}\n", "valve.control_word_enable",
+       "safe_state"},
+      {"frames: {valve_status: {id: 0x1A0}}\n", "frames.valve_status", "canopen"},
+      {"frames: {encoder: {id: 0x590}}\ncanopen:\n  nodes: {encoder: {}, valve: {}}\n", "frames.encoder.id",
+       "SDO reply of node 16"},
+      {"frames: {encoder: {velocity: {byte_order: big}}}\ncanopen:\n  nodes: {encoder: {}, valve: {}}\n",
+       "canopen.nodes.encoder", "big-endian"},
+  };
+  for (const Case& c : cases) {
+    const ConfigError e = error_of(kBase + c.yaml);
+    EXPECT_EQ(e.key(), c.key) << c.yaml << e.what();
+    EXPECT_NE(std::string(e.what()).find(c.in_allowed_or_problem), std::string::npos) << c.yaml << e.what();
+    EXPECT_NE(e.where().find("t.yaml:"), std::string::npos) << c.yaml << e.what();
+  }
+}
+
+TEST(CanopenSectionTest, ExtraWritesAreReadWithTheirSizeAndVerifyFlag) {
+  const DaemonConfig c = parse_daemon_config(
+      kBase + "canopen:\n  nodes:\n    encoder: {sdo: [{index: 0x6000, sub_index: 0, value: 0x4, size: 2, verify: true},"
+              " {index: 0x1010, sub_index: 1, value: 0x65766173, size: 4}]}\n    valve: {}\n",
+      "t.yaml");
+  ASSERT_EQ(c.canopen.encoder.sdo.size(), 2U);
+  EXPECT_EQ(c.canopen.encoder.sdo[0].at, (canopen::ObjectAddress{0x6000, 0}));
+  EXPECT_TRUE(c.canopen.encoder.sdo[0].verify);
+  EXPECT_EQ(c.canopen.encoder.sdo[1].value, 0x65766173U);  // "save" into 0x1010:01
+  EXPECT_FALSE(c.canopen.encoder.sdo[1].verify);
+}
+
+}  // namespace
+}  // namespace pdr::config
