@@ -114,12 +114,21 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "pdrd: error while loading %s: %s\n", config_path.c_str(), e.what());
     return 1;
   }
+  // What the periodic frames take of the bus (docs/daemon.md, "Bus load"): a refusal above 90 %.
+  const pdr::can::BusLoad load = pdr::config::bus_load(cfg);
+  if (load.level == pdr::can::BusLoad::Level::Refused) {
+    std::fprintf(stderr, "pdrd: invalid config: %s: %s\n", config_path.c_str(), load.text().c_str());
+    return check ? kExitUsage : kExitConfig;
+  }
   if (check) {
-    std::printf("%s: valid (%s at %g Hz, %s)\n", config_path.c_str(),
+    std::printf("%s: valid (%s at %g Hz, %s)\n%s: %s%s\n", config_path.c_str(),
                 std::string(pdr::control::to_string(cfg.controller.kind)).c_str(), cfg.rate_hz,
-                pdr::can::describe(cfg.bus).c_str());
+                pdr::can::describe(cfg.bus).c_str(), config_path.c_str(),
+                load.level == pdr::can::BusLoad::Level::Warning ? "warning: " : "", load.text().c_str());
     return 0;
   }
+  if (load.level == pdr::can::BusLoad::Level::Warning) spdlog::warn("pdrd: {}", load.text());
+  else spdlog::info("pdrd: {}", load.text());
   try {
     return pdr::app::run_daemon(cfg, opt);
   } catch (const std::invalid_argument& e) {

@@ -58,6 +58,9 @@ struct BusSettings {
   Transport transport = Transport::SocketCan;
   SocketCanBus::Config socketcan{};  ///< interface, buffers, error mask (rx_ids filled by make_bus)
   UdpBus::Config udp{};              ///< local and peer address
+  /// The bus's bitrate for the bus-load check (bus.bitrate_bps); nullopt: the interface's own, as
+  /// the kernel reports it (none for vcan or UDP).
+  std::optional<std::uint32_t> bitrate_bps;
 };
 
 /// "socketcan vcan0" or "udp 127.0.0.1:20000 -> 127.0.0.1:20001", for logs. Non-RT.

@@ -399,6 +399,34 @@ DaemonConfig load_daemon_config(const std::string& path, const std::vector<std::
   return parse_daemon_config(read_file(path, "pdrd config file"), path, overrides);
 }
 
+std::vector<can::PeriodicFrame> periodic_frames(const DaemonConfig& c) {
+  const can::FrameLayout& f = c.loop.frames;
+  std::vector<can::PeriodicFrame> out = {
+      {"SYNC", f.sync.dlc, f.sync.extended, c.rate_hz},
+      {"encoder PDO", f.encoder.dlc, f.encoder.velocity.extended, c.rate_hz},
+      {"valve command", f.valve.dlc, f.valve.spool.extended, c.rate_hz},
+  };
+  if (f.setpoint) out.push_back({"PLC set-point (once per cycle at most)", f.setpoint->dlc, f.setpoint->value.extended, c.rate_hz});
+  if (c.canopen.enabled) {
+    if (f.valve_status) out.push_back({"valve status", f.valve_status->dlc, f.valve_status->spool.extended, c.rate_hz});
+    const auto per_s = [](std::chrono::milliseconds p) { return 1e3 / static_cast<double>(p.count()); };
+    out.push_back({"heartbeat of pdrd (node " + std::to_string(c.canopen.node) + ")", 1, false, per_s(c.canopen.heartbeat_producer)});
+    for (const canopen::NodeSettings* n : {&c.canopen.encoder, &c.canopen.valve})
+      out.push_back({"heartbeat of node " + std::to_string(n->node), 1, false, per_s(n->heartbeat_producer)});
+  }
+  return out;
+}
+
+can::BusLoad bus_load(const DaemonConfig& c) {
+  if (c.bus.bitrate_bps) return can::judge_bus_load(periodic_frames(c), c.bus.bitrate_bps, "bus.bitrate_bps");
+  if (c.bus.transport != can::Transport::SocketCan)
+    return can::judge_bus_load(periodic_frames(c), std::nullopt, "CAN over UDP");
+  const std::string& i = c.bus.socketcan.interface;
+  const auto rate = can::interface_bitrate(i);
+  return can::judge_bus_load(periodic_frames(c), rate,
+                             rate ? "the interface " + i : "the interface " + i + " is absent or has no bit timing");
+}
+
 void check_daemon_setup(const DaemonConfig& c) {
   const std::string kind(control::to_string(c.controller.kind));
   try {

@@ -9,7 +9,8 @@
 ///   loop:      {rate_hz: 1000, max_rx_per_cycle: 32}
 ///   realtime:  {enabled: true, priority: 80, cpus: [1], lock_memory: true, require_realtime: false,
 ///               prefault_stack_kib: 256}
-///   bus:       {transport: socketcan, interface: can0, sndbuf_bytes: 0, rcvbuf_bytes: 0, require_link_up: true}
+///   bus:       {transport: socketcan, interface: can0, sndbuf_bytes: 0, rcvbuf_bytes: 0, require_link_up: true,
+///               bitrate_bps: 500000 (for the bus-load check; default: the interface's own)}
 ///              {transport: udp, udp: {local: "127.0.0.1:20000", peer: "127.0.0.1:20001"}}
 ///   frames:    {sync: {id: 0x080}, encoder: {id: 0x190, velocity: {scale: 1e-4, ...}}, valve: {id: 0x220, ...},
 ///               setpoint: {id: 0x211, value: {scale: 1e-4, ...}, command: {byte_offset: 4, enable_bit: 0}}}
@@ -35,6 +36,7 @@
 #include <string>
 #include <vector>
 
+#include "can/bus_load.hpp"
 #include "can/bus_settings.hpp"
 #include "canopen/boot_script.hpp"
 #include "config/config_error.hpp"
@@ -105,6 +107,15 @@ DaemonConfig parse_daemon_config(const std::string& yaml_text, const std::string
 /// that `pdrd --check` refuses what a start would. Non-RT.
 /// @throws ConfigError (design_refused(): key "controller" or "controller.retuner" at design_origin).
 void check_daemon_setup(const DaemonConfig& config);
+
+/// The periodic frames of `config` on the bus (what the bus-load check counts): per cycle SYNC, the
+/// encoder's PDO, the valve's command, with CANopen the valve's status; the PLC's set-point counted
+/// once per cycle (its real period is the PLC program's: the worst case pdrd can read); with CANopen
+/// the heartbeats of pdrd and of both nodes. Non-RT.
+std::vector<can::PeriodicFrame> periodic_frames(const DaemonConfig& config);
+/// The bus-load verdict (can/bus_load.hpp): bus.bitrate_bps, else the interface's own bitrate from
+/// the kernel (a netlink query). Non-RT.
+can::BusLoad bus_load(const DaemonConfig& config);
 
 /// Keys whose values differ between the running and a reloaded config and that cannot change
 /// without a restart (everything but controller.tau_s and controller.q with a fixed tau_s).

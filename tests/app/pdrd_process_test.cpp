@@ -182,6 +182,24 @@ TEST(PdrdProcessTest, CheckAcceptsTheShippedConfigsAndNamesTheBadKey) {
   EXPECT_EQ(unstable.wait(kHang), 2) << unstable.output();
 }
 
+// The shipped config at 1 kHz: SYNC (55 bits worst case), encoder (135), valve (95) = 285 kbit/s.
+TEST(PdrdProcessTest, CheckJudgesTheBusLoadAgainstTheBitrateAndRefusesAbove90Percent) {
+  Process fits({kPdrd, "--config", kSource + "/config/pdrd.yaml", "--check", "--set", "bus.bitrate_bps=1000000"}, {});
+  EXPECT_EQ(fits.wait(kHang), 0) << fits.output();
+  EXPECT_NE(fits.output().find("bus load 285.0 kbit/s worst case = 28.5 % of 1000.0 kbit/s (bus.bitrate_bps)"),
+            std::string::npos)
+      << fits.output();
+  Process tight({kPdrd, "--config", kSource + "/config/pdrd.yaml", "--check", "--set", "bus.bitrate_bps=500000"}, {});
+  EXPECT_EQ(tight.wait(kHang), 0) << tight.output();
+  EXPECT_NE(tight.output().find("warning: bus load 285.0 kbit/s worst case = 57.0 %"), std::string::npos) << tight.output();
+  Process over({kPdrd, "--config", kSource + "/config/pdrd.yaml", "--check", "--set", "bus.bitrate_bps=250000"}, {});
+  EXPECT_EQ(over.wait(kHang), 2) << over.output();
+  EXPECT_NE(over.output().find("114.0 % of 250.0 kbit/s (bus.bitrate_bps), above 90 %"), std::string::npos)
+      << over.output();
+  Process start({kPdrd, "--config", kSource + "/config/pdrd.yaml", "--set", "bus.bitrate_bps=250000"}, {});
+  EXPECT_EQ(start.wait(kHang), 78) << "a start refuses what --check refuses: " << start.output();
+}
+
 TEST(PdrdProcessTest, NotifiesReadyWatchdogStatusAndStoppingAndLeavesTheValveSafeOnSigterm) {
   const pdr::test::TempDir tmp("pdrd_process_test");
   const std::string dir = tmp.path().string();

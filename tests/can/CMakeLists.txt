@@ -1,7 +1,7 @@
 # pdr::can tests. All of these run on any Linux host: the codecs need no socket, UdpBus runs over
 # loopback, FakeBus is in-process, and socketcan_bus_test only checks what needs no kernel CAN.
 foreach(_t signal_codec encoder_codec valve_codec setpoint_codec sync_codec error_frame_codec cannelloni_codec
-           udp_bus socketcan_bus)
+           udp_bus socketcan_bus bus_load)
   pdr_add_test(${_t}_test ${_t}_test.cpp LIBS pdr::can)
 endforeach()
 # FakeBus: set_link()/service() from a supervisor thread while the RT thread cycles (TSan too).

@@ -132,3 +132,25 @@ TEST(CanopenSectionTest, ExtraWritesAreReadWithTheirSizeAndVerifyFlag) {
 
 }  // namespace
 }  // namespace pdr::config
+
+namespace pdr::config {
+namespace {
+
+// 500 Hz: SYNC (55 bits worst case), encoder (135), valve command (95) and status (95) every cycle;
+// the heartbeats of pdrd and both nodes (65 bits) every 50 ms.
+TEST(CanopenSectionTest, ThePeriodicFramesAreTheCycleFramesAndTheHeartbeats) {
+  const DaemonConfig raw = parse_daemon_config(kBase, "t.yaml");
+  EXPECT_EQ(periodic_frames(raw).size(), 3U);
+  const DaemonConfig c = parse_daemon_config(kCanopen, "t.yaml");
+  const auto frames = periodic_frames(c);
+  ASSERT_EQ(frames.size(), 7U);
+  double bits = 0;
+  for (const auto& f : frames) bits += f.bits_per_s();
+  EXPECT_DOUBLE_EQ(bits, 500.0 * (55 + 135 + 95 + 95) + 3 * 20.0 * 65);
+  EXPECT_EQ(frames[4].name, "heartbeat of pdrd (node 1)");
+  const can::BusLoad load = bus_load(parse_daemon_config(kCanopen, "t.yaml", {"bus.bitrate_bps=250000"}));
+  EXPECT_EQ(load.level, can::BusLoad::Level::Warning) << load.text();  // 77.6 %
+}
+
+}  // namespace
+}  // namespace pdr::config

@@ -533,8 +533,10 @@ void set_id(can::SignalSpec& s, can::CanId id) {
 
 can::BusSettings parse_bus(const Loader& ld, const Field& f, std::uint16_t default_local_port,
                            std::uint16_t default_peer_port) {
-  ld.expect_map(f, {"transport", "interface", "sndbuf_bytes", "rcvbuf_bytes", "require_link_up", "udp"});
+  ld.expect_map(f, {"transport", "interface", "sndbuf_bytes", "rcvbuf_bytes", "require_link_up", "udp", "bitrate_bps"});
   can::BusSettings b;
+  // Classic CAN runs 10 kbit/s to 1 Mbit/s (CiA 301's bit timing table).
+  if (auto v = Loader::child(f, "bitrate_bps")) b.bitrate_bps = static_cast<std::uint32_t>(parse_integer(ld, *v, 10000, 1000000));
   const std::string kinds = "socketcan, udp";
   const Field t = ld.require(f, "transport", kinds);
   const std::string transport = ld.string(t, kinds);
