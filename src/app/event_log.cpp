@@ -7,6 +7,8 @@
 
 #include "can/bus.hpp"
 #include "can/signal_codec.hpp"
+#include "canopen/cia408.hpp"
+#include "canopen/emcy.hpp"
 #include "control/u2_path.hpp"
 #include "runtime/control_loop.hpp"
 #include "runtime/fault_latch.hpp"
@@ -97,6 +99,31 @@ void log_event(const runtime::EventRecord& e, double ts_s) {
     case EventCode::LoopStopped:
       if (e.b) spdlog::info("[t={:.3f}s] RT loop stopped after {} cycles; safe command sent", t, e.a);
       else spdlog::error("[t={:.3f}s] RT loop stopped after {} cycles; the bus refused the safe command: the valve's own timeout must act", t, e.a);
+      break;
+    case EventCode::NodeLost:
+      spdlog::error("[t={:.3f}s] CANopen {} (node {}) lost: no heartbeat for {:.1f} ms; valve safe until it is booted again",
+                    t, runtime::to_string(static_cast<runtime::CanopenNode>(e.a)), e.b, e.x);
+      break;
+    case EventCode::NodeReset:
+      spdlog::error("[t={:.3f}s] CANopen {} (node {}) sent a boot-up: it reset and lost its configuration; valve "
+                    "safe until it is booted again",
+                    t, runtime::to_string(static_cast<runtime::CanopenNode>(e.a)), e.b);
+      break;
+    case EventCode::NodeEmergency: {
+      char reg[96];
+      const auto code = static_cast<std::uint16_t>(e.b & 0xFFFF);
+      spdlog::error("[t={:.3f}s] CANopen EMCY from the {} (node {}): 0x{:04X} {}, error register 0x{:02X} ({})", t,
+                    runtime::to_string(static_cast<runtime::CanopenNode>(e.a & 0xFF)), e.a >> 8, code,
+                    canopen::eec_text(code), (e.b >> 16) & 0xFF,
+                    canopen::error_register_text(static_cast<std::uint8_t>((e.b >> 16) & 0xFF), reg, sizeof reg));
+      break;
+    }
+    case EventCode::ValveFault:
+      spdlog::error("[t={:.3f}s] the valve reports {} (status word 0x{:04X}); valve safe; reset-faults sends the reset",
+                    t, canopen::to_string(canopen::valve_state(static_cast<std::uint16_t>(e.a))), e.a);
+      break;
+    case EventCode::CanopenReady:
+      spdlog::info("[t={:.3f}s] CANopen nodes ready, the valve active (status word 0x{:04X}): control starts", t, e.a);
       break;
   }
 }

@@ -35,6 +35,11 @@ const char* to_string(EventCode c) noexcept {
     case EventCode::SetpointRejected: return "set-point frame rejected";
     case EventCode::CommandApplied: return "command applied";
     case EventCode::CommandRefused: return "command refused";
+    case EventCode::NodeLost: return "CANopen node lost";
+    case EventCode::NodeReset: return "CANopen node reset";
+    case EventCode::NodeEmergency: return "CANopen emergency";
+    case EventCode::ValveFault: return "valve fault state";
+    case EventCode::CanopenReady: return "CANopen nodes ready";
   }
   return "unknown event";
 }
@@ -54,6 +59,8 @@ const char* to_string(OperatorCommand::Kind k) noexcept {
     case OperatorCommand::Kind::Enable: return "enable";
     case OperatorCommand::Kind::Disable: return "disable";
     case OperatorCommand::Kind::ResetFaults: return "reset-faults";
+    case OperatorCommand::Kind::NodeBooted: return "node-booted";
+    case OperatorCommand::Kind::NodeBooting: return "node-booting";
   }
   return "unknown";
 }
@@ -62,6 +69,7 @@ const char* to_string(CommandRefusal r) noexcept {
   switch (r) {
     case CommandRefusal::WrongSource: return "the reference source is not socket";
     case CommandRefusal::OutOfRange: return "outside [reference.min, reference.max]";
+    case CommandRefusal::NotCanopen: return "CANopen is not enabled";
   }
   return "unknown";
 }
@@ -136,6 +144,18 @@ void check_settings(const LoopSettings& s, const control::Design& d) {
     throw std::invalid_argument("frames.setpoint is given but reference source is " +
                                 std::string(to_string(r.source)));
   }
+  if (s.canopen && s.canopen->valve_cia408 && !s.frames.valve_status)
+    throw std::invalid_argument("a CiA 408 valve needs frames.valve_status (its status word and actual spool)");
+}
+
+/// The settings as the loop runs them: with a CiA 408 valve the safe command's control word is
+/// the state machine's safe state.
+LoopSettings effective(LoopSettings s) {
+  if (s.canopen && s.canopen->valve_cia408) {
+    s.control_word_safe = canopen::ValveEnabler(s.canopen->safe_state).safe_word();
+    s.canopen->valve_status = *s.frames.valve_status;
+  }
+  return s;
 }
 
 control::ReferenceProfile::Params profile_params(const ReferenceSettings& r, double ts_s) {
@@ -151,8 +171,8 @@ const control::Design& checked(const LoopSettings& s, const control::Design& d) 
 
 ControlLoop::ControlLoop(const LoopSettings& settings, const control::Design& design, can::Bus& bus,
                          Telemetry& telemetry, ParamMailbox<TuningRequest>& tunings,
-                         SpscQueue<OperatorCommand>* commands)
-    : settings_(settings),
+                         SpscQueue<OperatorCommand>* commands, const CanopenQueues* canopen)
+    : settings_(effective(settings)),
       controller_(checked(settings, design)),
       bus_(bus),
       telemetry_(telemetry),
@@ -167,6 +187,10 @@ ControlLoop::ControlLoop(const LoopSettings& settings, const control::Design& de
   PDR_DEMAND(can::encode_valve(settings_.safe_spool_percent, settings_.control_word_safe, settings_.frames.valve,
                                safe_frame_) == can::CodecStatus::Ok);
   PDR_DEMAND(can::make_sync(settings_.frames.sync, sync_frame_) == can::CodecStatus::Ok);
+  if (settings_.canopen) {
+    if (!canopen) throw std::invalid_argument("CANopen needs the master's queues");
+    link_.emplace(*settings_.canopen, canopen->tx, canopen->rx);
+  }
 }
 
 void ControlLoop::emit(EventCode code, std::uint32_t a, std::uint32_t b, double x) noexcept {
@@ -229,6 +253,14 @@ void ControlLoop::apply(const OperatorCommand& c) noexcept {
     case OperatorCommand::Kind::Enable: operator_enabled_ = true; break;
     case OperatorCommand::Kind::Disable: operator_enabled_ = false; break;
     case OperatorCommand::Kind::ResetFaults: x = static_cast<double>(reset_faults()); break;
+    case OperatorCommand::Kind::NodeBooted:
+    case OperatorCommand::Kind::NodeBooting: {
+      if (!link_) return refuse(CommandRefusal::NotCanopen);
+      const auto n = static_cast<std::size_t>(c.value);
+      if (!(c.value >= 0.0) || n >= kCanopenNodes) return refuse(CommandRefusal::OutOfRange);
+      link_->mark_booted(static_cast<CanopenNode>(n), c.kind == OperatorCommand::Kind::NodeBooted);
+      break;
+    }
   }
   ++stats_.commands_applied;
   emit(EventCode::CommandApplied, kind, serial, x);
@@ -244,6 +276,9 @@ std::uint32_t ControlLoop::reset_faults() noexcept {
   };
   if (setpoint_fresh()) clear_bit(Fault::SetpointStale);
   clear_bit(Fault::ParamRejected);
+  clear_bit(Fault::NodeEmergency);
+  // A valve in a CiA 408 fault state gets the rising edge of R; ValveFault clears once it is out.
+  if (link_ && canopen::is_fault(link_->valve_state())) link_->request_fault_reset();
   for (Fault f : {Fault::EncoderRejected, Fault::SetpointRejected, Fault::TxOverflow, Fault::RxOverflow,
                   Fault::Overrun, Fault::LinkDown, Fault::BusOff}) {
     const bool needs_traffic = f == Fault::LinkDown || f == Fault::BusOff;
@@ -336,6 +371,7 @@ void ControlLoop::receive_frames() noexcept {
           break;
         }
         if (id != can::to_canid(encoder_id)) {
+          if (link_ && link_->on_frame(frame, last_drain_ns_)) break;  // a node's service frame or the valve's status
           ++stats_.foreign_frames;
           break;
         }
@@ -374,6 +410,41 @@ void ControlLoop::receive_frames() noexcept {
         return;  // nothing more to read this cycle
     }
   }
+}
+
+bool ControlLoop::supervise_nodes() noexcept {
+  const CanopenLink::Supervision s = link_->supervise(now_ns_);
+  for (std::size_t i = 0; i < kCanopenNodes; ++i) {
+    const auto node = static_cast<CanopenNode>(i);
+    const auto index = static_cast<std::uint32_t>(i);
+    const std::uint32_t id = settings_.canopen->node[i];
+    const CanopenLink::NodeState& n = link_->node(node);
+    if ((s.lost >> i) & 1U) {
+      raise(Fault::NodeLost);
+      emit(EventCode::NodeLost, index, id, static_cast<double>(now_ns_ - n.last_heartbeat_ns) * 1e-6);
+    }
+    if ((s.reset >> i) & 1U) {
+      raise(Fault::NodeReset);
+      emit(EventCode::NodeReset, index, id);
+    }
+    if ((s.emergency >> i) & 1U) {
+      raise(Fault::NodeEmergency);
+      emit(EventCode::NodeEmergency, index | id << 8,
+           static_cast<std::uint32_t>(n.last_emcy.code) | static_cast<std::uint32_t>(n.last_emcy.error_register) << 16);
+    }
+  }
+  if (s.valve_fault_now) {
+    raise(Fault::ValveFault);
+    emit(EventCode::ValveFault, link_->valve_status_word());
+  }
+  // Recovery: the master has booted the nodes again and they are ready; the valve out of its fault.
+  if (s.ready) {
+    clear(Fault::NodeLost);
+    clear(Fault::NodeReset);
+  }
+  const canopen::ValveState vs = link_->valve_state();
+  if (!canopen::is_fault(vs) && vs != canopen::ValveState::Invalid) clear(Fault::ValveFault);
+  return s.ready;
 }
 
 void ControlLoop::update_diagnostics() noexcept {
@@ -477,20 +548,38 @@ void ControlLoop::run_cycle(std::chrono::nanoseconds t, std::chrono::nanoseconds
     }
   }
   update_diagnostics();
-  safe_ = !online_ || faults_.is_raised(Fault::EncoderStale) || faults_.is_raised(Fault::InternalError);
-  static_assert(puts_valve_in_safe_state(Fault::EncoderStale) && puts_valve_in_safe_state(Fault::InternalError));
+  nodes_ready_ = !link_ || supervise_nodes();
+  safe_ = !online_ || !nodes_ready_ || faults_.is_raised(Fault::EncoderStale) ||
+          faults_.is_raised(Fault::InternalError) || faults_.is_raised(Fault::NodeLost) ||
+          faults_.is_raised(Fault::NodeReset) || faults_.is_raised(Fault::ValveFault);
+  static_assert(puts_valve_in_safe_state(Fault::EncoderStale) && puts_valve_in_safe_state(Fault::InternalError) &&
+                puts_valve_in_safe_state(Fault::NodeLost) && puts_valve_in_safe_state(Fault::NodeReset) &&
+                puts_valve_in_safe_state(Fault::ValveFault));
   const bool disabled_now = disabled();
 
-  // 4-5. Reference, control and output.
+  // 4-5. Reference, control and output. A CiA 408 valve is walked up to ACTIVE first (the safe
+  // spool set-point goes with each step); the controller starts when the valve follows.
+  const bool want = !safe_ && !disabled_now;
+  bool follow = want;
+  std::uint16_t cw_enable = settings_.control_word_enable;
+  std::uint16_t cw_safe = settings_.control_word_safe;
+  if (link_ && settings_.canopen->valve_cia408) {
+    const canopen::ValveEnabler::Output out = link_->valve_output(want);
+    cw_enable = cw_safe = out.control_word;
+    follow = want && out.following;
+    if (follow && !valve_following_) emit(EventCode::CanopenReady, link_->valve_status_word());
+    valve_following_ = follow;
+  }
   const double fs = settings_.valve_full_scale_units;
-  const double r = reference(!safe_ && !disabled_now);
+  const double r = reference(follow);
   std::uint32_t flags = fresh_ ? kCycleFresh : 0;
   double u = 0.0;
-  if (safe_ || disabled_now) {
+  if (!follow) {
     u = settings_.safe_spool_percent / 100.0 * fs;
     controller_.hold(u);
-    send_counted(safe_frame_, stats_.valve_sent, 0);
-    if (safe_) {
+    if (cw_safe == settings_.control_word_safe) send_counted(safe_frame_, stats_.valve_sent, 0);
+    else send_valve(settings_.safe_spool_percent, cw_safe);
+    if (safe_ || !disabled_now) {
       ++stats_.safe_cycles;
       flags |= kCycleSafe;
     } else {
@@ -500,11 +589,12 @@ void ControlLoop::run_cycle(std::chrono::nanoseconds t, std::chrono::nanoseconds
   } else {
     const control::Controller::Signals& s = controller_.step(r, y_);
     u = s.u;
-    send_valve(spool_of(u, fs), settings_.control_word_enable);
+    send_valve(spool_of(u, fs), cw_enable);
     flags |= kCycleControlled | (s.saturated ? kCycleSaturated : 0);
   }
   if (controller_.transition_active()) flags |= kCycleSwitching;
   send_counted(sync_frame_, stats_.sync_sent, 1);
+  if (link_) link_->transmit(bus_, now_ns_);  // pdrd's heartbeat, then the master's frames
 
   // 6. Telemetry.
   const control::Controller::Signals& s = controller_.signals();

@@ -31,6 +31,13 @@
 ///      clear) gives the safe command as a fault does, with the controller on hold.
 ///   5. send the valve RPDO, then SYNC (the encoder answers it; the answer is read next cycle).
 ///   6. one CycleRecord to telemetry; the heartbeat advances.
+///   With CANopen (settings.canopen, runtime/canopen_link.hpp): in 2 the nodes' heartbeats, EMCY,
+///   SDO replies and the valve's status PDO go to the CanopenLink (and the service frames on to the
+///   master); in 3 its supervision raises NodeLost, NodeReset, ValveFault (safe state) and
+///   NodeEmergency, and the valve gets the safe command until every node is ready (booted by the
+///   master, operational, heartbeat fresh); in 4 a CiA 408 valve is walked up to ACTIVE with the
+///   safe spool set-point and the controller starts (bumplessly, from r = y) once it follows; in 5
+///   pdrd's heartbeat and the master's queued frames go out after SYNC.
 ///   With source can, r* holds the measured speed until the PLC's first valid set-point frame; after
 ///   it, no valid set-point frame for reference.timeout → SetpointStale latches and r*
 ///   takes reference.on_timeout (hold the last r*, or ramp to timeout_value through the profile); it
@@ -53,6 +60,7 @@
 #include "control/design.hpp"
 #include "control/reference_profile.hpp"
 #include "control/reference_schedule.hpp"
+#include "runtime/canopen_link.hpp"
 #include "runtime/cycle_clock.hpp"
 #include "runtime/fault_latch.hpp"
 #include "runtime/latency_histogram.hpp"
@@ -106,6 +114,14 @@ struct LoopSettings {
   int max_rx_per_cycle = 32;              ///< receive() calls per cycle at most
   std::chrono::nanoseconds diagnostic_hold{std::chrono::seconds(1)};  ///< diagnostic faults stay latched this long
   std::chrono::nanoseconds steady_after{std::chrono::seconds(1)};  ///< page faults are counted from here on
+  /// CANopen (canopen.enabled): the RT half of the master. nullopt: raw mode.
+  std::optional<CanopenLinkSettings> canopen;
+};
+
+/// The queues between the RT loop and the supervisor's CANopen master (canopen_link.hpp).
+struct CanopenQueues {
+  SpscQueue<can_frame>& tx;      ///< master → bus: NMT, SDO requests
+  SpscQueue<ServiceFrame>& rx;   ///< bus → master: the nodes' SDO replies, heartbeats, boot-ups, EMCY
 };
 
 /// A tuning for the RT thread (published by the supervisor: the retuner's or a SIGHUP reload's),
@@ -124,19 +140,23 @@ struct OperatorCommand {
     Enable,        ///< operator enable: control resumes bumplessly from r = y
     Disable,       ///< operator disable: the safe valve command, the controller on hold
     ResetFaults,   ///< clears the latched faults whose cause is gone (see ControlLoop::reset_faults)
+    NodeBooted,    ///< CANopen master: the boot script of node `value` (a CanopenNode) ran
+    NodeBooting,   ///< CANopen master: node `value` is being booted (again)
   };
   Kind kind = Kind::Enable;
-  double value = 0.0;         ///< SetReference: r*, plant-output units
+  double value = 0.0;         ///< SetReference: r*, plant-output units; NodeBooted/NodeBooting: CanopenNode
   std::uint64_t serial = 0;   ///< echoed in CommandApplied / CommandRefused (low 32 bits)
 };
 static_assert(std::is_trivially_copyable_v<OperatorCommand>);
-/// Name of a command kind ("set-reference", "enable", "disable", "reset-faults"). RT-safe: wait-free.
+/// Name of a command kind ("set-reference", "enable", "disable", "reset-faults", "node-booted",
+/// "node-booting"). RT-safe: wait-free.
 const char* to_string(OperatorCommand::Kind k) noexcept;
 
 /// Why a command was refused (CommandRefused's a >> 8; see EventCode).
 enum class CommandRefusal : std::uint8_t {
   WrongSource,  ///< set-reference while reference.source is not socket
-  OutOfRange,   ///< r* outside [reference.min, reference.max], or not finite
+  OutOfRange,   ///< r* outside [reference.min, reference.max], or not finite (or no such CANopen node)
+  NotCanopen,   ///< a CANopen master's command while canopen is not enabled
 };
 const char* to_string(CommandRefusal r) noexcept;
 /// The one rule for operator commands, applied by the RT loop and, to answer at once, by the
@@ -165,8 +185,10 @@ class ControlLoop {
   /// @throws std::invalid_argument for a design the Controller refuses or inconsistent settings
   ///         (period ≠ design Ts, output limits beyond the valve's full scale, invalid frames, …).
   /// `commands`: the operator's commands (null: none, e.g. tests and benches without a supervisor).
+  /// `canopen`: the master's queues, required when settings.canopen is set.
   ControlLoop(const LoopSettings& settings, const control::Design& design, can::Bus& bus, Telemetry& telemetry,
-              ParamMailbox<TuningRequest>& tunings, SpscQueue<OperatorCommand>* commands = nullptr);
+              ParamMailbox<TuningRequest>& tunings, SpscQueue<OperatorCommand>* commands = nullptr,
+              const CanopenQueues* canopen = nullptr);
 
   /// Operator commands applied per cycle at most (the rest wait for the next cycle).
   static constexpr int kCommandsPerCycle = 8;
@@ -204,6 +226,8 @@ class ControlLoop {
   bool in_safe_state() const noexcept { return safe_; }
   /// True while the operator (or the PLC's enable bit) has disabled the axis. RT-safe: wait-free.
   bool disabled() const noexcept { return !operator_enabled_ || !plc_enabled_; }
+  /// The RT half of the CANopen master; null in raw mode (RT thread, or after run() returned).
+  const CanopenLink* canopen() const noexcept { return link_ ? &*link_ : nullptr; }
 
  private:
   void emit(EventCode code, std::uint32_t a = 0, std::uint32_t b = 0, double x = 0.0) noexcept;
@@ -226,6 +250,8 @@ class ControlLoop {
   bool setpoint_fresh() const noexcept;
   /// r for this cycle (step 4): the source's r*, then the profile; `controlling` false holds it at y.
   double reference(bool controlling) noexcept;
+  /// CANopen, per cycle: the link's supervision → faults and events; true when every node is ready.
+  bool supervise_nodes() noexcept;
 
   LoopSettings settings_;
   control::Controller controller_;
@@ -265,6 +291,10 @@ class ControlLoop {
   std::int32_t last_exec_ns_ = 0;  ///< run(): work time of the previous cycle, for its record
   can_frame safe_frame_{};          ///< the safe valve command, encoded (and checked) at construction
   can_frame sync_frame_{};          ///< SYNC, encoded at construction
+  std::optional<CanopenLink> link_;  ///< CANopen: the RT half of the master
+  bool nodes_ready_ = false;         ///< CANopen: every node ready in this cycle
+  bool valve_following_ = false;     ///< CANopen CiA 408: the valve follows the set-point (ACTIVE)
+  bool canopen_ready_reported_ = false;
 };
 
 }  // namespace pdr::runtime

@@ -29,6 +29,13 @@ enum class Fault : std::uint8_t {
   SetpointStale,    ///< reference.source can: no valid set-point frame within reference.timeout_ms. r* takes
                     ///< reference.on_timeout; latched until a reset-faults finds the frames fresh again.
   SetpointRejected, ///< A frame on the set-point id failed decoding or was outside [reference.min, max].
+  NodeLost,         ///< CANopen: a node's heartbeat older than its consumer time (runtime/canopen_link.cpp).
+                    ///< Safe state; clears when the master has booted the node again.
+  NodeReset,        ///< CANopen: a boot-up message from a node the master had booted (it reset and lost
+                    ///< its configuration). Safe state; clears when the master has booted it again.
+  ValveFault,       ///< CANopen: the CiA 408 valve reports a fault state (status word). Safe state; a
+                    ///< reset-faults sends the rising edge of R, and it clears once the valve is out of it.
+  NodeEmergency,    ///< CANopen: an EMCY from a node (other than "error reset"); latched until reset-faults.
   Count             ///< Number of faults; not a fault.
 };
 
@@ -49,6 +56,10 @@ inline constexpr std::size_t kFaultCount = static_cast<std::size_t>(Fault::Count
     case Fault::InternalError: return "InternalError";
     case Fault::SetpointStale: return "SetpointStale";
     case Fault::SetpointRejected: return "SetpointRejected";
+    case Fault::NodeLost: return "NodeLost";
+    case Fault::NodeReset: return "NodeReset";
+    case Fault::ValveFault: return "ValveFault";
+    case Fault::NodeEmergency: return "NodeEmergency";
     case Fault::Count: break;
   }
   return "Unknown";
@@ -57,7 +68,8 @@ inline constexpr std::size_t kFaultCount = static_cast<std::size_t>(Fault::Count
 /// True for the faults that put the valve in its safe state (the others are diagnostic: counted,
 /// latched for diagnostic_hold, then cleared). RT-safe: wait-free.
 [[nodiscard]] constexpr bool puts_valve_in_safe_state(Fault f) noexcept {
-  return f == Fault::EncoderStale || f == Fault::InternalError;
+  return f == Fault::EncoderStale || f == Fault::InternalError || f == Fault::NodeLost || f == Fault::NodeReset ||
+         f == Fault::ValveFault;
 }
 
 /// The bit of a fault in FaultLatch::bits(). RT-safe: wait-free.

@@ -113,6 +113,11 @@ enum class EventCode : std::uint16_t {
   CommandApplied,     ///< a = OperatorCommand::Kind, b = serial (low 32 bits), x = r* (set-reference) or
                       ///< the fault bits cleared (reset-faults)
   CommandRefused,     ///< a = OperatorCommand::Kind | CommandRefusal << 8, b = serial, x = the value
+  NodeLost,           ///< CANopen: a = CanopenNode, b = node id; x = ms since its last heartbeat
+  NodeReset,          ///< CANopen: a = CanopenNode, b = node id (an unexpected boot-up)
+  NodeEmergency,      ///< CANopen: a = CanopenNode | node id << 8, b = EMCY code | error register << 16
+  ValveFault,         ///< CANopen: a = the valve's status word
+  CanopenReady,       ///< CANopen: every node booted, operational and (valve) ACTIVE: control may start
 };
 /// Name of an event code. RT-safe: wait-free.
 const char* to_string(EventCode c) noexcept;

@@ -20,6 +20,8 @@
 #include "app/control_server.hpp"
 #include "app/trace_writer.hpp"
 #include "pdrctl/fake_pdrd.hpp"
+#include "pdrctl/format.hpp"
+#include "runtime/fault_latch.hpp"
 #include "runtime/telemetry.hpp"
 #include "support/child_process.hpp"
 
@@ -173,6 +175,13 @@ TEST(PdrctlTraceCompat, InfinityCannotCrossTheProtocolAndIsWrittenAsNan) {
   ASSERT_TRUE(std::getline(a, ta) && std::getline(b, tb));
   EXPECT_NE(ta.find(",inf,"), std::string::npos) << ta;
   EXPECT_EQ(tb, ta.replace(ta.find(",inf,"), 5, ",nan,")) << "pdrd's record line has null for inf";
+}
+
+// pdrctl cannot include src/runtime: its copy of the fault names must follow runtime::Fault.
+TEST(TraceCompatTest, PdrctlsFaultNamesAreRuntimesInBitOrder) {
+  ASSERT_EQ(kFaultNames.size(), runtime::kFaultCount);
+  for (std::size_t i = 0; i < runtime::kFaultCount; ++i)
+    EXPECT_EQ(kFaultNames[i], runtime::to_string(static_cast<runtime::Fault>(i))) << "bit " << i;
 }
 
 }  // namespace

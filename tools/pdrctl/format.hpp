@@ -21,9 +21,10 @@ namespace pdr::ctl {
 /// The faults in bit order: bit i of a record's "faults" is kFaultNames[i]. A copy of the order of
 /// runtime::Fault (src/runtime/fault_latch.hpp), which pdrctl may not include; the protocol does not
 /// send the names with the bits.
-inline constexpr std::array<std::string_view, 11> kFaultNames = {
-    "EncoderStale", "EncoderRejected", "TxOverflow",    "LinkDown",      "BusOff",          "RxOverflow",
-    "Overrun",      "ParamRejected",   "InternalError", "SetpointStale", "SetpointRejected"};
+inline constexpr std::array<std::string_view, 15> kFaultNames = {
+    "EncoderStale",     "EncoderRejected", "TxOverflow", "LinkDown",   "BusOff",
+    "RxOverflow",       "Overrun",         "ParamRejected", "InternalError", "SetpointStale",
+    "SetpointRejected", "NodeLost",        "NodeReset",  "ValveFault", "NodeEmergency"};
 /// The record flag bits in bit order (runtime::kCycleFresh … kCycleDisabled, src/runtime/telemetry.hpp).
 inline constexpr std::array<std::string_view, 6> kFlagNames = {"fresh",     "safe",       "saturated",
                                                                "switching", "controlled", "disabled"};
