@@ -82,7 +82,11 @@ void log_event(const runtime::EventRecord& e, double ts_s) {
       break;
     case EventCode::CommandApplied: {
       const auto kind = static_cast<runtime::OperatorCommand::Kind>(e.a);
-      if (kind == runtime::OperatorCommand::Kind::SetReference)
+      if (kind == runtime::OperatorCommand::Kind::NodeBooted || kind == runtime::OperatorCommand::Kind::NodeBooting)
+        spdlog::debug("[t={:.3f}s] the RT loop took the CANopen {} as {}", t,
+                      runtime::to_string(static_cast<runtime::CanopenNode>(static_cast<int>(e.x))),
+                      kind == runtime::OperatorCommand::Kind::NodeBooted ? "booted" : "booting");
+      else if (kind == runtime::OperatorCommand::Kind::SetReference)
         spdlog::info("[t={:.3f}s] command #{} {} {:.6g} applied", t, e.b, runtime::to_string(kind), e.x);
       else if (kind == runtime::OperatorCommand::Kind::ResetFaults)
         spdlog::info("[t={:.3f}s] command #{} reset-faults applied: cleared {}", t, e.b,

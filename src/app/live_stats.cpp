@@ -44,6 +44,9 @@ void LiveStats::on_event(const runtime::EventRecord& e, double ts_s) {
     last_raised_s_[e.a] = t;
   } else if (e.code == EventCode::CommandApplied || e.code == EventCode::CommandRefused) {
     // Applied: a = kind; refused: a = kind | refusal << 8 (ControlLoop::apply); b = serial, x = value.
+    // The CANopen master's node commands are not the operator's.
+    const auto kind = static_cast<runtime::OperatorCommand::Kind>(e.a & 0xFF);
+    if (kind == runtime::OperatorCommand::Kind::NodeBooted || kind == runtime::OperatorCommand::Kind::NodeBooting) return;
     CommandOutcome c;
     c.serial = e.b;
     c.kind = static_cast<runtime::OperatorCommand::Kind>(e.a & 0xFF);

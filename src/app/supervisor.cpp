@@ -35,13 +35,18 @@ Supervisor::Supervisor(const config::DaemonConfig& config, const RunOptions& opt
                  control::to_string(config.controller.kind));
   }
   if (config.control.enabled) open_control_socket();
+  if (config.canopen.enabled) {
+    if (!io.canopen || !io.commands) throw std::invalid_argument("canopen.enabled needs the master's queues");
+    canopen_ = std::make_unique<CanopenMaster>(config, CanopenMaster::Io{io.canopen->tx, io.canopen->rx, *io.commands});
+  }
 }
 
 void Supervisor::wait() {
   poll_fds_.clear();
   if (io_.signal_fd >= 0) poll_fds_.push_back(pollfd{io_.signal_fd, POLLIN, 0});
   if (control_) control_->add_poll_fds(poll_fds_);
-  (void)::poll(poll_fds_.data(), poll_fds_.size(), static_cast<int>(kPassPeriod.count()));
+  const auto period = canopen_ && canopen_->busy() ? CanopenMaster::kBusyPassPeriod : kPassPeriod;
+  (void)::poll(poll_fds_.data(), poll_fds_.size(), static_cast<int>(period.count()));
 }
 
 void Supervisor::pass(Clock::time_point now, RtThread* rt) {
@@ -51,6 +56,7 @@ void Supervisor::pass(Clock::time_point now, RtThread* rt) {
   on_cycles();
   on_retuner();
   on_snapshots();
+  on_canopen(now);
   on_control(now);
   on_bus();
   on_heartbeat(now, rt != nullptr && rt->state() == RtThread::State::Running);
@@ -91,8 +97,13 @@ void Supervisor::on_events() {
   while (const runtime::EventRecord* e = io_.telemetry.events.front()) {
     log_event(*e, ts_s_);
     live_.on_event(*e, ts_s_);
+    if (canopen_) canopen_->on_event(*e, Clock::now() - started_);
     io_.telemetry.events.pop();
   }
+}
+
+void Supervisor::on_canopen(Clock::time_point now) {
+  if (canopen_) canopen_->service(now - started_);
 }
 
 void Supervisor::on_cycles() {

@@ -14,6 +14,8 @@
 ///   on_retuner()    the retuner's events → log lines (drained: nothing it keeps grows); its tuning →
 ///                   publish()
 ///   on_snapshots()  the loop's counter snapshots → LiveStats (what `status` shows)
+///   on_canopen()    the CANopen master (canopen.enabled, CanopenMaster): the nodes' boots, their
+///                   steps and failures logged, a node the loop reports lost or reset booted again
 ///   on_control()    the control socket (ControlServer::service: accept, read, answer, write); its
 ///                   commands go to the RT loop through Io::commands; subscribers get the cycle
 ///                   records on_cycles() publishes
@@ -42,6 +44,7 @@
 
 #include "analysis/retuner.hpp"
 #include "analysis/tuning_gate.hpp"
+#include "app/canopen_master.hpp"
 #include "app/control_server.hpp"
 #include "app/daemon.hpp"
 #include "app/heartbeat_monitor.hpp"
@@ -75,6 +78,8 @@ class Supervisor {
     /// The operator's commands to the RT loop (the control socket's set-reference, enable, …);
     /// null: the loop was built without a queue, and those commands are refused.
     runtime::SpscQueue<runtime::OperatorCommand>* commands = nullptr;
+    /// The CANopen master's queues (canopen.enabled); null: no master runs.
+    const runtime::CanopenQueues* canopen = nullptr;
   };
 
   /// What a reload did (SIGHUP or the control socket's `reload`).
@@ -108,6 +113,7 @@ class Supervisor {
   void on_cycles();
   void on_retuner();
   void on_snapshots();
+  void on_canopen(Clock::time_point now);
   void on_control(Clock::time_point now);
   void on_bus();
   void on_heartbeat(Clock::time_point now, bool rt_running);
@@ -132,6 +138,8 @@ class Supervisor {
   const analysis::Retuner* retuner() const noexcept { return retuner_ ? &*retuner_ : nullptr; }
   const runtime::CycleRecord& last_record() const noexcept { return last_; }
   const LiveStats& live() const noexcept { return live_; }
+  /// The CANopen master; null without canopen.enabled.
+  const CanopenMaster* canopen_master() const noexcept { return canopen_.get(); }
   /// The control socket's server; null when control.enabled is false or its default directory is missing.
   const ControlServer* control_server() const noexcept { return control_.get(); }
 
@@ -157,6 +165,7 @@ class Supervisor {
   LiveStats live_;
   std::optional<analysis::RetuneEvent> last_decision_;  ///< the retuner's newest event but collect
   std::unique_ptr<ControlServer> control_;
+  std::unique_ptr<CanopenMaster> canopen_;
   std::uint64_t next_command_serial_ = 1;
   Clock::time_point started_ = Clock::now();
   std::vector<pollfd> poll_fds_;

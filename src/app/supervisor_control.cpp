@@ -232,7 +232,7 @@ json Supervisor::status_json(Clock::time_point now) const {
     if (!c->applied) last_command["reason"] = runtime::to_string(c->refusal);
     if (c->kind == runtime::OperatorCommand::Kind::SetReference) last_command["value"] = c->value;
   }
-  return json{{"state", to_string(live_.state())},
+  json st{{"state", to_string(live_.state())},
               {"controller", control::to_string(config_.controller.kind)},
               {"rate_hz", config_.rate_hz},
               {"bus", can::describe(config_.bus)},
@@ -257,6 +257,8 @@ json Supervisor::status_json(Clock::time_point now) const {
               {"last_command", last_command},
               {"heartbeat_stalled", heartbeat_.stalled()},
               {"clients", control_ ? control_->clients() : 0}};
+  if (canopen_) st["canopen"] = canopen_->status_json(now - started_);
+  return st;
 }
 
 }  // namespace pdr::app

@@ -29,7 +29,8 @@ std::string canonical_text(const YAML::Node& n) {
   return out.c_str();
 }
 
-/// The spool counts the controller may command (output limits → % → counts of frames.valve.spool).
+}  // namespace
+
 canopen::SpoolRange spool_counts(const DaemonConfig& c) {
   const double scale = c.loop.frames.valve.spool.scale;
   const double a = runtime::spool_of(c.controller.limits.u_min, c.loop.valve_full_scale_units) / scale;
@@ -38,6 +39,8 @@ canopen::SpoolRange spool_counts(const DaemonConfig& c) {
   return {static_cast<std::int64_t>(std::floor(std::min({a, b, safe}))),
           static_cast<std::int64_t>(std::ceil(std::max({a, b, safe})))};
 }
+
+namespace {
 
 runtime::RtSettings parse_realtime(const Loader& ld, const Field& f) {
   ld.expect_map(f, {"enabled", "priority", "cpus", "lock_memory", "require_realtime", "prefault_stack_kib"});
@@ -190,6 +193,16 @@ void parse_canopen_wiring(const Loader& ld, const Field& root, DaemonConfig& c, 
       ld.fail(valve, std::string("cannot map the valve frames: ") + e.what(), "little-endian frames of at most 8 entries");
     }
   }
+  // What the RT loop supervises (runtime/canopen_link.hpp).
+  runtime::CanopenLinkSettings link;
+  link.master = c.canopen.node;
+  link.master_heartbeat = c.canopen.heartbeat_producer;
+  link.node = {c.canopen.encoder.node, c.canopen.valve.node};
+  link.heartbeat_timeout = {c.canopen.encoder.heartbeat_timeout, c.canopen.valve.heartbeat_timeout};
+  link.valve_cia408 = c.canopen.valve.profile == canopen::DeviceProfile::Cia408;
+  link.safe_state = c.canopen.valve.safe_state;
+  if (frames.valve_status) link.valve_status = *frames.valve_status;
+  c.loop.canopen = link;
   // A PDO or SYNC on an id a CANopen service of the bus already takes would be read as that service.
   std::vector<std::pair<std::uint32_t, std::string>> services = {{canopen::kNmtCobId, "NMT"}};
   for (canopen::NodeId n : {c.canopen.node, c.canopen.encoder.node, c.canopen.valve.node}) {
@@ -433,7 +446,10 @@ void check_daemon_setup(const DaemonConfig& c) {
     can::FakeBus bus;
     runtime::Telemetry telemetry(c.telemetry.cycle_ring, c.telemetry.event_ring);
     runtime::ParamMailbox<runtime::TuningRequest> tunings;
-    const runtime::ControlLoop loop(c.loop, c.controller, bus, telemetry, tunings);
+    runtime::SpscQueue<can_frame> tx(4);
+    runtime::SpscQueue<runtime::ServiceFrame> rx(4);
+    const runtime::CanopenQueues queues{tx, rx};
+    const runtime::ControlLoop loop(c.loop, c.controller, bus, telemetry, tunings, nullptr, &queues);
   } catch (const std::invalid_argument& ex) {
     throw design_refused(c.design_origin, "controller", kind, ex.what());
   }

@@ -108,6 +108,11 @@ DaemonConfig parse_daemon_config(const std::string& yaml_text, const std::string
 /// @throws ConfigError (design_refused(): key "controller" or "controller.retuner" at design_origin).
 void check_daemon_setup(const DaemonConfig& config);
 
+/// The spool counts the controller may command — its output limits and the safe set-point, through
+/// valve.full_scale_units and frames.valve.spool's scale — which a CiA 408 valve's limits must
+/// enclose (canopen::valve_script). Non-RT.
+canopen::SpoolRange spool_counts(const DaemonConfig& config);
+
 /// The periodic frames of `config` on the bus (what the bus-load check counts): per cycle SYNC, the
 /// encoder's PDO, the valve's command, with CANopen the valve's status; the PLC's set-point counted
 /// once per cycle (its real period is the PLC program's: the worst case pdrd can read); with CANopen
