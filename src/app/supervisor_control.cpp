@@ -17,6 +17,7 @@
 #include "app/supervisor.hpp"
 #include "can/bus_settings.hpp"
 #include "can/signal_codec.hpp"
+#include "canopen/cia408.hpp"
 #include "common/format.hpp"
 #include "runtime/fault_latch.hpp"
 
@@ -257,7 +258,21 @@ json Supervisor::status_json(Clock::time_point now) const {
               {"last_command", last_command},
               {"heartbeat_stalled", heartbeat_.stalled()},
               {"clients", control_ ? control_->clients() : 0}};
-  if (canopen_) st["canopen"] = canopen_->status_json(now - started_);
+  if (canopen_) {
+    json co = canopen_->status_json(now - started_);
+    if (live_.have_snapshot() && live_.snapshot().canopen) {
+      const runtime::LoopSnapshot& sn = live_.snapshot();
+      for (std::size_t i = 0; i < runtime::kCanopenNodes && i < co["nodes"].size(); ++i)
+        co["nodes"][i]["heartbeat_age_s"] = sn.heartbeat_age_s[i] < 0 ? json(nullptr) : json(sn.heartbeat_age_s[i]);
+      if (config_.canopen.valve.profile == canopen::DeviceProfile::Cia408)
+        co["valve"] = {{"state", canopen::to_string(canopen::valve_state(sn.valve_status_word))},
+                       {"status_word", sn.valve_status_word},
+                       {"spool_set_point_percent", r.spool_percent},
+                       {"spool_actual_percent", sn.valve_status_frames ? json(sn.valve_actual_spool_percent) : json(nullptr)},
+                       {"status_frames", sn.valve_status_frames}};
+    }
+    st["canopen"] = std::move(co);
+  }
   return st;
 }
 

@@ -631,6 +631,16 @@ void ControlLoop::push_snapshot() noexcept {
   snap.operator_enabled = operator_enabled_;
   snap.plc_enabled = plc_enabled_;
   snap.plc_seen = plc_seen_;
+  if (link_) {
+    snap.canopen = true;
+    snap.valve_status_word = link_->valve_status_word();
+    snap.valve_actual_spool_percent = link_->valve_actual_spool_percent();
+    snap.valve_status_frames = link_->stats().valve_status_frames;
+    for (std::size_t i = 0; i < kCanopenNodes; ++i) {
+      const CanopenLink::NodeState& n = link_->node(static_cast<CanopenNode>(i));
+      snap.heartbeat_age_s[i] = n.heard ? static_cast<double>(now_ns_ - n.last_heartbeat_ns) * 1e-9 : -1.0;
+    }
+  }
   // The supervisor keeps the newest; one that finds the ring full is simply not needed.
   (void)telemetry_.snapshots.try_push(snap);
 }

@@ -89,6 +89,12 @@ struct LoopSnapshot {
   bool operator_enabled = true;  ///< the operator's enable (enable/disable)
   bool plc_enabled = true;       ///< the PLC's enable bit (true without a command word)
   bool plc_seen = false;         ///< a valid set-point frame arrived since start (source can)
+  // CANopen (canopen.enabled; otherwise as initialised):
+  bool canopen = false;               ///< the loop runs a CanopenLink
+  std::uint16_t valve_status_word = 0;        ///< the CiA 408 valve's newest status word (0x6041)
+  double valve_actual_spool_percent = 0.0;    ///< its actual spool (0x6301:01), % of stroke
+  std::uint64_t valve_status_frames = 0;      ///< its status PDOs decoded
+  std::array<double, 2> heartbeat_age_s{};    ///< encoder, valve: since their last heartbeat (-1: none)
 };
 static_assert(std::is_trivially_copyable_v<LoopSnapshot>);
 

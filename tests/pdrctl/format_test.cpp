@@ -199,7 +199,8 @@ TEST(PdrctlFaults, NamesInTheBitOrderOfRuntimeFault) {
   EXPECT_EQ(fault_names(1u << 0), "EncoderStale");
   EXPECT_EQ(fault_names((1u << 6) | (1u << 10)), "Overrun,SetpointRejected");
   EXPECT_EQ(fault_names(1u << 8), "InternalError");
-  EXPECT_EQ(fault_names(1u << 13), "bit13");
+  EXPECT_EQ(fault_names(1u << 13), "ValveFault");
+  EXPECT_EQ(fault_names(1u << 20), "bit20");
 }
 
 // ---- Prometheus text ------------------------------------------------------------------------------
@@ -480,6 +481,43 @@ TEST(PdrctlDuration, Formats) {
   EXPECT_EQ(format_duration(2 * 86400 + 3600 + 61), "2d 01h 01m 01s");
   EXPECT_EQ(format_duration(-1.0), "-");
   EXPECT_EQ(format_duration(std::nan("")), "-");
+}
+
+}  // namespace
+}  // namespace pdr::ctl
+
+namespace pdr::ctl {
+namespace {
+
+TEST(FormatTest, StatusShowsEachCanopenNodeAndTheValvesSpool) {
+  const nlohmann::json st = nlohmann::json::parse(R"json({
+    "state": "controlling", "canopen": {"master_node_id": 1, "heartbeat_producer_ms": 50,
+      "nodes": [
+        {"name": "encoder", "node_id": 16, "profile": "cia406", "state": "booted", "boots": 1, "failed_boots": 0,
+         "step": 13, "steps": 12, "last_boot_ms": 80.4, "heartbeat_age_s": 0.012},
+        {"name": "valve", "node_id": 32, "profile": "cia408", "state": "waiting", "boots": 1, "failed_boots": 2,
+         "step": 6, "steps": 24, "last_boot_ms": 112.0, "retry_in_s": 3.5, "heartbeat_age_s": null,
+         "last_failure": "node 32 step 6/24 (device mode: set-point via bus: write 0x6042:00 = 0x01, read back): SDO abort 0x06010002 (attempt to write a read only object)",
+         "last_emcy": {"code": 33072, "text": "life guard error or heartbeat error", "error_register": 17,
+                       "error_register_text": "generic, communication", "ago_s": 12.3}}],
+      "valve": {"state": "fault hold", "status_word": 3, "spool_set_point_percent": 0.0,
+                "spool_actual_percent": -0.12, "status_frames": 900}}})json");
+  const std::string t = status_text(st);
+  EXPECT_NE(t.find("canopen    pdrd node 1, heartbeat every 50 ms\n"), std::string::npos) << t;
+  EXPECT_NE(t.find("encoder node 16 (cia406) booted; 1 boot(s), the last in 80 ms; heartbeat 12 ms ago\n"),
+            std::string::npos)
+      << t;
+  EXPECT_NE(t.find("valve node 32 (cia408) waiting; 1 boot(s), the last in 112 ms; next try in 3.5 s\n"),
+            std::string::npos)
+      << t;
+  EXPECT_NE(t.find("last failure: node 32 step 6/24"), std::string::npos) << t;
+  EXPECT_NE(t.find("last EMCY: 0x8130 life guard error or heartbeat error, error register generic, communication, 12.3 s ago"),
+            std::string::npos)
+      << t;
+  EXPECT_NE(t.find("valve fault hold (status word 0x0003); spool set-point 0.00 %, actual -0.12 %"), std::string::npos)
+      << t;
+  EXPECT_EQ(status_text(nlohmann::json::parse(R"({"state": "controlling"})")).find("canopen"), std::string::npos)
+      << "no CANopen lines in raw mode";
 }
 
 }  // namespace

@@ -433,6 +433,40 @@ std::string status_text(const json& st) {
   const auto stalled = boolean(st, "heartbeat_stalled");
   s += std::string("heartbeat  ") +
        (stalled ? (*stalled ? "STALLED: the RT loop's heartbeat stopped" : "ok") : "-") + "\n";
+  // CANopen (canopen.enabled): each node's boot state and heartbeat, the valve's state and spool.
+  if (const json& co = object_or_empty(st, "canopen"); !co.empty()) {
+    s += "canopen    pdrd node " + num(co, "master_node_id") + ", heartbeat every " + num(co, "heartbeat_producer_ms") +
+         " ms\n";
+    if (const json* nodes = member(co, "nodes"); nodes != nullptr && nodes->is_array()) {
+      for (const json& n : *nodes) {
+        s += "           " + string_or(n, "name", "?") + " node " + num(n, "node_id") + " (" + string_or(n, "profile", "?") +
+             ") " + string_or(n, "state", "?");
+        const std::string state = string_or(n, "state", "");
+        if (state == "booting") s += " (step " + num(n, "step") + "/" + num(n, "steps") + ")";
+        s += "; " + count(n, "boots") + " boot(s)";
+        if (const auto ms = number(n, "last_boot_ms")) s += ", the last in " + printf_text("%.0f", *ms) + " ms";
+        if (const auto age = number(n, "heartbeat_age_s")) s += "; heartbeat " + printf_text("%.0f", 1e3 * *age) + " ms ago";
+        if (const auto retry = number(n, "retry_in_s")) s += "; next try in " + printf_text("%.1f", *retry) + " s";
+        s += "\n";
+        if (n.contains("last_failure")) s += "             last failure: " + string_or(n, "last_failure", "?") + "\n";
+        if (const json& e = object_or_empty(n, "last_emcy"); !e.empty()) {
+          const auto code = number(e, "code");
+          s += "             last EMCY: " + (code ? printf_text("0x%04X", static_cast<unsigned>(*code)) : std::string("?")) +
+               " " + string_or(e, "text", "") + ", error register " + string_or(e, "error_register_text", "?");
+          if (const auto ago = number(e, "ago_s")) s += ", " + printf_text("%.1f", *ago) + " s ago";
+          s += "\n";
+        }
+      }
+    }
+    if (const json& v = object_or_empty(co, "valve"); !v.empty()) {
+      const auto word = number(v, "status_word");
+      s += "           valve " + string_or(v, "state", "?") + " (status word " +
+           (word ? printf_text("0x%04X", static_cast<unsigned>(*word)) : std::string("-")) + "); spool set-point " +
+           (number(v, "spool_set_point_percent") ? printf_text("%.2f", *number(v, "spool_set_point_percent")) : "-") +
+           " %, actual " +
+           (number(v, "spool_actual_percent") ? printf_text("%.2f", *number(v, "spool_actual_percent")) : "-") + " %\n";
+    }
+  }
   return s;
 }
 
