@@ -167,7 +167,8 @@ bool await(pdr::test::NotifyListener& l, const std::string& needle, std::chrono:
 TEST(PdrdProcessTest, CheckAcceptsTheShippedConfigsAndNamesTheBadKey) {
   const pdr::test::TempDir tmp("pdrd_process_test");
   const std::string dir = tmp.path().string();
-  for (const char* cfg : {"/config/pdrd.yaml", "/config/examples/pdrd_udp.yaml", "/config/examples/pdrd_vcan.yaml"}) {
+  for (const char* cfg : {"/config/pdrd.yaml", "/config/examples/pdrd_udp.yaml", "/config/examples/pdrd_vcan.yaml",
+                          "/config/examples/pdrd_canopen.yaml"}) {
     Process p({kPdrd, "--config", kSource + cfg, "--check"}, {});
     EXPECT_EQ(p.wait(kHang), 0) << cfg << ": " << p.output();
   }
