@@ -111,6 +111,15 @@ void finish(std::vector<BootStep>& script, const NodeSettings& n) {
   script.push_back({.kind = K::Start, .what = "start"});
 }
 
+/// A node its vendor's tool configured: reset, its device type if one is given, heartbeat, start.
+std::vector<BootStep> raw_script(const NodeSettings& n) {
+  std::vector<BootStep> script;
+  identify(script, n, 0);
+  heartbeat(script, n);
+  finish(script, n);
+  return script;
+}
+
 }  // namespace
 
 const char* to_string(DeviceProfile p) noexcept {
@@ -129,13 +138,8 @@ BootSettings boot_settings(const NodeSettings& n) noexcept {
 
 std::vector<BootStep> encoder_script(const MasterSettings& master, const can::EncoderLayout& frame) {
   const NodeSettings& n = master.encoder;
+  if (n.profile == DeviceProfile::Raw) return raw_script(n);
   std::vector<BootStep> script;
-  if (n.profile == DeviceProfile::Raw) {
-    identify(script, n, 0);
-    heartbeat(script, n);
-    finish(script, n);
-    return script;
-  }
   if (n.profile != DeviceProfile::Cia406) throw std::invalid_argument("canopen.nodes.encoder: profile must be cia406 or raw");
   identify(script, n, 406);
   script.push_back({.kind = K::Read, .at = {0x6001, 0}, .value = n.resolution,
@@ -154,13 +158,8 @@ std::vector<BootStep> encoder_script(const MasterSettings& master, const can::En
 std::vector<BootStep> valve_script(const MasterSettings& master, const can::ValveLayout& command,
                                    const can::ValveLayout& status, SpoolRange spool) {
   const NodeSettings& n = master.valve;
+  if (n.profile == DeviceProfile::Raw) return raw_script(n);
   std::vector<BootStep> script;
-  if (n.profile == DeviceProfile::Raw) {
-    identify(script, n, 0);
-    heartbeat(script, n);
-    finish(script, n);
-    return script;
-  }
   if (n.profile != DeviceProfile::Cia408) throw std::invalid_argument("canopen.nodes.valve: profile must be cia408 or raw");
   if (n.rpdo_transmission == 0 || (n.rpdo_transmission > 240 && n.rpdo_transmission != 255))
     throw std::invalid_argument("canopen.nodes.valve.rpdo_transmission " + std::to_string(n.rpdo_transmission) +

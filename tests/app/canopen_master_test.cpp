@@ -21,6 +21,7 @@
 #include "config/daemon_config.hpp"
 #include "control/plant_model.hpp"
 #include "runtime/control_loop.hpp"
+#include "support/cia408_valve.hpp"
 
 namespace pdr::app {
 namespace {
@@ -109,12 +110,12 @@ struct World {
       if (id == 0x220 && valve.powered && valve.state == NmtState::Operational) {  // RPDO1, type 255
         const can::ValveCommand c = can::decode_valve(f, config.loop.frames.valve);
         ASSERT_EQ(c.status, can::CodecStatus::Ok);
-        take_control_word(c.control_word, c.spool_percent);
+        valve_model.take(c.control_word, c.spool_percent);
       }
       encoder.take(f, bus, k);
       valve.take(f, bus, k);
     }
-    plant.update(spool / 10.0);
+    plant.update(valve_model.spool / 10.0);
     if (sync && encoder.powered && encoder.state == NmtState::Operational) {
       can_frame f{};
       ASSERT_EQ(can::encode_encoder(0, plant.output(), config.loop.frames.encoder, f), can::CodecStatus::Ok);
@@ -122,7 +123,7 @@ struct World {
     }
     if (sync && valve.powered && valve.state == NmtState::Operational) {
       can_frame f{};
-      ASSERT_EQ(can::encode_valve(0.0, status, *config.loop.frames.valve_status, f), can::CodecStatus::Ok);
+      ASSERT_EQ(can::encode_valve(0.0, valve_model.status, *config.loop.frames.valve_status, f), can::CodecStatus::Ok);
       ASSERT_TRUE(bus.push_frame(f));
     }
     encoder.tick(bus, k);
@@ -138,21 +139,6 @@ struct World {
     }
     if (k % 2 == 0) master.service(std::chrono::milliseconds(k));
     ++k;
-  }
-  void take_control_word(std::uint16_t cw, double sp) {
-    const bool edge = (cw & 0x8) && !(last_cw & 0x8);
-    last_cw = cw;
-    if ((status & 0x8) == 0 && status != 0) {  // a fault state
-      if (edge) status = 0x9;
-    } else {
-      switch (cw & 0x7) {
-        case 0x1: status = 0x9; break;
-        case 0x3: status = 0xB; break;
-        case 0x7: status = (status == 0xB || status == 0xF) ? 0xF : status; break;
-        default: status = 0x8; break;
-      }
-    }
-    spool = status == 0xF ? sp : 0.0;
   }
   void run(int cycles) {
     for (int i = 0; i < cycles; ++i) cycle();
@@ -170,8 +156,7 @@ struct World {
   CanopenMaster master;
   control::PlantModel plant;
   Slave encoder, valve;
-  std::uint16_t status = 0x8, last_cw = 0;
-  double spool = 0.0;
+  test::Cia408Valve valve_model;
   std::int64_t k = 0, ready_at = -1;
   bool controlled = false;
   std::vector<can_frame> log;
@@ -188,7 +173,7 @@ TEST(CanopenMasterTest, ColdBootOfBothNodesToControlWellWithinTwoSeconds) {
               static_cast<long long>(w.ready_at), w.master.status_json(2000ms)["nodes"][0]["last_boot_ms"].get<double>(),
               w.master.status_json(2000ms)["nodes"][1]["last_boot_ms"].get<double>(), w.log.size());
   EXPECT_TRUE(w.controlled);
-  EXPECT_EQ(w.status, 0xF);
+  EXPECT_EQ(w.valve_model.status, 0xF);
   // What the boots wrote: the mappings of pdr's frames, the heartbeats, the valve's device mode and
   // its consumer of pdrd's heartbeat.
   EXPECT_EQ(w.encoder.od[(std::pair<std::uint16_t, std::uint8_t>{0x1A00, 2})], 0x60300120U);
@@ -238,7 +223,7 @@ TEST(CanopenMasterTest, AValveThatResetsMidRunIsBootedAgainAndControlResumes) {
   ASSERT_TRUE(w.controlled);
   w.valve.od.erase({0x1600, 1});  // a reset loses the configuration: defaults again
   w.valve.od.erase({0x1016, 1});
-  w.status = 0x8;
+  w.valve_model.status = 0x8;
   w.valve.boot_up(w.bus, w.k);
   w.cycle();
   w.cycle();

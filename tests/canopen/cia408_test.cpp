@@ -2,6 +2,8 @@
 
 #include <gtest/gtest.h>
 
+#include "support/cia408_valve.hpp"
+
 namespace pdr::canopen {
 namespace {
 
@@ -22,31 +24,7 @@ TEST(Cia408Test, StatusNibblesNameTheStates) {
   EXPECT_FALSE(is_fault(ValveState::Hold));
 }
 
-/// A valve that follows the control word as CiA 408 says (one transition per word, none while in
-/// fault until a rising edge of R), for driving the enabler.
-struct Valve {
-  std::uint16_t status = 0x8;  // INIT
-  std::uint16_t last_cw = 0;
-  bool fault = false;
-  void take(std::uint16_t cw) {
-    const bool reset_edge = (cw & 0x8) != 0 && (last_cw & 0x8) == 0;
-    last_cw = cw;
-    if (fault) {
-      if (reset_edge) {
-        fault = false;
-        status = 0x9;
-      }
-      return;
-    }
-    switch (cw & 0x7) {
-      case 0x0: status = 0x8; break;
-      case 0x1: status = 0x9; break;
-      case 0x3: status = 0xB; break;
-      case 0x7: status = (status == 0xB || status == 0xF) ? 0xF : status; break;  // ACTIVE only from HOLD
-      default: break;
-    }
-  }
-};
+using Valve = test::Cia408Valve;
 
 TEST(Cia408Test, EnablerWalksInitToActiveOneConfirmedStepAtATime) {
   ValveEnabler en;

@@ -17,6 +17,7 @@
 #include "control/plant_model.hpp"
 #include "runtime/control_loop.hpp"
 #include "support/alloc_counter.hpp"
+#include "support/cia408_valve.hpp"
 #include "support/manipulator.hpp"
 
 namespace pdr::runtime {
@@ -37,36 +38,7 @@ LoopSettings settings() {
   return s;
 }
 
-/// A CiA 408 valve as its state table says: one transition per control word, ACTIVE only from HOLD,
-/// a fault left only by a rising edge of R; the spool follows the set-point only while ACTIVE.
-struct Valve {
-  std::uint16_t status = 0x8;  // INIT
-  std::uint16_t last_cw = 0;
-  bool fault = false;
-  double spool = 0.0;
-  void take(std::uint16_t cw, double set_point) {
-    const bool edge = (cw & 0x8) != 0 && (last_cw & 0x8) == 0;
-    last_cw = cw;
-    if (fault) {
-      if (edge) {
-        fault = false;
-        status = 0x9;
-      }
-    } else {
-      switch (cw & 0x7) {
-        case 0x1: status = 0x9; break;
-        case 0x3: status = 0xB; break;
-        case 0x7: status = (status == 0xB || status == 0xF) ? 0xF : status; break;
-        default: status = 0x8; break;
-      }
-    }
-    spool = status == 0xF ? set_point : 0.0;  // DISABLED/HOLD: fail-safe / hold set-point 0
-  }
-  void enter_fault() {
-    fault = true;
-    status = 0x3;  // FAULT_HOLD
-  }
-};
+using Valve = test::Cia408Valve;
 
 struct Rig {
   Rig()
