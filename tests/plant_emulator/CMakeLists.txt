@@ -2,6 +2,7 @@
 # (exit codes, a UDP loopback run against a process); its config loader is tested in tests/config.
 pdr_add_test(plant_emulator_test plant_emulator_test.cpp LIBS pdr::plant_emulator)
 pdr_add_test(plant_emulator_csv_test sample_csv_test.cpp LIBS pdr::plant_emulator)
+pdr_add_test(plant_emulator_canopen_slave_test canopen_slave_test.cpp LIBS pdr::plant_emulator)
 
 # The executable itself: spawned as a child process (exit codes, UDP loopback runs with this test as pdrd).
 pdr_add_test(plant_emulator_exe_test pdr_plant_test.cpp LIBS pdr::plant_emulator)
