@@ -13,7 +13,8 @@ using namespace detail;
 namespace {
 
 const std::vector<std::string> kTopKeys = {"description", "sample_rate_hz", "timing", "sync_period_us", "duration_s",
-                                           "plant", "valve", "disturbance", "encoder", "bus", "frames"};
+                                           "plant", "valve", "disturbance", "encoder", "bus", "frames",
+                                           "canopen"};
 
 
 // The encoder reports the integral of the output, simulated exactly as G(s)/s with the same dead time:
@@ -142,6 +143,33 @@ PlantConfig build(const YAML::Node& root_node, const Loader& ld) {
   pc.encoder = parse_encoder(ld, Loader::child(root, "encoder"), pc.frames.encoder);
   pc.bus = parse_bus(ld, ld.require(root, "bus", "{transport: socketcan|udp, ...}"), can::kPlantUdpPort,
                      can::kPdrdUdpPort);
+  if (auto co = Loader::child(root, "canopen")) {
+    ld.expect_map(*co, {"enabled", "encoder", "valve"});
+    pc.canopen.enabled = true;
+    if (auto v = Loader::child(*co, "enabled")) pc.canopen.enabled = parse_bool(ld, *v);
+    if (auto e = Loader::child(*co, "encoder")) {
+      ld.expect_map(*e, {"node_id", "speed"});
+      if (auto v = Loader::child(*e, "node_id")) pc.canopen.encoder_node = static_cast<std::uint8_t>(parse_integer(ld, *v, 1, 127));
+      if (auto v = Loader::child(*e, "speed")) {
+        const std::string u = ld.string(*v, "steps_per_s or steps_per_ms");
+        if (u != "steps_per_s" && u != "steps_per_ms") ld.fail(*v, "unknown speed unit", "steps_per_s or steps_per_ms");
+        pc.canopen.speed_steps_per_ms = u == "steps_per_ms";
+      }
+    }
+    if (auto vl = Loader::child(*co, "valve")) {
+      ld.expect_map(*vl, {"node_id", "fault_reaction"});
+      if (auto v = Loader::child(*vl, "node_id")) pc.canopen.valve_node = static_cast<std::uint8_t>(parse_integer(ld, *v, 1, 127));
+      if (auto v = Loader::child(*vl, "fault_reaction")) {
+        const std::string r = ld.string(*v, "hold or disable");
+        if (r != "hold" && r != "disable") ld.fail(*v, "unknown fault reaction", "hold (FAULT_HOLD) or disable (FAULT_DISABLED)");
+        pc.canopen.fault_reaction_disable = r == "disable";
+      }
+    }
+    if (pc.canopen.enabled && pc.canopen.encoder_node == pc.canopen.valve_node)
+      ld.fail(*co, "the encoder and the valve have the same node id", "distinct node ids (1..127)");
+    if (pc.canopen.enabled && pc.encoder.counts_per_rev > 0xFFFFFFFFULL)
+      ld.fail(Loader::child(root, "encoder").value_or(root), "counts_per_rev does not fit 0x6001 (u32)", "<= 4294967295");
+  }
   return pc;
 }
 

@@ -38,6 +38,9 @@
 ///   bus: {transport: socketcan, interface: vcan0}          required (see parse_bus: sndbuf_bytes, ...)
 ///        {transport: udp, udp: {local: "127.0.0.1:20001", peer: "127.0.0.1:20000"}}
 ///   frames: {sync, encoder, valve}         optional; the daemon's schema (default CANopen-style layout)
+///   canopen:                               optional: the encoder and the valve as CANopen slaves
+///     encoder: {node_id: 0x10, speed: steps_per_s | steps_per_ms}   (0x6001 = encoder.counts_per_rev)
+///     valve:   {node_id: 0x20, fault_reaction: hold | disable}      (on the loss of pdrd's heartbeat)
 
 #include <cstdint>
 #include <string>
@@ -80,6 +83,15 @@ struct SpeedProportional {
   double reference_speed_rad_s = 0.8; ///< |y| at which the harmonics have their configured amplitude
 };
 
+/// pdr-plant as two CANopen slaves (tools/plant_emulator/canopen_profiles.hpp).
+struct PlantCanopenSettings {
+  bool enabled = false;
+  std::uint8_t encoder_node = 0x10;
+  bool speed_steps_per_ms = false;  ///< 0x6030:01 as INT16 steps/ms (else INT32 steps/s)
+  std::uint8_t valve_node = 0x20;
+  bool fault_reaction_disable = false;  ///< on the loss of pdrd's heartbeat: FAULT_DISABLED (else FAULT_HOLD)
+};
+
 /// A whole pdr-plant configuration, validated.
 struct PlantConfig {
   std::string path;                    ///< file it was loaded from
@@ -97,6 +109,7 @@ struct PlantConfig {
   PlantEncoderSettings encoder;          ///< the encoder
   can::BusSettings bus;                  ///< transport
   can::FrameLayout frames;               ///< ids and signal placement
+  PlantCanopenSettings canopen;          ///< CANopen slaves instead of the fixed frames
 
   /// Plant step Ts = 1/sample_rate_hz, s.
   double ts_s() const { return 1.0 / sample_rate_hz; }

@@ -12,6 +12,7 @@ pdr_add_test(live_stats_test live_stats_test.cpp LIBS pdr::app)
 pdr_add_test(rt_thread_test rt_thread_test.cpp LIBS pdr::app THREADED)
 pdr_add_test(supervisor_test supervisor_test.cpp LIBS pdr::app THREADED)
 pdr_add_test(canopen_master_test canopen_master_test.cpp LIBS pdr::app)
+pdr_add_test(canopen_emulator_test canopen_emulator_test.cpp LIBS pdr::app pdr::plant_emulator)
 # control_server_test: real AF_UNIX sockets in a temporary directory, the server driven on the
 # test's thread; as root, one test forks children that connect as uid 65534 (it skips otherwise).
 pdr_add_test(control_server_test control_server_test.cpp LIBS pdr::app THREADED)

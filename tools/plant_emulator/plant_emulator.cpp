@@ -10,6 +10,7 @@
 #include "can/encoder_codec.hpp"
 #include "can/sync_codec.hpp"
 #include "can/valve_codec.hpp"
+#include "common/assert.hpp"
 #include "control/transfer_function.hpp"
 
 namespace pdr::plant_emulator {
@@ -82,7 +83,60 @@ PlantEmulator::PlantEmulator(const config::PlantConfig& settings, can::Bus& bus,
       steps_per_sync_(settings.timing == config::PlantTiming::Sync ? settings.steps_per_sync() : 0),
       counts_per_rad_(static_cast<double>(settings.encoder.counts_per_rev) / (2.0 * std::numbers::pi)),
       position_modulus_(std::ldexp(1.0, 8 * settings.frames.encoder.position.length_bytes)),
-      position_signed_(settings.frames.encoder.position.is_signed) {}
+      position_signed_(settings.frames.encoder.position.is_signed) {
+  if (config_.canopen.enabled) {
+    co_encoder_.emplace(config_.canopen.encoder_node, static_cast<std::uint32_t>(config_.encoder.counts_per_rev),
+                        config_.canopen.speed_steps_per_ms ? EncoderNode::SpeedUnit::StepsPerMs
+                                                           : EncoderNode::SpeedUnit::StepsPerS);
+    co_valve_.emplace(config_.canopen.valve_node, config_.valve.fail_safe_percent,
+                      config_.canopen.fault_reaction_disable ? ValveNode::Reaction::Disable : ValveNode::Reaction::Hold);
+  }
+}
+
+EncoderNode& PlantEmulator::canopen_encoder() {
+  PDR_DEMAND(co_encoder_.has_value());
+  return *co_encoder_;
+}
+
+ValveNode& PlantEmulator::canopen_valve() {
+  PDR_DEMAND(co_valve_.has_value());
+  return *co_valve_;
+}
+
+void PlantEmulator::power_cycle(bool valve) noexcept {
+  if (!co_encoder_) return;
+  if (valve) {
+    co_valve_->reset();
+    co_valve_->slave().power_on(bus_, t_s());
+  } else {
+    co_encoder_->slave().power_on(bus_, t_s());
+  }
+}
+
+void PlantEmulator::canopen_frame(const can_frame& frame) noexcept {
+  const double t = t_s();
+  const can::FrameLayout& layout = config_.frames;
+  if (id_of(frame) == layout.sync.can_id() && can::check_sync(frame, layout.sync) == can::CodecStatus::Ok) {
+    ++counters_.syncs_received;
+    for (std::int64_t i = 0; i < steps_per_sync_; ++i) advance();  // timing: sync
+    const std::uint64_t before = co_encoder_->slave().counters().tpdos;
+    (void)co_encoder_->slave().on_frame(frame, t_s(), bus_,
+                                        [&] { co_encoder_->update(position_counts(), velocity_.output()); });
+    if (co_encoder_->slave().counters().tpdos != before) ++counters_.syncs_answered;
+    const CanopenSlave::Event ev = co_valve_->slave().on_frame(frame, t_s(), bus_, [&] { co_valve_->step(); });
+    if (ev == CanopenSlave::Event::RpdoApplied) co_valve_->on_control_word();
+    return;
+  }
+  (void)co_encoder_->slave().on_frame(frame, t, bus_, [] {});
+  switch (co_valve_->slave().on_frame(frame, t, bus_, [] {})) {
+    case CanopenSlave::Event::RpdoApplied:
+      ++counters_.valve_applied;
+      co_valve_->on_control_word();
+      break;
+    case CanopenSlave::Event::Reset: co_valve_->reset(); break;
+    default: break;
+  }
+}
 
 void PlantEmulator::step_tick() noexcept {
   (void)poll();
@@ -91,6 +145,11 @@ void PlantEmulator::step_tick() noexcept {
 
 int PlantEmulator::poll() noexcept {
   bus_.begin_cycle();
+  if (co_encoder_ && !co_started_) {  // power-on: both nodes boot pre-operational
+    co_started_ = true;
+    co_encoder_->slave().power_on(bus_, t_s());
+    co_valve_->slave().power_on(bus_, t_s());
+  }
   int handled = 0;
   for (int i = 0; i < kMaxFramesPerPoll; ++i) {
     can_frame frame{};
@@ -120,6 +179,10 @@ int PlantEmulator::poll() noexcept {
 void PlantEmulator::on_frame(const can_frame& frame) noexcept {
   if ((frame.can_id & CAN_ERR_FLAG) != 0) {
     ++counters_.rx_error_frames;
+    return;
+  }
+  if (co_encoder_) {
+    canopen_frame(frame);
     return;
   }
   const can::CanId id = id_of(frame);
@@ -158,7 +221,15 @@ void PlantEmulator::advance() noexcept {
   const ValveState before = state_;
   if (have_command_ && k - command_step_ >= timeout_steps_) have_command_ = false;
   ValveState now = ValveState::NoCommand;
-  if (have_command_) {
+  if (co_valve_) {
+    // CANopen: the CiA 408 state machine decides; its heartbeat consumer is the timeout.
+    co_encoder_->slave().tick(static_cast<double>(k) * ts_s_, bus_);
+    co_valve_->slave().tick(static_cast<double>(k) * ts_s_, bus_);
+    co_valve_->step();
+    now = co_valve_->status_nibble() == 0xF ? ValveState::Following
+          : co_valve_->slave().master_heartbeat_lost() ? ValveState::TimedOut
+                                                       : ValveState::Disabled;
+  } else if (have_command_) {
     now = (control_word_ & valve.enable_mask) == valve.enable_mask ? ValveState::Following : ValveState::Disabled;
   } else if (before != ValveState::NoCommand) {
     now = ValveState::TimedOut;
@@ -168,7 +239,13 @@ void PlantEmulator::advance() noexcept {
   state_ = now;
 
   double spool = valve.fail_safe_percent;
-  if (now == ValveState::Following) {
+  if (co_valve_) {
+    spool = co_valve_->spool_percent();  // follows the set-point in ACTIVE, the hold set-point in HOLD
+    if (std::abs(spool) > valve.saturation_percent) {
+      spool = std::copysign(valve.saturation_percent, spool);
+      ++counters_.saturated_steps;
+    }
+  } else if (now == ValveState::Following) {
     spool = setpoint_percent_;
     if (std::abs(spool) > valve.saturation_percent) {
       spool = std::copysign(valve.saturation_percent, spool);

@@ -30,14 +30,23 @@
 /// as an integer of that width would wrap; velocity = y rounded to velocity_quantum_rad_s (if set),
 /// then to the frame's scale. A value the layout cannot carry is not sent and is counted as an
 /// encoder range fault (never clamped).
+///
+/// With `canopen.enabled` the encoder and the valve are CANopen slaves instead (canopen_profiles.hpp):
+/// they boot pre-operational at the first poll(), take NMT and SDO from the master, send their
+/// heartbeats, and exchange PDOs as the master mapped them, only while OPERATIONAL; the valve's
+/// CiA 408 state machine gives the spool (the raw command timeout is replaced by its consumer of
+/// pdrd's heartbeat and its fault reaction). Fault injection: canopen_encoder()/canopen_valve().
 
 #include <linux/can.h>
 
 #include <cstdint>
 #include <string>
 
+#include <optional>
+
 #include "can/bus.hpp"
 #include "config/plant_config.hpp"
+#include "plant_emulator/canopen_profiles.hpp"
 #include "control/plant_model.hpp"
 #include "plant/disturbance.hpp"
 
@@ -137,6 +146,14 @@ class PlantEmulator {
   /// n = ceil(command_timeout / Ts): steps a command is followed. RT-safe: wait-free.
   std::int64_t timeout_steps() const noexcept { return timeout_steps_; }
 
+  /// True with canopen.enabled: the nodes below exist.
+  bool canopen() const noexcept { return co_encoder_.has_value(); }
+  /// The CANopen slaves, for fault injection and tests. Only with canopen() (aborts otherwise). Non-RT.
+  EncoderNode& canopen_encoder();
+  ValveNode& canopen_valve();
+  /// Power-cycles a CANopen node (fault injection: "reset"): its defaults, a boot-up. RT-safe: wait-free.
+  void power_cycle(bool valve) noexcept;
+
   /// The exit summary: SYNCs answered, valve frames applied/rejected, fail-safe activations,
   /// faults, plant time. One line, no newline. Non-RT.
   std::string summary() const;
@@ -168,6 +185,12 @@ class PlantEmulator {
 
   PlantSample last_{};
   EmulatorCounters counters_{};
+
+  // CANopen (canopen.enabled).
+  void canopen_frame(const can_frame& frame) noexcept;
+  std::optional<EncoderNode> co_encoder_;
+  std::optional<ValveNode> co_valve_;
+  bool co_started_ = false;
 };
 
 }  // namespace pdr::plant_emulator
