@@ -3,6 +3,7 @@
 pdr_add_test(plant_emulator_test plant_emulator_test.cpp LIBS pdr::plant_emulator)
 pdr_add_test(plant_emulator_csv_test sample_csv_test.cpp LIBS pdr::plant_emulator)
 pdr_add_test(plant_emulator_canopen_slave_test canopen_slave_test.cpp LIBS pdr::plant_emulator)
+pdr_add_test(plant_emulator_fault_command_test fault_command_test.cpp LIBS pdr::plant_emulator)
 
 # The executable itself: spawned as a child process (exit codes, UDP loopback runs with this test as pdrd).
 pdr_add_test(plant_emulator_exe_test pdr_plant_test.cpp LIBS pdr::plant_emulator)

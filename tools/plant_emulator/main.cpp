@@ -1,11 +1,13 @@
 // pdr-plant: the manipulator's rotation axis (valve, plant, encoder) emulated on a CAN bus for pdrd.
 //
-//   pdr-plant --config FILE [--set key.path=value]... [--csv FILE] [--duration-s N] [--check]
+//   pdr-plant --config FILE [--set key.path=value]... [--csv FILE] [--duration-s N] [--control FIFO] [--check]
 //
 // Exit status: 0 success (also after SIGTERM/SIGINT); 2 bad input (CLI flags, config keys); 1 a
 // runtime failure (socket setup, the CSV file). One summary line on stdout at exit.
+#include <fcntl.h>
 #include <signal.h>
 #include <time.h>
+#include <unistd.h>
 
 #include <algorithm>
 #include <cerrno>
@@ -20,11 +22,14 @@
 #include <string>
 #include <string_view>
 #include <system_error>
+#include <variant>
 #include <vector>
 
 #include "can/bus_settings.hpp"
 #include "can/fake_bus.hpp"
 #include "config/plant_config.hpp"
+#include "canopen/nmt.hpp"
+#include "plant_emulator/fault_command.hpp"
 #include "plant_emulator/plant_emulator.hpp"
 #include "plant_emulator/sample_csv.hpp"
 #include "runtime/cycle_clock.hpp"
@@ -35,12 +40,15 @@ constexpr int kExitBadInput = 2;
 constexpr int kExitFailure = 1;
 
 constexpr std::string_view kUsage =
-    "usage: pdr-plant --config FILE [--set key.path=value]... [--csv FILE] [--duration-s N] [--check]\n"
+    "usage: pdr-plant --config FILE [--set key.path=value]... [--csv FILE] [--duration-s N] [--control FIFO]\n"
+    "                 [--check]\n"
     "  --config FILE   plant configuration (config/plant/*.yaml; docs/plant_emulator.md)\n"
     "  --set K=V       override a config key before validation, e.g. --set timing=sync\n"
     "  --csv FILE      true plant signals per plant step: t_s,u_applied,spool_percent,d,y_true_rad_s,\n"
     "                  y_reported_rad_s,position_counts,fail_safe\n"
     "  --duration-s N  run for N s of plant time (overrides duration_s; 0 = until SIGTERM/SIGINT)\n"
+    "  --control FIFO  with canopen: fault injection, one command per line (reset NODE, heartbeat NODE\n"
+    "                  on|off, emcy NODE CODE, fault valve [CODE], refuse NODE INDEX:SUB CODE | off)\n"
     "  --check         validate the configuration and build the models, open no socket, exit\n";
 
 // In sync timing the loop naps whenever the bus is empty: a tenth of the sync period, within
@@ -65,6 +73,7 @@ struct Cli {
   std::vector<std::string> overrides;
   std::optional<std::string> csv;
   std::optional<double> duration_s;
+  std::optional<std::string> control;
   bool check = false;
   bool help = false;
 };
@@ -104,6 +113,9 @@ Cli parse_cli(int argc, char** argv) {
     } else if (arg == "--csv") {
       cli.csv = take();
       if (cli.csv->empty()) throw CliError{"--csv needs a file name"};
+    } else if (arg == "--control") {
+      cli.control = take();
+      if (cli.control->empty()) throw CliError{"--control needs a FIFO path"};
     } else if (arg == "--duration-s") {
       const std::string text = take();
       double v = 0.0;
@@ -144,6 +156,43 @@ void install_signal_handlers() {
   ::sigaction(SIGINT, &sa, nullptr);
 }
 
+// --control: the fault-injection FIFO, read without blocking at the service period. Opened
+// read-write so that a writer closing it is no end of file.
+class ControlFifo {
+ public:
+  explicit ControlFifo(const std::string& path) : path_(path), fd_(::open(path.c_str(), O_RDWR | O_NONBLOCK | O_CLOEXEC)) {
+    if (fd_ < 0) throw std::system_error(errno, std::generic_category(), "open " + path);
+  }
+  ~ControlFifo() { ::close(fd_); }
+  ControlFifo(const ControlFifo&) = delete;
+  ControlFifo& operator=(const ControlFifo&) = delete;
+  /// Reads what is there; each complete line is a command, carried out (or refused) with a log line.
+  void serve(pdr::plant_emulator::PlantEmulator& emu, pdr::can::Bus& bus) {
+    char buf[512];
+    for (;;) {
+      const ssize_t n = ::read(fd_, buf, sizeof buf);
+      if (n <= 0) break;
+      pending_.append(buf, static_cast<std::size_t>(n));
+      if (pending_.size() > 4096) pending_.clear();  // a line that long is no command
+    }
+    for (std::size_t nl; (nl = pending_.find('\n')) != std::string::npos;) {
+      const std::string line = pending_.substr(0, nl);
+      pending_.erase(0, nl + 1);
+      if (line.find_first_not_of(" \t\r") == std::string::npos) continue;
+      const auto c = pdr::plant_emulator::parse_fault_command(line);
+      if (const auto* why = std::get_if<std::string>(&c))
+        std::cout << "pdr-plant: " << path_ << ": '" << line << "': " << *why << std::endl;
+      else
+        std::cout << "pdr-plant: t = " << emu.t_s() << " s: " << apply(std::get<0>(c), emu, bus) << std::endl;
+    }
+  }
+
+ private:
+  std::string path_;
+  int fd_;
+  std::string pending_;
+};
+
 struct LoopStats {
   std::uint64_t catch_up_steps = 0;  // realtime: plant steps for grid points the clock skipped
   std::chrono::nanoseconds max_latency{0};
@@ -151,7 +200,8 @@ struct LoopStats {
 
 // timing: realtime. One tick per grid point of the CycleClock; a grid point the clock skips (an
 // overrun of more than a period) is still a plant step, taken late, so plant time stays on the grid.
-LoopStats run_realtime(pdr::plant_emulator::PlantEmulator& emu, pdr::can::Bus& bus, std::uint64_t max_steps) {
+LoopStats run_realtime(pdr::plant_emulator::PlantEmulator& emu, pdr::can::Bus& bus, std::uint64_t max_steps,
+                       ControlFifo* control) {
   using namespace std::chrono;
   LoopStats st;
   const auto period = nanoseconds(std::llround(1e9 * emu.ts_s()));
@@ -171,6 +221,7 @@ LoopStats run_realtime(pdr::plant_emulator::PlantEmulator& emu, pdr::can::Bus& b
     if (--countdown == 0) {
       countdown = service_every;
       (void)bus.service();
+      if (control) control->serve(emu, bus);
     }
   }
   return st;
@@ -178,13 +229,14 @@ LoopStats run_realtime(pdr::plant_emulator::PlantEmulator& emu, pdr::can::Bus& b
 
 // timing: sync. Lockstep: plant time advances only with the SYNCs that poll() handles.
 void run_sync(pdr::plant_emulator::PlantEmulator& emu, pdr::can::Bus& bus, std::uint64_t max_steps,
-              const timespec& nap) {
+              const timespec& nap, ControlFifo* control) {
   auto next_service = std::chrono::steady_clock::now() + kServicePeriod;
   while (g_stop == 0 && emu.counters().plant_steps < max_steps) {
     if (emu.poll() == 0) ::clock_nanosleep(CLOCK_MONOTONIC, 0, &nap, nullptr);
     if (const auto now = std::chrono::steady_clock::now(); now >= next_service) {
       next_service = now + kServicePeriod;
       (void)bus.service();
+      if (control) control->serve(emu, bus);
     }
   }
 }
@@ -225,12 +277,26 @@ int run(int argc, char** argv) {
     return 0;
   }
 
+  if (cli.control && !pc.canopen.enabled) {
+    std::cerr << "pdr-plant: --control needs canopen in " << cli.config << " (fault injection acts on its CANopen nodes)\n";
+    return kExitBadInput;
+  }
   std::unique_ptr<can::Bus> bus;
   std::optional<plant_emulator::CsvSampleWriter> csv;
+  std::optional<ControlFifo> control;
   try {
-    const can::CanId rx_ids[] = {pc.frames.sync.can_id(), pc.frames.valve.spool.can_id()};
+    std::vector<can::CanId> rx_ids = {pc.frames.sync.can_id(), pc.frames.valve.spool.can_id()};
+    if (pc.canopen.enabled) {
+      // NMT, both nodes' SDO requests, and every node's heartbeat (the master's id is what the
+      // master writes into 0x1016:01).
+      rx_ids.push_back(can::CanId{canopen::kNmtCobId, false});
+      for (std::uint32_t n : {pc.canopen.encoder_node, pc.canopen.valve_node})
+        rx_ids.push_back(can::CanId{canopen::kSdoRequestBase + n, false});
+      for (std::uint32_t n = 1; n <= canopen::kMaxNodeId; ++n) rx_ids.push_back(can::CanId{canopen::kHeartbeatBase + n, false});
+    }
     bus = can::make_bus(pc.bus, rx_ids);
     if (cli.csv) csv.emplace(*cli.csv);
+    if (cli.control) control.emplace(*cli.control);
   } catch (const std::exception& e) {
     std::cerr << "pdr-plant: " << e.what() << "\n";
     return kExitFailure;
@@ -244,8 +310,9 @@ int run(int argc, char** argv) {
             << "pdr-plant: " << describe(pc) << (pc.duration_s > 0.0 ? "" : ", until SIGTERM/SIGINT") << std::endl;
 
   LoopStats st;
-  if (pc.timing == config::PlantTiming::Realtime) st = run_realtime(emu, *bus, max_steps);
-  else run_sync(emu, *bus, max_steps, sync_nap(pc));
+  ControlFifo* ctl = control ? &*control : nullptr;
+  if (pc.timing == config::PlantTiming::Realtime) st = run_realtime(emu, *bus, max_steps, ctl);
+  else run_sync(emu, *bus, max_steps, sync_nap(pc), ctl);
 
   std::string line = "pdr-plant: " + emu.summary();
   if (pc.timing == config::PlantTiming::Realtime) {
