@@ -10,3 +10,9 @@ add_test(NAME e2e.vcan_manipulator
 # (--timeout-s) and by the guest's heartbeat, so a slow, loaded host makes the test longer, not failed.
 set_tests_properties(e2e.vcan_manipulator PROPERTIES LABELS vcan TIMEOUT 5400 RESOURCE_LOCK vcan0
                      FAIL_REGULAR_EXPRESSION "FAIL:")
+
+# CANopen end to end (issue 11): pdrd as the master of pdr-plant's CiA 406/408 nodes on vcan0, with
+# fault injection (tools/e2e/canopen.sh), judged from candump's log (tests/e2e/check_canopen.sh).
+add_test(NAME e2e.vcan_canopen COMMAND ${PROJECT_SOURCE_DIR}/tests/e2e/check_canopen.sh ${PROJECT_BINARY_DIR} 250)
+set_tests_properties(e2e.vcan_canopen PROPERTIES LABELS vcan TIMEOUT 3600 RESOURCE_LOCK vcan0
+                     FAIL_REGULAR_EXPRESSION "FAIL:")

@@ -227,18 +227,42 @@ LoopStats run_realtime(pdr::plant_emulator::PlantEmulator& emu, pdr::can::Bus& b
   return st;
 }
 
-// timing: sync. Lockstep: plant time advances only with the SYNCs that poll() handles.
-void run_sync(pdr::plant_emulator::PlantEmulator& emu, pdr::can::Bus& bus, std::uint64_t max_steps,
-              const timespec& nap, ControlFifo* control) {
-  auto next_service = std::chrono::steady_clock::now() + kServicePeriod;
+// timing: sync. Lockstep: plant time advances only with the SYNCs that poll() handles. With CANopen
+// the nodes are devices with clocks of their own (heartbeats, the consumer of pdrd's heartbeat):
+// when no SYNC has come for two sync periods, plant time runs on by itself, a sync period at a
+// time on the wall clock, until SYNCs return (counted: free-running steps).
+std::uint64_t run_sync(pdr::plant_emulator::PlantEmulator& emu, pdr::can::Bus& bus, std::uint64_t max_steps,
+                       const timespec& nap, ControlFifo* control, const pdr::config::PlantConfig& pc) {
+  using namespace std::chrono;
+  auto next_service = steady_clock::now() + kServicePeriod;
+  const auto period = microseconds(pc.sync_period_us);
+  auto last_step = steady_clock::now();
+  std::uint64_t steps_seen = emu.counters().plant_steps, free_steps = 0;
+  bool free_running = false;
   while (g_stop == 0 && emu.counters().plant_steps < max_steps) {
     if (emu.poll() == 0) ::clock_nanosleep(CLOCK_MONOTONIC, 0, &nap, nullptr);
+    if (pc.canopen.enabled) {
+      const auto now = steady_clock::now();
+      if (emu.counters().plant_steps != steps_seen) {  // a SYNC: lockstep again
+        last_step = now;
+        free_running = false;
+      } else if (free_running || now - last_step >= 2 * period) {
+        // Keep up with the wall clock, a sync period at a time (at first the two that were missed).
+        free_running = true;
+        while (now - last_step >= period) {
+          for (std::int64_t i = 0; i < pc.steps_per_sync(); ++i, ++free_steps) emu.advance();
+          last_step += period;
+        }
+      }
+      steps_seen = emu.counters().plant_steps;
+    }
     if (const auto now = std::chrono::steady_clock::now(); now >= next_service) {
       next_service = now + kServicePeriod;
       (void)bus.service();
       if (control) control->serve(emu, bus);
     }
   }
+  return free_steps;
 }
 
 int run(int argc, char** argv) {
@@ -310,9 +334,10 @@ int run(int argc, char** argv) {
             << "pdr-plant: " << describe(pc) << (pc.duration_s > 0.0 ? "" : ", until SIGTERM/SIGINT") << std::endl;
 
   LoopStats st;
+  std::uint64_t free_steps = 0;
   ControlFifo* ctl = control ? &*control : nullptr;
   if (pc.timing == config::PlantTiming::Realtime) st = run_realtime(emu, *bus, max_steps, ctl);
-  else run_sync(emu, *bus, max_steps, sync_nap(pc), ctl);
+  else free_steps = run_sync(emu, *bus, max_steps, sync_nap(pc), ctl, pc);
 
   std::string line = "pdr-plant: " + emu.summary();
   if (pc.timing == config::PlantTiming::Realtime) {
@@ -322,6 +347,8 @@ int run(int argc, char** argv) {
                   1e-3 * static_cast<double>(st.max_latency.count()));
     line += extra;
   }
+  if (pc.canopen.enabled && pc.timing == config::PlantTiming::Sync)
+    line += ", free-running steps (no SYNC) " + std::to_string(free_steps);
   if (g_stop != 0) line += ", stopped by signal";
   std::cout << line << std::endl;
   if (csv) {
