@@ -27,6 +27,7 @@ if [[ " $* " == *" --vcan "* ]]; then
   # tools/vcan/run.sh: vcan natively (ip, modprobe), or the qemu guest (busybox-static + cpio for its
   # initramfs, xz-utils to unpack Debian's kernel image); can-utils is the independent peer in tests.
   packages+=(can-utils iproute2 kmod qemu-system-x86 busybox-static cpio xz-utils)
+  packages+=(python3-can)  # tools/e2e/py_canopen_slave.py: an independent CANopen slave (e2e.vcan_canopen)
 fi
 
 missing=()

@@ -12,7 +12,10 @@
 #      cycle of its last heartbeat; booted again once heard;
 #   4. an EMCY: in pdrd's log by name, and in `pdrctl status`;
 #   5. pdrd killed: the valve's EMCY 0x8130 and fault reaction (spool to the hold set-point) within
-#      its consumer time of pdrd's last heartbeat.
+#      its consumer time of pdrd's last heartbeat;
+#   6. interop (tools/e2e/canopen_py.sh): pdrd boots and controls an encoder and a valve written in
+#      Python from CiA 301/406/408 (tools/e2e/py_canopen_slave.py), sharing nothing with pdr: both
+#      booted, the valve ACTIVE, the axis at the reference.
 #   tests/e2e/check_canopen.sh BUILD [RATE_HZ]
 set -u
 build=$(cd "$1" && pwd) || { echo "FAIL: no build directory '$1'"; exit 1; }
@@ -28,4 +31,7 @@ if ! "$root/tools/vcan/run.sh" --ifaces vcan0 --writable "$out" --timeout-s 300 
   exit 1
 fi
 echo "canopen e2e: the run took $((SECONDS - t0)) s of wall time ($(cat "$out/harness" 2>/dev/null || echo '?'))"
-exec /usr/bin/python3 "$root/tests/e2e/judge_canopen.py" "$out/canopen" "$rate"
+/usr/bin/python3 "$root/tests/e2e/judge_canopen.py" "$out/canopen" "$rate"
+rc=$?
+/usr/bin/python3 "$root/tests/e2e/judge_canopen.py" --interop "$out/interop" "$rate" || rc=1
+exit $rc

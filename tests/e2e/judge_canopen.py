@@ -9,17 +9,43 @@ import json
 import re
 import sys
 
-prefix, rate = sys.argv[1], float(sys.argv[2])
+interop = sys.argv[1] == "--interop"
+prefix, rate = sys.argv[1 + interop], float(sys.argv[2 + interop])
 cycle = 1.0 / rate
 fails = 0
 
 
 def ok(cond, what):
     global fails
-    print(("PASS: " if cond else "FAIL: ") + what)
+    print(("PASS: " if cond else "FAIL: ") + ("interop: " if interop else "") + what)
     if not cond:
         fails += 1
     return cond
+
+
+if interop:
+    # pdrd against tools/e2e/py_canopen_slave.py: both booted, the valve ACTIVE, the axis on r.
+    log = open(prefix + ".pdrd.log", errors="replace").read()
+    ok("CANopen: encoder (node 16) booted" in log and "CANopen: valve (node 32) booted" in log,
+       "pdrd booted the Python encoder and valve")
+    ok("CANopen nodes ready, the valve active" in log, "the Python valve walked up to ACTIVE")
+    ok("boot of the" not in log, "no failed boot (the first boots went through)")
+    m = re.search(r"valve \(node 32\) booted in ([0-9.]+) ms", log)
+    ok(m is not None and float(m.group(1)) < 2000, f"the Python valve's boot took {m.group(1) if m else '?'} ms (< 2 s)")
+    try:
+        st = json.load(open(prefix + ".status.json"))
+        v = st["canopen"].get("valve", {})
+        ok(st["state"] == "controlling" and v.get("state") == "active",
+           f"pdrctl status at 13 s: {st['state']}, valve {v.get('state')}, spool set-point "
+           f"{v.get('spool_set_point_percent')} % actual {v.get('spool_actual_percent')} %")
+    except (OSError, ValueError, KeyError) as x:
+        ok(False, f"pdrctl status: {x}")
+    rows = list(csv.DictReader(open(prefix + ".trace.csv")))
+    tail = [float(r["y"]) for r in rows if float(r["t_s"]) >= float(rows[-1]["t_s"]) - 3.0] if rows else []
+    mean = sum(tail) / len(tail) if tail else float("nan")
+    ok(abs(mean - 0.8) < 0.03, f"the Python axis at the reference: y over the last 3 s {mean:.4f} rad/s (r = 0.8)")
+    print(open(prefix + ".slave.log").read().strip())
+    sys.exit(1 if fails else 0)
 
 
 frames = []  # (t, id, data bytes)

@@ -10,9 +10,12 @@ work=$out
 if [[ ${PDR_VCAN_HARNESS:-} == qemu ]]; then
   work=$(mktemp -d /dev/shm/pdr-canopen.XXXXXX)
   trap 'cp -a "$work"/. "$out"/' EXIT
-  bins=("$build/src/app/pdrd" "$build/tools/plant_emulator/pdr-plant" "$build/tools/pdrctl/pdrctl" "$(command -v candump)")
+  bins=("$build/src/app/pdrd" "$build/tools/plant_emulator/pdr-plant" "$build/tools/pdrctl/pdrctl" "$(command -v candump)"
+        /usr/bin/python3)
   cat "${bins[@]}" $(ldd "${bins[@]}" 2>/dev/null | awk '$(NF - 1) ~ /^\// { print $(NF - 1) } $1 ~ /^\// { print $1 }' | sort -u) >/dev/null 2>&1
 fi
 echo "${PDR_VCAN_HARNESS:-none}" >"$work/harness"
 "$here/canopen.sh" "$build" vcan0 "$rate" "$work/canopen" >"$work/canopen.steps.log" 2>&1
 echo "canopen: script exit $?" | tee "$work/canopen.rc"
+"$here/canopen_py.sh" "$build" vcan0 "$rate" "$work/interop" >"$work/interop.steps.log" 2>&1
+echo "interop: pdrd exit $?" | tee "$work/interop.rc"
