@@ -126,6 +126,9 @@ void log_event(const runtime::EventRecord& e, double ts_s) {
       spdlog::error("[t={:.3f}s] the valve reports {} (status word 0x{:04X}); valve safe; reset-faults sends the reset",
                     t, canopen::to_string(canopen::valve_state(static_cast<std::uint16_t>(e.a))), e.a);
       break;
+    case EventCode::ValveFaultReset:
+      spdlog::warn("[t={:.3f}s] the valve's fault reset sent automatically (attempt {} of {})", t, e.a, e.b);
+      break;
     case EventCode::CanopenReady:
       spdlog::info("[t={:.3f}s] CANopen nodes ready, the valve active (status word 0x{:04X}): control starts", t, e.a);
       break;

@@ -67,6 +67,11 @@ struct NodeSettings {
   /// valve: consumer time of pdrd's heartbeat written to 0x1016:01 (its fault reaction on loss).
   std::chrono::milliseconds master_heartbeat_timeout{150};
   ValveSafeState safe_state = ValveSafeState::Disabled;  ///< valve: where pdrd's safe command takes it
+  /// valve: a fault state is reset by pdrd itself (after fault_reset_delay, at most fault_reset_max
+  /// times until an operator's reset-faults), not only by reset-faults.
+  bool auto_fault_reset = false;
+  std::chrono::milliseconds fault_reset_delay{1000};
+  int fault_reset_max = 3;
   std::vector<SdoWrite> sdo;
 };
 

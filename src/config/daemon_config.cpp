@@ -201,6 +201,9 @@ void parse_canopen_wiring(const Loader& ld, const Field& root, DaemonConfig& c, 
   link.heartbeat_timeout = {c.canopen.encoder.heartbeat_timeout, c.canopen.valve.heartbeat_timeout};
   link.valve_cia408 = c.canopen.valve.profile == canopen::DeviceProfile::Cia408;
   link.safe_state = c.canopen.valve.safe_state;
+  link.auto_fault_reset = c.canopen.valve.auto_fault_reset;
+  link.fault_reset_delay = c.canopen.valve.fault_reset_delay;
+  link.fault_reset_max = c.canopen.valve.fault_reset_max;
   if (frames.valve_status) link.valve_status = *frames.valve_status;
   c.loop.canopen = link;
   // A PDO or SYNC on an id a CANopen service of the bus already takes would be read as that service.

@@ -57,6 +57,9 @@ struct CanopenLinkSettings {
   bool valve_cia408 = true;  ///< false: a raw valve (no status PDO, no state machine)
   canopen::ValveSafeState safe_state = canopen::ValveSafeState::Disabled;
   can::ValveLayout valve_status{};  ///< the valve's status PDO (cia408)
+  bool auto_fault_reset = false;    ///< the loop resets a valve fault itself (see ControlLoop)
+  std::chrono::nanoseconds fault_reset_delay{std::chrono::seconds(1)};
+  int fault_reset_max = 3;
   int tx_per_cycle = 4;             ///< master frames sent per cycle at most
 };
 

@@ -40,6 +40,7 @@ const char* to_string(EventCode c) noexcept {
     case EventCode::NodeEmergency: return "CANopen emergency";
     case EventCode::ValveFault: return "valve fault state";
     case EventCode::CanopenReady: return "CANopen nodes ready";
+    case EventCode::ValveFaultReset: return "valve fault reset";
   }
   return "unknown event";
 }
@@ -278,7 +279,9 @@ std::uint32_t ControlLoop::reset_faults() noexcept {
   clear_bit(Fault::ParamRejected);
   clear_bit(Fault::NodeEmergency);
   // A valve in a CiA 408 fault state gets the rising edge of R; ValveFault clears once it is out.
+  // The operator's reset also gives the automatic resets their count back.
   if (link_ && canopen::is_fault(link_->valve_state())) link_->request_fault_reset();
+  auto_resets_ = 0;
   for (Fault f : {Fault::EncoderRejected, Fault::SetpointRejected, Fault::TxOverflow, Fault::RxOverflow,
                   Fault::Overrun, Fault::LinkDown, Fault::BusOff}) {
     const bool needs_traffic = f == Fault::LinkDown || f == Fault::BusOff;
@@ -436,6 +439,16 @@ bool ControlLoop::supervise_nodes() noexcept {
   if (s.valve_fault_now) {
     raise(Fault::ValveFault);
     emit(EventCode::ValveFault, link_->valve_status_word());
+    valve_fault_since_ns_ = now_ns_;
+  }
+  // The configured automatic reset: after the delay, a limited number of times.
+  const CanopenLinkSettings& cs = *settings_.canopen;
+  if (cs.auto_fault_reset && canopen::is_fault(link_->valve_state()) && auto_resets_ < cs.fault_reset_max &&
+      now_ns_ - valve_fault_since_ns_ >= cs.fault_reset_delay.count()) {
+    link_->request_fault_reset();
+    ++auto_resets_;
+    valve_fault_since_ns_ = now_ns_;  // the next try, if the fault stays, one delay later
+    emit(EventCode::ValveFaultReset, static_cast<std::uint32_t>(auto_resets_), static_cast<std::uint32_t>(cs.fault_reset_max));
   }
   // Recovery: the master has booted the nodes again and they are ready; the valve out of its fault.
   if (s.ready) {

@@ -294,7 +294,8 @@ class ControlLoop {
   std::optional<CanopenLink> link_;  ///< CANopen: the RT half of the master
   bool nodes_ready_ = false;         ///< CANopen: every node ready in this cycle
   bool valve_following_ = false;     ///< CANopen CiA 408: the valve follows the set-point (ACTIVE)
-  bool canopen_ready_reported_ = false;
+  std::int64_t valve_fault_since_ns_ = 0;  ///< the valve's fault (or the last automatic reset of it)
+  int auto_resets_ = 0;                    ///< automatic valve fault resets since the last reset-faults
 };
 
 }  // namespace pdr::runtime

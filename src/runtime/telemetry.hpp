@@ -124,6 +124,7 @@ enum class EventCode : std::uint16_t {
   NodeEmergency,      ///< CANopen: a = CanopenNode | node id << 8, b = EMCY code | error register << 16
   ValveFault,         ///< CANopen: a = the valve's status word
   CanopenReady,       ///< CANopen: every node booted, operational and (valve) ACTIVE: control may start
+  ValveFaultReset,    ///< CANopen: the loop sent the valve's fault reset itself (auto); a = attempt, b = max
 };
 /// Name of an event code. RT-safe: wait-free.
 const char* to_string(EventCode c) noexcept;

@@ -94,6 +94,11 @@ TEST(CanopenSectionTest, ErrorsNameTheKeyTheValueAndWhatIsAllowed) {
       {"canopen:\n  heartbeat_producer_ms: 200\n  nodes: {encoder: {}, valve: {}}\n",
        "canopen.nodes.valve.master_heartbeat_timeout_ms", "> canopen.heartbeat_producer_ms = 200"},
       {"canopen:\n  nodes: {encoder: {}, valve: {safe_state: off}}\n", "canopen.nodes.valve.safe_state", "hold"},
+      {"canopen:\n  nodes: {encoder: {}, valve: {fault_reset: sometimes}}\n", "canopen.nodes.valve.fault_reset", "manual"},
+      {"canopen:\n  nodes: {encoder: {}, valve: {fault_reset_delay_ms: 500}}\n",
+       "canopen.nodes.valve.fault_reset_delay_ms", "fault_reset: auto"},
+      {"canopen:\n  nodes: {encoder: {}, valve: {fault_reset: auto, fault_reset_max: 0}}\n",
+       "canopen.nodes.valve.fault_reset_max", "1"},
       {"canopen:\n  nodes: {encoder: {sdo: [{index: 0x6000, sub_index: 0, value: 70000, size: 2}]}, valve: {}}\n",
        "canopen.nodes.encoder.sdo.0.value", "65535"},
       {"canopen:\n  nodes: {encoder: {sdo: [{index: 0x6000, sub_index: 0, value: 1, size: 3}]}, valve: {}}\n",
@@ -116,6 +121,17 @@ TEST(CanopenSectionTest, ErrorsNameTheKeyTheValueAndWhatIsAllowed) {
     EXPECT_NE(std::string(e.what()).find(c.in_allowed_or_problem), std::string::npos) << c.yaml << e.what();
     EXPECT_NE(e.where().find("t.yaml:"), std::string::npos) << c.yaml << e.what();
   }
+}
+
+TEST(CanopenSectionTest, TheAutomaticValveFaultResetReachesTheLoop) {
+  const DaemonConfig c = parse_daemon_config(
+      kBase + "canopen:\n  nodes: {encoder: {}, valve: {fault_reset: auto, fault_reset_delay_ms: 2500, fault_reset_max: 5}}\n",
+      "t.yaml");
+  ASSERT_TRUE(c.loop.canopen.has_value());
+  EXPECT_TRUE(c.loop.canopen->auto_fault_reset);
+  EXPECT_EQ(c.loop.canopen->fault_reset_delay, std::chrono::milliseconds(2500));
+  EXPECT_EQ(c.loop.canopen->fault_reset_max, 5);
+  EXPECT_FALSE(parse_daemon_config(kCanopen, "t.yaml").loop.canopen->auto_fault_reset) << "manual by default";
 }
 
 TEST(CanopenSectionTest, ExtraWritesAreReadWithTheirSizeAndVerifyFlag) {

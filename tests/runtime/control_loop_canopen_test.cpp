@@ -284,3 +284,46 @@ TEST(ControlLoopCanopenTest, ACia408ValveWithoutAStatusFrameIsRefused) {
 
 }  // namespace
 }  // namespace pdr::runtime
+
+namespace pdr::runtime {
+namespace {
+
+TEST(ControlLoopCanopenTest, AnAutomaticFaultResetComesAfterItsDelayAndStopsAfterItsMaximum) {
+  LoopSettings s = settings();
+  s.canopen->auto_fault_reset = true;
+  s.canopen->fault_reset_delay = 200ms;
+  s.canopen->fault_reset_max = 2;
+  // The rig with these settings: rebuild its loop.
+  Rig rig;
+  rig.loop = std::make_unique<ControlLoop>(s, rig.design, rig.bus, rig.telemetry, rig.tunings, &rig.commands, &rig.queues);
+  rig.boot_both();
+  for (int i = 0; i < 500; ++i) rig.cycle();
+  ASSERT_FALSE(rig.safe());
+  rig.valve.enter_fault();
+  std::int64_t fault_at = rig.k, out_at = -1;
+  for (int i = 0; i < 400 && out_at < 0; ++i) {
+    rig.cycle();
+    if (!rig.valve.fault) out_at = rig.k;
+  }
+  ASSERT_GT(out_at, 0) << "reset automatically";
+  EXPECT_GE(out_at - fault_at, 200) << "not before the delay";
+  EXPECT_LE(out_at - fault_at, 205);
+  for (int i = 0; i < 100; ++i) rig.cycle();
+  EXPECT_FALSE(rig.safe()) << "controlling again";
+  // A valve that keeps faulting: two automatic resets, then it waits for the operator.
+  int resets = 0;
+  for (int round = 0; round < 4; ++round) {
+    rig.valve.enter_fault();
+    for (int i = 0; i < 300; ++i) rig.cycle();
+    resets += !rig.valve.fault;
+  }
+  EXPECT_EQ(resets, 1) << "the first of these faults used the second automatic reset; the rest wait";
+  EXPECT_TRUE(rig.valve.fault);
+  EXPECT_TRUE(rig.safe());
+  rig.command(OperatorCommand::Kind::ResetFaults);
+  for (int i = 0; i < 100; ++i) rig.cycle();
+  EXPECT_FALSE(rig.valve.fault) << "reset-faults resets it, and gives the automatic resets back";
+}
+
+}  // namespace
+}  // namespace pdr::runtime

@@ -11,7 +11,8 @@ const std::vector<std::string> kNodeKeys = {
     "revision_number", "boot_timeout_ms", "boot_retries",   "sdo_timeout_ms",     "sdo_retries",
     "heartbeat_producer_ms", "heartbeat_consumer_ms", "tpdo", "sdo"};
 const std::vector<std::string> kEncoderKeys = {"resolution", "speed"};
-const std::vector<std::string> kValveKeys = {"rpdo", "rpdo_transmission", "master_heartbeat_timeout_ms", "safe_state"};
+const std::vector<std::string> kValveKeys = {"rpdo", "rpdo_transmission", "master_heartbeat_timeout_ms", "safe_state",
+                                             "fault_reset", "fault_reset_delay_ms", "fault_reset_max"};
 
 std::chrono::milliseconds ms(const Loader& ld, const Field& f, std::uint64_t lo, std::uint64_t hi) {
   return std::chrono::milliseconds(static_cast<std::int64_t>(parse_integer(ld, f, lo, hi)));
@@ -127,6 +128,17 @@ CanopenSection parse_canopen(const Loader& ld, const Field& f, double ts_s) {
       else if (s == "hold") m.valve.safe_state = canopen::ValveSafeState::Hold;
       else ld.fail(*r, "not a CiA 408 safe state", "disabled (the valve's fail-safe spool position) or hold (its hold set-point 0x6314)");
     }
+    if (auto r = Loader::child(*v, "fault_reset")) {
+      const std::string s = ld.string(*r, "manual or auto");
+      if (s == "auto") m.valve.auto_fault_reset = true;
+      else if (s != "manual")
+        ld.fail(*r, "not a reset policy", "manual (only pdrctl reset-faults) or auto (pdrd resets it after fault_reset_delay_ms)");
+    }
+    for (const char* key : {"fault_reset_delay_ms", "fault_reset_max"})
+      if (auto r = Loader::child(*v, key); r && !m.valve.auto_fault_reset)
+        ld.fail(*r, "only with fault_reset: auto", "remove it, or fault_reset: auto");
+    if (auto r = Loader::child(*v, "fault_reset_delay_ms")) m.valve.fault_reset_delay = ms(ld, *r, 10, 3600000);
+    if (auto r = Loader::child(*v, "fault_reset_max")) m.valve.fault_reset_max = static_cast<int>(parse_integer(ld, *r, 1, 1000));
   }
   // Node ids: distinct, and none is pdrd's own.
   const auto id_of = [&](const char* role) { return Loader::child(nodes, role).value_or(nodes); };

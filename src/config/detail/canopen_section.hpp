@@ -15,7 +15,8 @@
 ///                 speed: steps_per_s | steps_per_ms,   # sets frames.encoder.velocity.scale
 ///                 sdo: [{index: 0x6000, sub_index: 0, value: 4, size: 2, verify: true}]}
 ///       valve:   {node_id: 0x20, profile: cia408 | raw, …the same…, rpdo: 1, tpdo: 1,
-///                 rpdo_transmission: 255, master_heartbeat_timeout_ms: 150, safe_state: disabled | hold}
+///                 rpdo_transmission: 255, master_heartbeat_timeout_ms: 150, safe_state: disabled | hold,
+///                 fault_reset: manual | auto, fault_reset_delay_ms: 1000, fault_reset_max: 3}
 ///
 /// Every error is a ConfigError naming key, value, allowed range and file:line.
 
