@@ -265,7 +265,22 @@ DaemonConfig build(const YAML::Node& root_node, const Loader& ld) {
   const auto co_field = Loader::child(root, "canopen");
   const CanopenSection co = co_field ? parse_canopen(ld, *co_field, 1.0 / c.rate_hz) : CanopenSection{};
   can::FrameLayout frame_defaults;
-  if (const auto scale = speed_scale(co)) frame_defaults.encoder.velocity.scale = *scale;
+  if (const auto scale = speed_scale(co)) {
+    frame_defaults.encoder.velocity.scale = *scale;
+    // Without a velocity of its own in frames, the default field must carry ±max at this scale:
+    // the key to change is then the resolution (or the speed unit).
+    std::optional<Field> velocity;
+    if (auto fr = Loader::child(root, "frames"))
+      if (auto e = Loader::child(*fr, "encoder")) velocity = Loader::child(*e, "velocity");
+    const can::SignalSpec& v = frame_defaults.encoder.velocity;
+    if (!velocity && can::validate(v) != can::CodecStatus::Ok) {
+      const Field enc = Loader::child(*Loader::child(*co_field, "nodes"), "encoder").value();
+      ld.fail(Loader::child(enc, "resolution").value_or(enc),
+              "at this resolution the speed of ±" + fmt(v.max) + " rad/s needs more counts than the " +
+                  std::to_string(8 * v.length_bytes) + "-bit velocity field holds",
+              "a lower resolution, speed: steps_per_ms, or frames.encoder.velocity with a narrower range");
+    }
+  }
   c.loop.frames = frame_defaults;
   if (auto f = Loader::child(root, "frames")) c.loop.frames = parse_frames(ld, *f, frame_defaults);
 
