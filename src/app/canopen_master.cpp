@@ -34,13 +34,15 @@ CanopenMaster::CanopenMaster(const config::DaemonConfig& config, Io io)
   nodes_[1].boot = std::make_unique<canopen::NodeBoot>(canopen::boot_settings(m.valve), std::move(valve));
 }
 
-void CanopenMaster::tell_loop(const Node& n, bool booted) {
+bool CanopenMaster::tell_loop(const Node& n, bool booted) {
   const runtime::OperatorCommand c{booted ? runtime::OperatorCommand::Kind::NodeBooted
                                           : runtime::OperatorCommand::Kind::NodeBooting,
-                                   static_cast<double>(n.which), kSerialBase + serial_++};
-  // The queue holds 64 commands and the loop takes 8 per cycle: full only if the loop has stopped.
-  if (!io_.commands.try_push(c))
-    spdlog::error("CANopen: the RT loop's command queue is full; the {} stays {}", n.name, booted ? "not ready" : "ready");
+                                   static_cast<double>(n.which), kSerialBase + serial_};
+  // The queue holds 64 commands and the loop takes 8 per cycle: full only for a moment (an operator's
+  // burst) or when the loop has stopped.
+  if (!io_.commands.try_push(c)) return false;
+  ++serial_;
+  return true;
 }
 
 void CanopenMaster::start(Node& n, std::chrono::nanoseconds now, const char* why) {
@@ -48,8 +50,9 @@ void CanopenMaster::start(Node& n, std::chrono::nanoseconds now, const char* why
   spdlog::info("CANopen: booting the {} (node {}, {} steps, boot timeout {} ms, SDO timeout {} ms × {} tries): {}",
                n.name, s.node, n.boot->script().size(), s.boot_timeout.count(), s.sdo_timeout.count(),
                s.sdo_retries + 1, why);
-  if (n.booted) tell_loop(n, false);
+  if (n.booted) (void)tell_loop(n, false);  // the loop takes a lost or reset node as unbooted by itself
   n.booted = false;
+  n.tell_pending = false;
   n.retry_pending = false;
   n.boot->start(now, sink_);
 }
@@ -90,6 +93,7 @@ void CanopenMaster::service(std::chrono::nanoseconds now) {
     }
   }
   for (Node& n : nodes_) {
+    if (n.tell_pending) n.tell_pending = !tell_loop(n, true);
     if (n.retry_pending && now >= n.retry_at) start(n, now, "retry after a failed boot");
     if (n.boot->status() == canopen::BootStatus::Running) n.boot->poll(now, sink_);
     log_steps(n);
@@ -100,7 +104,8 @@ void CanopenMaster::service(std::chrono::nanoseconds now) {
       n.last_boot_took = n.boot->took();
       spdlog::info("CANopen: {} (node {}) booted in {:.1f} ms: operational", n.name, n.boot->settings().node,
                    ms(n.last_boot_took));
-      tell_loop(n, true);
+      n.tell_pending = !tell_loop(n, true);
+      if (n.tell_pending) spdlog::warn("CANopen: the RT loop's command queue is full; the {} is told at the next pass", n.name);
     } else if (n.boot->status() == canopen::BootStatus::Failed && !n.retry_pending) {
       ++n.failures;
       n.last_failure = n.boot->failure_text();
@@ -113,13 +118,15 @@ void CanopenMaster::service(std::chrono::nanoseconds now) {
   }
 }
 
-void CanopenMaster::on_event(const runtime::EventRecord& e, std::chrono::nanoseconds now) {
-  using runtime::EventCode;
-  if (e.code != EventCode::NodeLost && e.code != EventCode::NodeReset) return;
-  if (e.a >= runtime::kCanopenNodes) return;
-  Node& n = nodes_[e.a];
-  n.booted = false;  // the loop has already taken it as not booted
-  start(n, now, e.code == EventCode::NodeLost ? "its heartbeat was lost" : "it reset (boot-up message)");
+void CanopenMaster::on_snapshot(const runtime::LoopSnapshot& s, std::chrono::nanoseconds now) {
+  if (!s.canopen) return;
+  for (Node& n : nodes_) {
+    const std::uint64_t drops = s.node_drops[static_cast<std::size_t>(n.which)];
+    if (drops == n.drops_seen) continue;
+    n.drops_seen = drops;
+    n.booted = false;  // the loop has already taken it as not booted
+    start(n, now, "the loop lost it (its heartbeat stopped or left OPERATIONAL, or it reset)");
+  }
 }
 
 bool CanopenMaster::busy() const noexcept {
@@ -151,8 +158,8 @@ nlohmann::json CanopenMaster::status_json(std::chrono::nanoseconds now) const {
                         {"state", state(n.which)},
                         {"boots", n.boots},
                         {"failed_boots", n.failures},
-                        {"step", n.boot->step() + 1},
                         {"steps", n.boot->script().size()}};
+    if (n.boot->status() != canopen::BootStatus::Done) j["step"] = n.boot->step() + 1;
     if (n.boots > 0) j["last_boot_ms"] = ms(n.last_boot_took);
     if (!n.last_failure.empty()) j["last_failure"] = n.last_failure;
     if (n.retry_pending) j["retry_in_s"] = std::max(0.0, ms(n.retry_at - now) * 1e-3);

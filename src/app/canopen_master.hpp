@@ -3,8 +3,10 @@
 /// CanopenMaster: the supervisor's CANopen duty (docs/canopen.md) — the boot of the encoder and the
 /// valve (canopen::NodeBoot, scripts from canopen/boot_script.hpp), each step logged with its node
 /// and time; a failed boot logged with the step, the object and why, and tried again after a
-/// back-off (1, 2, 4 … 30 s); a finished boot told to the RT loop (OperatorCommand NodeBooted), a
-/// node the loop reports lost or reset booted again. Its frames go to the RT loop through `tx`
+/// back-off (1, 2, 4 … 30 s); a finished boot told to the RT loop (OperatorCommand NodeBooted, sent
+/// again at the next pass if the queue was full), a node the loop reports lost or reset booted again
+/// — told by the loop's snapshot counters (LoopSnapshot::node_drops), not by its events, which a
+/// full ring may drop. Its frames go to the RT loop through `tx`
 /// (the loop sends them after its cycle's own); the nodes' service frames come back through `rx`.
 /// Non-RT (the supervisor's thread); never blocks.
 
@@ -44,8 +46,8 @@ class CanopenMaster {
   /// One pass at `now` (any monotonic time base): the frames the loop passed on → the boots;
   /// timeouts and retries; finished and failed boots. Non-RT.
   void service(std::chrono::nanoseconds now);
-  /// The RT loop's events: NodeLost and NodeReset start that node's boot again. Non-RT.
-  void on_event(const runtime::EventRecord& e, std::chrono::nanoseconds now);
+  /// The RT loop's snapshot: a node whose loss-and-reset count grew is booted again. Non-RT.
+  void on_snapshot(const runtime::LoopSnapshot& s, std::chrono::nanoseconds now);
   /// The `canopen` member of `status` (docs/control_socket.md). Non-RT.
   nlohmann::json status_json(std::chrono::nanoseconds now) const;
 
@@ -70,6 +72,8 @@ class CanopenMaster {
     std::string name;
     std::unique_ptr<canopen::NodeBoot> boot;
     bool booted = false;
+    bool tell_pending = false;       ///< NodeBooted not yet queued (the queue was full)
+    std::uint64_t drops_seen = 0;    ///< the loop's LoopSnapshot::node_drops last acted on
     bool retry_pending = false;
     std::chrono::nanoseconds retry_at{0};
     std::chrono::nanoseconds retry_after{kRetryAfter};
@@ -82,7 +86,8 @@ class CanopenMaster {
   };
 
   void start(Node& n, std::chrono::nanoseconds now, const char* why);
-  void tell_loop(const Node& n, bool booted);
+  /// Queues NodeBooted / NodeBooting; false when the queue is full.
+  bool tell_loop(const Node& n, bool booted);
   void log_steps(Node& n);
 
   const config::DaemonConfig& config_;

@@ -97,7 +97,6 @@ void Supervisor::on_events() {
   while (const runtime::EventRecord* e = io_.telemetry.events.front()) {
     log_event(*e, ts_s_);
     live_.on_event(*e, ts_s_);
-    if (canopen_) canopen_->on_event(*e, Clock::now() - started_);
     io_.telemetry.events.pop();
   }
 }
@@ -136,6 +135,7 @@ void Supervisor::on_retuner() {
 void Supervisor::on_snapshots() {
   while (const runtime::LoopSnapshot* snap = io_.telemetry.snapshots.front()) {
     live_.on_snapshot(*snap);
+    if (canopen_) canopen_->on_snapshot(*snap, Clock::now() - started_);
     io_.telemetry.snapshots.pop();
   }
 }

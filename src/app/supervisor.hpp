@@ -15,7 +15,8 @@
 ///                   publish()
 ///   on_snapshots()  the loop's counter snapshots → LiveStats (what `status` shows)
 ///   on_canopen()    the CANopen master (canopen.enabled, CanopenMaster): the nodes' boots, their
-///                   steps and failures logged, a node the loop reports lost or reset booted again
+///                   steps and failures logged; on_snapshots() gives it the loop's loss-and-reset
+///                   counts, and a node whose count grew is booted again
 ///   on_control()    the control socket (ControlServer::service: accept, read, answer, write); its
 ///                   commands go to the RT loop through Io::commands; subscribers get the cycle
 ///                   records on_cycles() publishes

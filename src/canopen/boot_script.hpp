@@ -11,8 +11,9 @@
 ///
 /// and each PDO is written in CiA 301's order: COB-ID with bit 31 set (disabled), mapping count 0,
 /// the entries, the count, the transmission type, the COB-ID without bit 31 (read back, bit 30
-/// ignored: many devices report it set). Then heartbeat producer 0x1017 and (valve) the consumer of
-/// pdrd's heartbeat 0x1016:01, device mode 0x6042 = 1, the config's extra writes, NMT start.
+/// ignored: many devices report it set). The valve's device mode 0x6042 = 1 comes before its PDOs;
+/// then heartbeat producer 0x1017, (valve) the consumer of pdrd's heartbeat 0x1016:01, the config's
+/// extra writes, NMT start.
 /// Checks before any write: device type 0x1000 (the profile number in its low word, or the whole
 /// configured value), identity 0x1018:01..03 where configured, the encoder's resolution 0x6001
 /// where configured, the valve's reference value 0x6311:01 (the spool count of 100 % that pdrd's

@@ -10,9 +10,10 @@
 ///   2. reads that check the device: device type 0x1000, identity 0x1018:01..03 (compared under a mask)
 ///      and values the configuration depends on (the valve's reference value and limits)
 ///   3. reads the caller needs: the encoder's resolution 0x6001, the valve's reference 0x6311:01, …
-///   4. writes: PDO communication and mapping objects (disable, count 0, entries, count, type, enable),
-///      heartbeat producer 0x1017, the consumer of the master's heartbeat 0x1016:01, device mode
-///      0x6042, the config's extra writes; a write with check Equal is read back and compared
+///   4. writes: device mode 0x6042 (valve), PDO communication and mapping objects (disable, count 0,
+///      entries, count, type, enable), heartbeat producer 0x1017, the consumer of the master's
+///      heartbeat 0x1016:01 (valve), the config's extra writes; a write with check Equal is read
+///      back and compared
 ///   5. NMT start → the node's heartbeat says OPERATIONAL within boot_timeout
 ///
 /// SDO requests are expedited, one at a time: a reply must come within sdo_timeout, a request that
@@ -113,7 +114,8 @@ class NodeBoot {
   /// A frame from the bus: this node's SDO replies, boot-up and heartbeats are used, anything else
   /// is ignored. Returns true when the frame was this node's. Non-RT.
   bool on_frame(const can_frame& frame, std::chrono::nanoseconds now, FrameSink& sink);
-  /// Timeouts, retries and frames the sink refused before. Call at least every few ms. Non-RT.
+  /// Timeouts and retries (a frame the sink refused counts as sent and lost). Call at least every
+  /// few ms. Non-RT.
   void poll(std::chrono::nanoseconds now, FrameSink& sink);
 
   BootStatus status() const noexcept { return status_; }
@@ -154,7 +156,6 @@ class NodeBoot {
   std::uint32_t failure_code_ = 0;
   std::size_t index_ = 0;
   Phase phase_ = Phase::Send;
-  bool unsent_ = false;                  ///< the sink refused the current request: send at poll()
   can_frame request_{};                  ///< the current request (for retries)
   int attempts_ = 0;                     ///< requests of the current phase sent
   std::chrono::nanoseconds deadline_{0};

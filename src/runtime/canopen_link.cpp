@@ -50,6 +50,7 @@ bool CanopenLink::on_frame(const can_frame& frame, std::int64_t now_ns) noexcept
       ++stats_.valve_status_frames;
       status_word_ = st.control_word;
       actual_spool_ = st.spool_percent;
+      status_fresh_ = true;
     } else {
       ++stats_.valve_status_rejected;
     }
@@ -68,8 +69,14 @@ bool CanopenLink::on_frame(const can_frame& frame, std::int64_t now_ns) noexcept
         if (hb.state == canopen::NmtState::BootUp) {
           ++stats_.boot_ups[i];
           // A node the master had configured has reset: its configuration is gone.
-          if (node.booted) pending_reset_ |= bit(i);
+          if (node.booted) {
+            pending_reset_ |= bit(i);
+            ++stats_.resets[i];
+          }
           node.booted = false;
+          if (i == static_cast<std::size_t>(CanopenNode::Valve)) forget_valve_status();
+        } else if (hb.state != canopen::NmtState::Operational && node.booted) {
+          pending_left_ |= bit(i);  // pre-operational or stopped: no PDO flows; a loss to boot again
         }
       }
       forward(frame, now_ns);
@@ -93,12 +100,18 @@ bool CanopenLink::on_frame(const can_frame& frame, std::int64_t now_ns) noexcept
   return false;
 }
 
+void CanopenLink::forget_valve_status() noexcept {
+  status_word_ = 0;  // NOT_READY until the valve says otherwise
+  actual_spool_ = 0.0;
+  status_fresh_ = false;
+}
+
 bool CanopenLink::ready(std::size_t i, std::int64_t now_ns) const noexcept {
   const NodeState& n = nodes_[i];
   if (!n.booted || !n.heard || n.nmt != canopen::NmtState::Operational) return false;
   if (now_ns - n.last_heartbeat_ns > settings_.heartbeat_timeout[i].count()) return false;
   if (i == static_cast<std::size_t>(CanopenNode::Valve) && settings_.valve_cia408 &&
-      (canopen::is_fault(valve_state()) || valve_state() == canopen::ValveState::Invalid))
+      (!status_fresh_ || canopen::is_fault(valve_state()) || valve_state() == canopen::ValveState::Invalid))
     return false;
   return true;
 }
@@ -108,13 +121,16 @@ CanopenLink::Supervision CanopenLink::supervise(std::int64_t now_ns) noexcept {
   for (std::size_t i = 0; i < kCanopenNodes; ++i) {
     NodeState& n = nodes_[i];
     // The heartbeat consumer watches a node from its boot on: silent longer than its timeout is lost.
-    if (n.booted && now_ns - n.last_heartbeat_ns > settings_.heartbeat_timeout[i].count()) {
+    const bool left = (pending_left_ >> i) & 1U;
+    if (n.booted && (left || now_ns - n.last_heartbeat_ns > settings_.heartbeat_timeout[i].count())) {
       ++stats_.losses[i];
       s.lost |= bit(i);
       n.booted = false;
-      n.heard = false;
+      if (!left) n.heard = false;
+      if (i == static_cast<std::size_t>(CanopenNode::Valve)) forget_valve_status();
     }
   }
+  pending_left_ = 0;
   s.reset = pending_reset_;
   s.emergency = pending_emcy_;
   pending_reset_ = pending_emcy_ = 0;
@@ -128,6 +144,8 @@ CanopenLink::Supervision CanopenLink::supervise(std::int64_t now_ns) noexcept {
 void CanopenLink::mark_booted(CanopenNode n, bool booted) noexcept {
   NodeState& node = nodes_[static_cast<std::size_t>(n)];
   node.booted = booted;
+  // A (new) boot of the valve: only a status PDO sent after it counts.
+  if (n == CanopenNode::Valve) forget_valve_status();
 }
 
 canopen::ValveEnabler::Output CanopenLink::valve_output(bool active) noexcept {
@@ -137,11 +155,14 @@ canopen::ValveEnabler::Output CanopenLink::valve_output(bool active) noexcept {
 void CanopenLink::transmit(can::Bus& bus, std::int64_t now_ns) noexcept {
   if (now_ns >= next_heartbeat_ns_) {
     const can::TxStatus st = bus.send(canopen::make_heartbeat(settings_.master, canopen::NmtState::Operational));
-    if (st == can::TxStatus::Sent) ++stats_.master_heartbeats_sent;
-    else ++stats_.tx_faults;
-    // On the grid of the period; after a long gap (a stall) from now on.
-    next_heartbeat_ns_ += settings_.master_heartbeat.count();
-    if (next_heartbeat_ns_ <= now_ns) next_heartbeat_ns_ = now_ns + settings_.master_heartbeat.count();
+    if (st == can::TxStatus::Sent) {
+      ++stats_.master_heartbeats_sent;
+      // On the grid of the period; after a long gap (a stall) from now on.
+      next_heartbeat_ns_ += settings_.master_heartbeat.count();
+      if (next_heartbeat_ns_ <= now_ns) next_heartbeat_ns_ = now_ns + settings_.master_heartbeat.count();
+    } else {
+      ++stats_.tx_faults;  // tried again next cycle: one lost frame must not trip the valve's consumer
+    }
   }
   for (int k = 0; k < settings_.tx_per_cycle; ++k) {
     const can_frame* f = tx_.front();

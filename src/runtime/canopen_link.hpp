@@ -9,17 +9,22 @@
 ///                 EMCY of a node (counted, latched), an SDO reply of a node, the valve's status PDO
 ///                 (its status word and actual spool, decoded) — all but the status PDO are also
 ///                 copied to `rx` for the master; returns false for any other frame (the loop's own)
-///   supervise()   heartbeat consumers: a node whose heartbeat is older than its timeout is lost;
-///                 a boot-up from a node the master had booted is a reset (it lost its configuration);
-///                 the valve in a CiA 408 fault state; the master's verdict (booted or not) per node
+///   supervise()   heartbeat consumers: a node whose heartbeat is older than its timeout is lost, and
+///                 so is a booted node whose heartbeat says it left OPERATIONAL (CiA 301's reaction to
+///                 a consumer timeout or a bus-off, 0x1029, is pre-operational or stopped); a boot-up
+///                 from a node the master had booted is a reset (it lost its configuration); the valve
+///                 in a CiA 408 fault state; the master's verdict (booted or not) per node
 ///   valve_output() the control word and whether the valve follows the set-point (ValveEnabler)
 ///   transmit()    pdrd's heartbeat (0x700 + master id [05]) every master_heartbeat, then up to
 ///                 tx_per_cycle of the master's queued frames, after the loop's own frames
 ///
 /// A node is ready when the master has booted it (mark_booted), its heartbeat is fresh and says
-/// OPERATIONAL, and (valve) it is not in a fault state. A lost or reset node stays not ready until
-/// the master boots it again. RT-safe: wait-free (no allocation after construction, non-blocking
-/// bus I/O only).
+/// OPERATIONAL, and (valve) a status PDO has come since that boot and says no fault. A lost or
+/// reset node stays not ready until the master boots it again; the master learns of each loss and
+/// reset from drops() (a count, so that no lost event can leave a node unbooted). The valve's
+/// status word goes back to 0 (NOT_READY) at every boot-up, loss and new boot, so that a word from
+/// before can never make the valve look ACTIVE. RT-safe: wait-free (no allocation after
+/// construction, non-blocking bus I/O only).
 
 #include <linux/can.h>
 
@@ -79,7 +84,8 @@ class CanopenLink {
     std::array<std::uint64_t, kCanopenNodes> heartbeats{};
     std::array<std::uint64_t, kCanopenNodes> boot_ups{};
     std::array<std::uint64_t, kCanopenNodes> emergencies{};
-    std::array<std::uint64_t, kCanopenNodes> losses{};
+    std::array<std::uint64_t, kCanopenNodes> losses{};   ///< heartbeat timeouts and left OPERATIONAL
+    std::array<std::uint64_t, kCanopenNodes> resets{};   ///< boot-ups of a booted node
     std::uint64_t valve_status_frames = 0;
     std::uint64_t valve_status_rejected = 0;
     std::uint64_t rx_forward_dropped = 0;  ///< the master's queue was full
@@ -91,7 +97,7 @@ class CanopenLink {
   /// What the loop and the master know of a node.
   struct NodeState {
     bool booted = false;           ///< the master says its boot script ran (mark_booted)
-    bool heard = false;            ///< a heartbeat arrived since the boot began
+    bool heard = false;            ///< a heartbeat arrived since the last loss (or start)
     canopen::NmtState nmt = canopen::NmtState::BootUp;
     std::int64_t last_heartbeat_ns = 0;
     canopen::Emergency last_emcy{};
@@ -120,9 +126,15 @@ class CanopenLink {
   double valve_actual_spool_percent() const noexcept { return actual_spool_; }
   canopen::ValveState valve_state() const noexcept { return canopen::valve_state(status_word_); }
   const Stats& stats() const noexcept { return stats_; }
+  /// Losses + resets of a node since start: the master boots it again whenever this grows.
+  std::uint64_t drops(CanopenNode n) const noexcept {
+    const auto i = static_cast<std::size_t>(n);
+    return stats_.losses[i] + stats_.resets[i];
+  }
 
  private:
   bool ready(std::size_t i, std::int64_t now_ns) const noexcept;
+  void forget_valve_status() noexcept;
   void forward(const can_frame& frame, std::int64_t now_ns) noexcept;
 
   CanopenLinkSettings settings_;
@@ -131,6 +143,8 @@ class CanopenLink {
   canopen::ValveEnabler enabler_;
   std::array<NodeState, kCanopenNodes> nodes_{};
   std::uint8_t pending_reset_ = 0;
+  std::uint8_t pending_left_ = 0;   ///< booted nodes whose heartbeat left OPERATIONAL
+  bool status_fresh_ = false;       ///< a valve status PDO came since the valve's last boot
   std::uint8_t pending_emcy_ = 0;
   std::uint16_t status_word_ = 0;  ///< NOT_READY until the valve's first status PDO
   double actual_spool_ = 0.0;

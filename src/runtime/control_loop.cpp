@@ -154,7 +154,7 @@ void check_settings(const LoopSettings& s, const control::Design& d) {
 LoopSettings effective(LoopSettings s) {
   if (s.canopen && s.canopen->valve_cia408) {
     s.control_word_safe = canopen::ValveEnabler(s.canopen->safe_state).safe_word();
-    s.canopen->valve_status = *s.frames.valve_status;
+    if (s.frames.valve_status) s.canopen->valve_status = *s.frames.valve_status;  // absent: refused by check_settings
   }
   return s;
 }
@@ -257,8 +257,9 @@ void ControlLoop::apply(const OperatorCommand& c) noexcept {
     case OperatorCommand::Kind::NodeBooted:
     case OperatorCommand::Kind::NodeBooting: {
       if (!link_) return refuse(CommandRefusal::NotCanopen);
+      // The range on the double first: a cast of NaN or 1e300 to an integer is undefined.
+      if (!(c.value >= 0.0 && c.value < static_cast<double>(kCanopenNodes))) return refuse(CommandRefusal::OutOfRange);
       const auto n = static_cast<std::size_t>(c.value);
-      if (!(c.value >= 0.0) || n >= kCanopenNodes) return refuse(CommandRefusal::OutOfRange);
       link_->mark_booted(static_cast<CanopenNode>(n), c.kind == OperatorCommand::Kind::NodeBooted);
       break;
     }
@@ -652,6 +653,7 @@ void ControlLoop::push_snapshot() noexcept {
     for (std::size_t i = 0; i < kCanopenNodes; ++i) {
       const CanopenLink::NodeState& n = link_->node(static_cast<CanopenNode>(i));
       snap.heartbeat_age_s[i] = n.heard ? static_cast<double>(now_ns_ - n.last_heartbeat_ns) * 1e-9 : -1.0;
+      snap.node_drops[i] = link_->drops(static_cast<CanopenNode>(i));
     }
   }
   // The supervisor keeps the newest; one that finds the ring full is simply not needed.

@@ -95,6 +95,7 @@ struct LoopSnapshot {
   double valve_actual_spool_percent = 0.0;    ///< its actual spool (0x6301:01), % of stroke
   std::uint64_t valve_status_frames = 0;      ///< its status PDOs decoded
   std::array<double, 2> heartbeat_age_s{};    ///< encoder, valve: since their last heartbeat (-1: none)
+  std::array<std::uint64_t, 2> node_drops{};  ///< encoder, valve: losses + resets since start (CanopenLink::drops)
 };
 static_assert(std::is_trivially_copyable_v<LoopSnapshot>);
 
@@ -123,7 +124,7 @@ enum class EventCode : std::uint16_t {
   NodeReset,          ///< CANopen: a = CanopenNode, b = node id (an unexpected boot-up)
   NodeEmergency,      ///< CANopen: a = CanopenNode | node id << 8, b = EMCY code | error register << 16
   ValveFault,         ///< CANopen: a = the valve's status word
-  CanopenReady,       ///< CANopen: every node booted, operational and (valve) ACTIVE: control may start
+  CanopenReady,       ///< CANopen with a CiA 408 valve: every node ready and the valve ACTIVE: control starts
   ValveFaultReset,    ///< CANopen: the loop sent the valve's fault reset itself (auto); a = attempt, b = max
 };
 /// Name of an event code. RT-safe: wait-free.

@@ -60,7 +60,6 @@ struct Cell {
     for (const auto& s : plant_bus.sent()) ASSERT_TRUE(loop_bus.push_frame(s.frame));
     plant_bus.clear_sent();
     while (const runtime::EventRecord* e = telemetry.events.front()) {
-      master.on_event(*e, std::chrono::milliseconds(k));
       if (e->code == runtime::EventCode::CanopenReady) ++ready_events;
       telemetry.events.pop();
     }
@@ -68,6 +67,10 @@ struct Cell {
       controlled = (r->flags & runtime::kCycleControlled) != 0;
       if (controlled && first_controlled < 0) first_controlled = k;
       telemetry.cycles.pop();
+    }
+    while (const runtime::LoopSnapshot* sn = telemetry.snapshots.front()) {  // as the supervisor does
+      master.on_snapshot(*sn, std::chrono::milliseconds(k));
+      telemetry.snapshots.pop();
     }
     if (k % 2 == 0) master.service(std::chrono::milliseconds(k));
     ++k;

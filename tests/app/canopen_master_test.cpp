@@ -36,7 +36,7 @@ struct Slave {
   std::map<std::pair<std::uint16_t, std::uint8_t>, std::uint32_t> refuse;  // object → abort code
   NmtState state = NmtState::PreOperational;
   bool powered = true;
-  bool silent_heartbeat = false;  // its heartbeat producer stops (cable, firmware)
+  bool silent_heartbeat = false;  // its heartbeat producer stops (firmware): PDOs still flow
   std::int64_t next_heartbeat = 0;
 
   void boot_up(can::FakeBus& bus, std::int64_t k) {
@@ -129,13 +129,16 @@ struct World {
     encoder.tick(bus, k);
     valve.tick(bus, k);
     while (const runtime::EventRecord* e = telemetry.events.front()) {
-      master.on_event(*e, std::chrono::milliseconds(k));
       if (e->code == runtime::EventCode::CanopenReady && ready_at < 0) ready_at = k;
       telemetry.events.pop();
     }
     while (const runtime::CycleRecord* r = telemetry.cycles.front()) {
       controlled = (r->flags & runtime::kCycleControlled) != 0;
       telemetry.cycles.pop();
+    }
+    while (const runtime::LoopSnapshot* sn = telemetry.snapshots.front()) {  // as the supervisor does
+      master.on_snapshot(*sn, std::chrono::milliseconds(k));
+      telemetry.snapshots.pop();
     }
     if (k % 2 == 0) master.service(std::chrono::milliseconds(k));
     ++k;
@@ -234,6 +237,44 @@ TEST(CanopenMasterTest, AValveThatResetsMidRunIsBootedAgainAndControlResumes) {
   EXPECT_EQ(w.valve.od[(std::pair<std::uint16_t, std::uint8_t>{0x1016, 1})], 0x00010096U) << "configured again";
   EXPECT_TRUE(w.controlled);
   EXPECT_FALSE(w.loop.faults().is_raised(runtime::Fault::NodeReset));
+}
+
+TEST(CanopenMasterTest, AHeartbeatAloneStoppingIsNodeLostWithinTheConsumerTimeAndTheNodeIsBootedAgain) {
+  World w;
+  w.run(2000);
+  ASSERT_TRUE(w.controlled);
+  // Its PDOs keep coming (no EncoderStale): only the heartbeat producer stops.
+  while (w.encoder.next_heartbeat != w.k) w.cycle();
+  w.cycle();  // its last heartbeat goes out in this cycle
+  const std::int64_t last = w.k - 1;
+  w.encoder.silent_heartbeat = true;
+  std::int64_t safe_at = -1;
+  for (int i = 0; i < 400 && safe_at < 0; ++i) {
+    w.cycle();
+    if (w.loop.in_safe_state()) safe_at = w.k - 1;
+  }
+  ASSERT_GT(safe_at, 0);
+  EXPECT_TRUE(w.loop.faults().is_raised(runtime::Fault::NodeLost));
+  EXPECT_FALSE(w.loop.faults().is_raised(runtime::Fault::EncoderStale)) << "the PDOs still came";
+  EXPECT_GE(safe_at - last, 150);
+  EXPECT_LE(safe_at - last, 152) << "consumer time 150 ms + one 1 ms cycle (+ the frame's cycle)";
+  w.encoder.silent_heartbeat = false;
+  w.run(3000);
+  EXPECT_EQ(w.master.boots(runtime::CanopenNode::Encoder), 2U) << "booted again, told by the loop's snapshot";
+  EXPECT_TRUE(w.controlled);
+}
+
+TEST(CanopenMasterTest, ABootedNodeThatLeavesOperationalIsBootedAgain) {
+  World w;
+  w.run(2000);
+  ASSERT_TRUE(w.controlled);
+  w.valve.state = NmtState::PreOperational;  // e.g. its own reaction to a missed heartbeat of pdrd
+  w.run(200);
+  EXPECT_TRUE(w.loop.faults().is_raised(runtime::Fault::NodeLost) || w.master.boots(runtime::CanopenNode::Valve) == 2U);
+  w.run(3000);
+  EXPECT_EQ(w.master.boots(runtime::CanopenNode::Valve), 2U);
+  EXPECT_TRUE(w.controlled);
+  EXPECT_FALSE(w.loop.faults().is_raised(runtime::Fault::NodeLost));
 }
 
 TEST(CanopenMasterTest, AHeartbeatLossIsSafeWithinTheConsumerTimeAndTheNodeIsBootedWhenItReturns) {

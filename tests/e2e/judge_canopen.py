@@ -164,6 +164,8 @@ if ok(emcy is not None, "the valve's EMCY 0x8130 after pdrd's last heartbeat"):
     ok(emcy[0] - t_m <= bound, f"the valve noticed pdrd's death {(emcy[0] - t_m) * 1e3:.1f} ms after its last heartbeat (<= {bound * 1e3:.1f} ms)")
 rows = list(csv.DictReader(open(prefix + ".plant.csv")))
 last = rows[-1] if rows else {}
-ok(rows and float(last["spool_percent"]) == 0.0, f"the plant's spool at the hold set-point after the reaction ({last.get('spool_percent')} %)")
+ok(rows and float(last["spool_percent"]) == 0.0,
+   f"the plant's spool at the hold set-point (0 %, FAULT_HOLD; the fail-safe position of DISABLED is 3 %) after "
+   f"the reaction: {last.get('spool_percent')} %")
 print(f"canopen e2e: {fails} check(s) failed")
 sys.exit(1 if fails else 0)

@@ -494,7 +494,7 @@ TEST(FormatTest, StatusShowsEachCanopenNodeAndTheValvesSpool) {
     "state": "controlling", "canopen": {"master_node_id": 1, "heartbeat_producer_ms": 50,
       "nodes": [
         {"name": "encoder", "node_id": 16, "profile": "cia406", "state": "booted", "boots": 1, "failed_boots": 0,
-         "step": 13, "steps": 12, "last_boot_ms": 80.4, "heartbeat_age_s": 0.012},
+         "steps": 12, "last_boot_ms": 80.4, "heartbeat_age_s": 0.012},
         {"name": "valve", "node_id": 32, "profile": "cia408", "state": "waiting", "boots": 1, "failed_boots": 2,
          "step": 6, "steps": 24, "last_boot_ms": 112.0, "retry_in_s": 3.5, "heartbeat_age_s": null,
          "last_failure": "node 32 step 6/24 (device mode: set-point via bus: write 0x6042:00 = 0x01, read back): SDO abort 0x06010002 (attempt to write a read only object)",

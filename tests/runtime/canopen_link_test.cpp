@@ -80,7 +80,10 @@ TEST(CanopenLinkTest, ReadyOnlyWhenBootedOperationalFreshAndTheValveNotFaulted) 
   r.valve_status(0x000F, 5 * kMs);
   EXPECT_TRUE(r.link.supervise(5 * kMs).ready);
   r.heartbeat(CanopenNode::Valve, canopen::NmtState::PreOperational, 6 * kMs);
-  EXPECT_FALSE(r.link.supervise(6 * kMs).ready) << "a node that left OPERATIONAL sends no PDO";
+  const auto left = r.link.supervise(6 * kMs);
+  EXPECT_FALSE(left.ready) << "a node that left OPERATIONAL sends no PDO";
+  EXPECT_EQ(left.lost, 1U << static_cast<unsigned>(CanopenNode::Valve)) << "and is a loss: booted again";
+  EXPECT_EQ(r.link.drops(CanopenNode::Valve), 1U);
 }
 
 // The heartbeat consumer: the node is lost in the first cycle whose time is past the last heartbeat
@@ -110,11 +113,14 @@ TEST(CanopenLinkTest, AHeartbeatOlderThanTheConsumerTimeIsALossInThatCycle) {
 TEST(CanopenLinkTest, ABootUpFromABootedNodeIsAResetInTheCycleItArrives) {
   Rig r;
   r.all_ready(0);
+  r.valve_status(0x000F, 1 * kMs);  // a status since the boot
   EXPECT_TRUE(r.link.supervise(1 * kMs).ready);
   r.heartbeat(CanopenNode::Valve, canopen::NmtState::BootUp, 2 * kMs);
   const auto s = r.link.supervise(2 * kMs);
   EXPECT_EQ(s.reset, 1U << static_cast<unsigned>(CanopenNode::Valve));
   EXPECT_FALSE(s.ready);
+  EXPECT_EQ(r.link.drops(CanopenNode::Valve), 1U);
+  EXPECT_EQ(r.link.valve_status_word(), 0U) << "the word from before the reset is gone";
   EXPECT_EQ(r.link.supervise(3 * kMs).reset, 0U);
   // A boot-up before the master's boot (the first power-on) is no reset.
   Rig fresh;

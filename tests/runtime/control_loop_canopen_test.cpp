@@ -6,6 +6,7 @@
 #include <gtest/gtest.h>
 
 #include <chrono>
+#include <limits>
 #include <memory>
 
 #include "can/encoder_codec.hpp"
@@ -76,9 +77,11 @@ struct Rig {
       ASSERT_EQ(can::encode_encoder(0, plant.output(), loop->settings().frames.encoder, f), can::CodecStatus::Ok);
       ASSERT_TRUE(bus.push_frame(f));
     }
-    can_frame st{};
-    ASSERT_EQ(can::encode_valve(0.0, valve.status, *loop->settings().frames.valve_status, st), can::CodecStatus::Ok);
-    ASSERT_TRUE(bus.push_frame(st));
+    if (valve_status_pdo) {
+      can_frame st{};
+      ASSERT_EQ(can::encode_valve(0.0, valve.status, *loop->settings().frames.valve_status, st), can::CodecStatus::Ok);
+      ASSERT_TRUE(bus.push_frame(st));
+    }
     if (k % 50 == 0) {
       if (encoder_heartbeat) {
         ASSERT_TRUE(bus.push_frame(canopen::make_heartbeat(0x10, canopen::NmtState::Operational)));
@@ -126,7 +129,7 @@ struct Rig {
   std::uint64_t serial = 0;
   std::uint16_t last_cw = 0xFFFF;
   double last_spool_cmd = 0.0;
-  bool encoder_pdo = true, encoder_heartbeat = true, valve_heartbeat = true;
+  bool encoder_pdo = true, encoder_heartbeat = true, valve_heartbeat = true, valve_status_pdo = true;
   std::vector<std::int64_t> pdrd_heartbeats;
   std::size_t forwarded = 0, allocations = 0;
 };
@@ -287,6 +290,40 @@ TEST(ControlLoopCanopenTest, ACia408ValveWithoutAStatusFrameIsRefused) {
 
 namespace pdr::runtime {
 namespace {
+
+TEST(ControlLoopCanopenTest, NodeCommandsOutsideTheNodesAreRefusedNotCast) {
+  Rig rig;
+  for (double v : {-1.0, 2.0, 1e300, std::numeric_limits<double>::quiet_NaN()})
+    rig.command(OperatorCommand::Kind::NodeBooted, v);
+  rig.cycle();
+  std::size_t refused = 0;
+  while (const EventRecord* e = rig.telemetry.events.front()) {
+    refused += e->code == EventCode::CommandRefused;
+    rig.telemetry.events.pop();
+  }
+  EXPECT_EQ(refused, 4U);
+}
+
+TEST(ControlLoopCanopenTest, AfterAValveResetOnlyAStatusSentSinceItsNewBootCounts) {
+  Rig rig;
+  rig.boot_both();
+  for (int i = 0; i < 500; ++i) rig.cycle();
+  ASSERT_FALSE(rig.safe());
+  // The valve resets; its status PDOs stop (pre-operational); the master boots it again at once.
+  ASSERT_TRUE(rig.bus.push_frame(canopen::make_heartbeat(0x20, canopen::NmtState::BootUp)));
+  rig.valve_status_pdo = false;
+  rig.cycle();
+  rig.command(OperatorCommand::Kind::NodeBooted, static_cast<double>(CanopenNode::Valve));
+  for (int i = 0; i < 100; ++i) {
+    rig.cycle();
+    EXPECT_TRUE(rig.safe()) << "no status since the new boot: not ready, cycle " << i;
+    EXPECT_NE(rig.last_cw, canopen::control_word::kActive) << "never ACTIVE on the word from before the reset";
+  }
+  rig.valve.status = 0x8;  // it came back in INIT
+  rig.valve_status_pdo = true;
+  for (int i = 0; i < 60; ++i) rig.cycle();
+  EXPECT_FALSE(rig.safe()) << "walked up again from its fresh status";
+}
 
 TEST(ControlLoopCanopenTest, AnAutomaticFaultResetComesAfterItsDelayAndStopsAfterItsMaximum) {
   LoopSettings s = settings();

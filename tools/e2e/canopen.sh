@@ -13,7 +13,8 @@
 #   24 s   pdr-plant and candump stopped
 #   tools/e2e/canopen.sh BUILD IFACE RATE_HZ OUT_PREFIX
 # Writes OUT_PREFIX.{candump.log,pdrd.log,plant.log,plant.csv,status.json,trace.csv}; tests/e2e/check_canopen.sh
-# judges them.
+# judges them. The valve's fail-safe position is 3 % here, so that its fault reaction (FAULT_HOLD:
+# the hold set-point, 0) is told apart from DISABLED on the plant's spool.
 set -u
 build=$1 iface=$2 rate=$3 prefix=$4
 root=$(cd "$(dirname "$0")/../.." && pwd)
@@ -26,7 +27,7 @@ dump=$!
 sleep 0.5
 start_plant "$build" "$iface" "$rate" "$prefix" --csv "$prefix.plant.csv" --control "$fifo" \
   --set 'canopen={encoder: {node_id: 0x10, speed: steps_per_s}, valve: {node_id: 0x20, fault_reaction: hold}}' \
-  --set encoder.counts_per_rev=4096 || exit 1
+  --set encoder.counts_per_rev=4096 --set valve.fail_safe_percent=3 || exit 1
 "$build/src/app/pdrd" --config "$root/config/examples/pdrd_canopen.yaml" --set bus.interface="$iface" \
   --set loop.rate_hz="$rate" --set realtime.require_realtime=false --set "control.socket=$prefix.sock" \
   --trace "$prefix.trace.csv" >"$prefix.pdrd.log" 2>&1 &

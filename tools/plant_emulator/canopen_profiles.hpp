@@ -47,7 +47,7 @@ class ValveNode {
   /// Where the valve goes when it loses the master's heartbeat (its fault reaction).
   enum class Reaction : std::uint8_t { Hold, Disable };
   ValveNode(canopen::NodeId node, double fail_safe_percent, Reaction reaction);
-  /// The control word after an RPDO (or an SDO write to 0x6040): one state machine step.
+  /// The control word after an RPDO: one state machine step.
   void on_control_word() noexcept;
   /// Every plant step: the fault reaction, the status word and actual spool objects.
   void step() noexcept;
