@@ -17,6 +17,7 @@
 #include "app/supervisor.hpp"
 #include "can/bus_settings.hpp"
 #include "can/signal_codec.hpp"
+#include "canopen/cia408.hpp"
 #include "common/format.hpp"
 #include "runtime/fault_latch.hpp"
 
@@ -232,7 +233,7 @@ json Supervisor::status_json(Clock::time_point now) const {
     if (!c->applied) last_command["reason"] = runtime::to_string(c->refusal);
     if (c->kind == runtime::OperatorCommand::Kind::SetReference) last_command["value"] = c->value;
   }
-  return json{{"state", to_string(live_.state())},
+  json st{{"state", to_string(live_.state())},
               {"controller", control::to_string(config_.controller.kind)},
               {"rate_hz", config_.rate_hz},
               {"bus", can::describe(config_.bus)},
@@ -257,6 +258,22 @@ json Supervisor::status_json(Clock::time_point now) const {
               {"last_command", last_command},
               {"heartbeat_stalled", heartbeat_.stalled()},
               {"clients", control_ ? control_->clients() : 0}};
+  if (canopen_) {
+    json co = canopen_->status_json(now - started_);
+    if (live_.have_snapshot() && live_.snapshot().canopen) {
+      const runtime::LoopSnapshot& sn = live_.snapshot();
+      for (std::size_t i = 0; i < runtime::kCanopenNodes && i < co["nodes"].size(); ++i)
+        co["nodes"][i]["heartbeat_age_s"] = sn.heartbeat_age_s[i] < 0 ? json(nullptr) : json(sn.heartbeat_age_s[i]);
+      if (config_.canopen.valve.profile == canopen::DeviceProfile::Cia408)
+        co["valve"] = {{"state", canopen::to_string(canopen::valve_state(sn.valve_status_word))},
+                       {"status_word", sn.valve_status_word},
+                       {"spool_set_point_percent", r.spool_percent},
+                       {"spool_actual_percent", sn.valve_status_frames ? json(sn.valve_actual_spool_percent) : json(nullptr)},
+                       {"status_frames", sn.valve_status_frames}};
+    }
+    st["canopen"] = std::move(co);
+  }
+  return st;
 }
 
 }  // namespace pdr::app

@@ -89,6 +89,13 @@ struct LoopSnapshot {
   bool operator_enabled = true;  ///< the operator's enable (enable/disable)
   bool plc_enabled = true;       ///< the PLC's enable bit (true without a command word)
   bool plc_seen = false;         ///< a valid set-point frame arrived since start (source can)
+  // CANopen (canopen.enabled; otherwise as initialised):
+  bool canopen = false;               ///< the loop runs a CanopenLink
+  std::uint16_t valve_status_word = 0;        ///< the CiA 408 valve's newest status word (0x6041)
+  double valve_actual_spool_percent = 0.0;    ///< its actual spool (0x6301:01), % of stroke
+  std::uint64_t valve_status_frames = 0;      ///< its status PDOs decoded
+  std::array<double, 2> heartbeat_age_s{};    ///< encoder, valve: since their last heartbeat (-1: none)
+  std::array<std::uint64_t, 2> node_drops{};  ///< encoder, valve: losses + resets since start (CanopenLink::drops)
 };
 static_assert(std::is_trivially_copyable_v<LoopSnapshot>);
 
@@ -113,6 +120,12 @@ enum class EventCode : std::uint16_t {
   CommandApplied,     ///< a = OperatorCommand::Kind, b = serial (low 32 bits), x = r* (set-reference) or
                       ///< the fault bits cleared (reset-faults)
   CommandRefused,     ///< a = OperatorCommand::Kind | CommandRefusal << 8, b = serial, x = the value
+  NodeLost,           ///< CANopen: a = CanopenNode, b = node id; x = ms since its last heartbeat
+  NodeReset,          ///< CANopen: a = CanopenNode, b = node id (an unexpected boot-up)
+  NodeEmergency,      ///< CANopen: a = CanopenNode | node id << 8, b = EMCY code | error register << 16
+  ValveFault,         ///< CANopen: a = the valve's status word
+  CanopenReady,       ///< CANopen with a CiA 408 valve: every node ready and the valve ACTIVE: control starts
+  ValveFaultReset,    ///< CANopen: the loop sent the valve's fault reset itself (auto); a = attempt, b = max
 };
 /// Name of an event code. RT-safe: wait-free.
 const char* to_string(EventCode c) noexcept;
