@@ -636,6 +636,10 @@ void ControlLoop::run_cycle(std::chrono::nanoseconds t, std::chrono::nanoseconds
   heartbeat_.store(cycle_, std::memory_order_release);
 }
 
+// The snapshot's per-node arrays are indexed by CanopenNode (telemetry.hpp cannot name it).
+static_assert(std::tuple_size_v<decltype(LoopSnapshot::node_drops)> == kCanopenNodes &&
+              std::tuple_size_v<decltype(LoopSnapshot::heartbeat_age_s)> == kCanopenNodes);
+
 void ControlLoop::push_snapshot() noexcept {
   LoopSnapshot snap;
   snap.cycle = cycle_;
