@@ -62,7 +62,7 @@ int run_daemon(const config::DaemonConfig& cfg, const RunOptions& opt) {
 
   // Everything the RT thread touches is allocated here, before it starts (and before mlockall).
   // The kernel filter lets in exactly the frames the loop reads: the encoder's and the PLC's set-point.
-  std::vector<can::CanId> rx_ids = {cfg.loop.frames.encoder.velocity.can_id()};
+  std::vector<can::CanId> rx_ids = {cfg.loop.frames.encoder.can_id()};
   if (cfg.loop.frames.setpoint) rx_ids.push_back(cfg.loop.frames.setpoint->value.can_id());
   // With CANopen also the nodes' heartbeats, EMCY and SDO replies, and the valve's status PDO.
   if (cfg.canopen.enabled) {

@@ -7,7 +7,7 @@ const char* check(const FrameLayout& layout) noexcept {
   if (validate(layout.encoder) != CodecStatus::Ok) return "encoder: invalid layout";
   if (validate(layout.valve) != CodecStatus::Ok) return "valve: invalid layout";
   const CanId sync = layout.sync.can_id();
-  const CanId encoder = layout.encoder.velocity.can_id();
+  const CanId encoder = layout.encoder.can_id();
   const CanId valve = layout.valve.spool.can_id();
   if (sync == encoder || sync == valve || encoder == valve) return "sync, encoder and valve need distinct ids";
   if (layout.setpoint) {

@@ -6,15 +6,19 @@
 
 namespace pdr::can {
 
+std::uint8_t EncoderLayout::covering_dlc() const noexcept {
+  return velocity_in_frame ? detail::covering_dlc(position, velocity) : position.end_byte();
+}
+
 CodecStatus validate(const EncoderLayout& layout) noexcept {
   if (const CodecStatus s = validate(layout.position); s != CodecStatus::Ok) return s;
-  if (const CodecStatus s = validate(layout.velocity); s != CodecStatus::Ok) return s;
-  if (layout.position.can_id() != layout.velocity.can_id()) return CodecStatus::InvalidSpec;
-  if (!disjoint(layout.position, layout.velocity)) return CodecStatus::InvalidSpec;
-  if (layout.position.scale != 1.0 || layout.position.offset != 0.0) return CodecStatus::InvalidSpec;
-  if (layout.dlc < detail::covering_dlc(layout.position, layout.velocity) || layout.dlc > CAN_MAX_DLEN) {
-    return CodecStatus::InvalidSpec;
+  if (layout.velocity_in_frame) {
+    if (const CodecStatus s = validate(layout.velocity); s != CodecStatus::Ok) return s;
+    if (layout.position.can_id() != layout.velocity.can_id()) return CodecStatus::InvalidSpec;
+    if (!disjoint(layout.position, layout.velocity)) return CodecStatus::InvalidSpec;
   }
+  if (layout.position.scale != 1.0 || layout.position.offset != 0.0) return CodecStatus::InvalidSpec;
+  if (layout.dlc < layout.covering_dlc() || layout.dlc > CAN_MAX_DLEN) return CodecStatus::InvalidSpec;
   return CodecStatus::Ok;
 }
 
@@ -23,12 +27,12 @@ EncoderReading decode_encoder(const can_frame& frame, const EncoderLayout& layou
   if (r.status = validate(layout); r.status != CodecStatus::Ok) return r;
   // The whole frame is checked before any byte is read: a DLC that covers position but not velocity
   // rejects the frame rather than delivering half of it.
-  const std::uint8_t dlc = detail::covering_dlc(layout.position, layout.velocity);
-  if (r.status = check_header(frame, layout.position.can_id(), dlc); r.status != CodecStatus::Ok) return r;
+  if (r.status = check_header(frame, layout.can_id(), layout.covering_dlc()); r.status != CodecStatus::Ok) return r;
   const std::int64_t position = detail::extract(frame.data, layout.position);
-  const double velocity = detail::physical(layout.velocity, detail::extract(frame.data, layout.velocity));
+  const double velocity =
+      layout.velocity_in_frame ? detail::physical(layout.velocity, detail::extract(frame.data, layout.velocity)) : 0.0;
   if (!detail::in_range(layout.position, static_cast<double>(position)) ||
-      !detail::in_range(layout.velocity, velocity)) {
+      (layout.velocity_in_frame && !detail::in_range(layout.velocity, velocity))) {
     r.status = CodecStatus::OutOfRange;
     return r;
   }
@@ -44,7 +48,8 @@ CodecStatus encode_encoder(std::int64_t position_counts, double velocity_rad_s, 
   f.can_id = to_canid(layout.position.can_id());
   f.len = layout.dlc;
   if (const CodecStatus s = encode_raw(position_counts, layout.position, f); s != CodecStatus::Ok) return s;
-  if (const CodecStatus s = encode_signal(velocity_rad_s, layout.velocity, f); s != CodecStatus::Ok) return s;
+  if (layout.velocity_in_frame)
+    if (const CodecStatus s = encode_signal(velocity_rad_s, layout.velocity, f); s != CodecStatus::Ok) return s;
   frame = f;
   return CodecStatus::Ok;
 }

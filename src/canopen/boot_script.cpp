@@ -144,12 +144,19 @@ std::vector<BootStep> encoder_script(const MasterSettings& master, const can::En
   identify(script, n, 406);
   script.push_back({.kind = K::Read, .at = {0x6001, 0}, .value = n.resolution,
                     .check = n.resolution != 0 ? C::Equal : C::None, .what = "measuring units per revolution"});
+  if (n.total_range != 0 && n.total_range <= 0xFFFFFFFFULL) {
+    // 0x6002 is UNSIGNED32: it cannot hold a range of 2^32 (a counter that wraps with its field), which
+    // is therefore not checked.
+    script.push_back({.kind = K::Read, .at = {0x6002, 0}, .value = static_cast<std::uint32_t>(n.total_range),
+                      .check = C::Equal, .what = "total measuring range"});
+  }
   check_pdo_number(n.tpdo, "canopen.nodes.encoder.tpdo");
   const std::string pdo = "TPDO" + std::to_string(n.tpdo);
-  const auto entries = mapping({{&frame.position, {0x6004, 0}, "position"}, {&frame.velocity, {0x6030, 1}, "velocity"}},
-                               frame.dlc, pdo);
+  std::vector<Mapped> signals = {{&frame.position, {0x6004, 0}, "position"}};
+  if (frame.velocity_in_frame) signals.push_back({&frame.velocity, {0x6030, 1}, "velocity"});
+  const auto entries = mapping(std::move(signals), frame.dlc, pdo);
   remap(script, pdo, static_cast<std::uint16_t>(0x1800 + n.tpdo - 1), static_cast<std::uint16_t>(0x1A00 + n.tpdo - 1),
-        cob_id(frame.velocity), kSyncEvery, entries);
+        cob_id(frame.position), kSyncEvery, entries);
   heartbeat(script, n);
   finish(script, n);
   return script;

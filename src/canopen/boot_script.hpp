@@ -16,7 +16,8 @@
 /// extra writes, NMT start.
 /// Checks before any write: device type 0x1000 (the profile number in its low word, or the whole
 /// configured value), identity 0x1018:01..03 where configured, the encoder's resolution 0x6001
-/// where configured, the valve's reference value 0x6311:01 (the spool count of 100 % that pdrd's
+/// and total measuring range 0x6002 where configured (an encoder without a speed in its frame has
+/// its TPDO mapped to the position 0x6004 alone), the valve's reference value 0x6311:01 (the spool count of 100 % that pdrd's
 /// spool scale assumes) and its limits (the spool pdrd may command must lie inside them, or the
 /// valve would clip it without a word). Non-RT.
 
@@ -65,6 +66,10 @@ struct NodeSettings {
   int rpdo = 1;                  ///< valve: the RPDO (1..512) carrying pdrd's command
   std::uint8_t rpdo_transmission = 255;  ///< valve: 255 (on reception) or 1..240 (at the next SYNC)
   std::uint32_t resolution = 0;  ///< encoder: 0x6001 units per revolution expected; 0: unchecked
+  /// encoder: 0x6002 total measuring range expected (the position wraps there); 0 or 2^32 (more than
+  /// the UNSIGNED32 object holds): unchecked. The speed differentiated from the position needs it
+  /// (canopen.nodes.encoder.speed: position).
+  std::uint64_t total_range = 0;
   /// valve: consumer time of pdrd's heartbeat written to 0x1016:01 (its fault reaction on loss).
   std::chrono::milliseconds master_heartbeat_timeout{150};
   ValveSafeState safe_state = ValveSafeState::Disabled;  ///< valve: where pdrd's safe command takes it

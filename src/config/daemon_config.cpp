@@ -140,7 +140,7 @@ runtime::ReferenceSettings parse_loop_reference(const Loader& ld, const Field& r
 /// The velocity scale the canopen section gives (0x6030:01 counts steps, 1/resolution of a turn, per
 /// second or per millisecond); nullopt without one.
 std::optional<double> speed_scale(const CanopenSection& co) {
-  if (!co.master.enabled || co.speed == EncoderSpeedUnit::None) return std::nullopt;
+  if (!co.master.enabled || co.speed == EncoderSpeedUnit::None || co.speed == EncoderSpeedUnit::Position) return std::nullopt;
   const double per_s = co.speed == EncoderSpeedUnit::StepsPerMs ? 1000.0 : 1.0;
   return 2.0 * std::numbers::pi * per_s / co.master.encoder.resolution;
 }
@@ -171,6 +171,30 @@ void parse_canopen_wiring(const Loader& ld, const Field& root, DaemonConfig& c, 
     if (can::validate(frames.encoder.velocity) != can::CodecStatus::Ok)
       ld.fail(*Loader::child(enc, "speed"), "the velocity field cannot hold frames.encoder.velocity [min, max] at this scale",
               "a wider velocity field (length_bytes), or a narrower [min, max]");
+  }
+  if (co.speed == EncoderSpeedUnit::Position) {
+    if (auto e = frame_field("encoder"))
+      if (auto v = Loader::child(*e, "velocity"))
+        ld.fail(*v, "the encoder's speed is its position differentiated (canopen.nodes.encoder.speed: position): "
+                    "its frame has no velocity", "remove frames.encoder.velocity, or a speed unit of 0x6030:01");
+    // Beyond the encoder timeout the encoder is stale anyway: a position after a longer gap starts anew.
+    control::SpeedFromPosition::Params sp;
+    sp.resolution = c.canopen.encoder.resolution;
+    sp.range_counts = c.canopen.encoder.total_range;
+    sp.filter_time_constant_s = co.speed_filter_s;
+    sp.max_speed_rad_s = co.max_speed_rad_s;
+    sp.max_gap_samples = static_cast<std::uint32_t>(c.loop.encoder_timeout / c.loop.period);
+    sp.ts_s = 1.0 / c.rate_hz;
+    try {
+      control::SpeedFromPosition::validate(sp);
+    } catch (const std::invalid_argument& e) {
+      ld.fail(Loader::child(enc, "max_speed_rad_s").value_or(enc), e.what(),
+              "max_speed_rad_s · safety.encoder_timeout_ms below half of total_range in turns (resolution counts each)");
+    }
+    if (const std::uint64_t span = 1ull << (8 * frames.encoder.position.length_bytes); sp.range_counts > span)
+      ld.fail(Loader::child(enc, "total_range").value_or(enc),
+              "larger than the position field counts (" + std::to_string(span) + ")", "<= 2^(8 · frames.encoder.position.length_bytes)");
+    c.loop.speed_from_position = sp;
   }
   if (c.canopen.valve.profile == canopen::DeviceProfile::Cia408) {
     if (!frames.valve_status) frames.valve_status = can::FrameLayout::default_valve_status();
@@ -216,7 +240,7 @@ void parse_canopen_wiring(const Loader& ld, const Field& root, DaemonConfig& c, 
     services.push_back({canopen::kHeartbeatBase + n, "heartbeat" + node});
   }
   std::vector<std::pair<can::CanId, const char*>> messages = {{frames.sync.can_id(), "sync"},
-                                                              {frames.encoder.velocity.can_id(), "encoder"},
+                                                              {frames.encoder.can_id(), "encoder"},
                                                               {frames.valve.spool.can_id(), "valve"}};
   if (frames.setpoint) messages.push_back({frames.setpoint->value.can_id(), "setpoint"});
   if (frames.valve_status) messages.push_back({frames.valve_status->spool.can_id(), "valve_status"});
@@ -280,6 +304,11 @@ DaemonConfig build(const YAML::Node& root_node, const Loader& ld) {
                   std::to_string(8 * v.length_bytes) + "-bit velocity field holds",
               "a lower resolution, speed: steps_per_ms, or frames.encoder.velocity with a narrower range");
     }
+  }
+  if (co.master.enabled && co.speed == EncoderSpeedUnit::Position) {
+    // The encoder's frame is its position alone (pdrd maps 0x6004 only); y is differentiated from it.
+    frame_defaults.encoder.velocity_in_frame = false;
+    frame_defaults.encoder.dlc = frame_defaults.encoder.position.end_byte();
   }
   c.loop.frames = frame_defaults;
   if (auto f = Loader::child(root, "frames")) c.loop.frames = parse_frames(ld, *f, frame_defaults);

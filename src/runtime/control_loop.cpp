@@ -122,6 +122,16 @@ void check_settings(const LoopSettings& s, const control::Design& d) {
   // A frame answers the SYNC of one cycle and is read in the next: between two valid frames the loop
   // knows of, up to two periods pass.
   if (s.encoder_timeout < 2 * s.period) throw std::invalid_argument("encoder timeout shorter than two periods");
+  if (s.speed_from_position.has_value() == s.frames.encoder.velocity_in_frame)
+    throw std::invalid_argument(s.frames.encoder.velocity_in_frame
+                                    ? "speed from position with a velocity in the encoder frame: one speed only"
+                                    : "an encoder frame without a velocity needs speed from position");
+  if (s.speed_from_position) {
+    control::SpeedFromPosition::validate(*s.speed_from_position);
+    if (std::abs(s.speed_from_position->ts_s - ts) > 1e-12 * ts)
+      throw std::invalid_argument("speed from position: ts_s " + format_number(s.speed_from_position->ts_s) +
+                                  " s differs from the loop period " + format_number(ts) + " s");
+  }
   if (s.recovery_cycles < 1) throw std::invalid_argument("recovery_cycles must be >= 1");
   if (s.max_rx_per_cycle < 1) throw std::invalid_argument("max_rx_per_cycle must be >= 1");
   const ReferenceSettings& r = s.reference;
@@ -192,6 +202,7 @@ ControlLoop::ControlLoop(const LoopSettings& settings, const control::Design& de
     if (!canopen) throw std::invalid_argument("CANopen needs the master's queues");
     link_.emplace(*settings_.canopen, canopen->tx, canopen->rx);
   }
+  if (settings_.speed_from_position) speed_.emplace(*settings_.speed_from_position);
 }
 
 void ControlLoop::emit(EventCode code, std::uint32_t a, std::uint32_t b, double x) noexcept {
@@ -349,7 +360,7 @@ double ControlLoop::reference(bool controlling) noexcept {
 }
 
 void ControlLoop::receive_frames() noexcept {
-  const can::CanId encoder_id = settings_.frames.encoder.velocity.can_id();
+  const can::CanId encoder_id = settings_.frames.encoder.can_id();
   const canid_t setpoint_id =
       settings_.frames.setpoint ? can::to_canid(settings_.frames.setpoint->value.can_id()) : CAN_ERR_FLAG;
   can_frame frame{};
@@ -380,15 +391,15 @@ void ControlLoop::receive_frames() noexcept {
           break;
         }
         const can::EncoderReading reading = can::decode_encoder(frame, settings_.frames.encoder);
-        if (reading.status == can::CodecStatus::Ok) {
+        if (reading.status != can::CodecStatus::Ok) {
+          reject_encoder(reading.status, frame.can_id);
+        } else if (speed_) {
+          position_ = reading.position_counts;  // differentiated once, after the reads (derive_speed)
+          position_arrived_ = true;
+        } else {
           ++stats_.encoder_frames;
           y_ = reading.velocity_rad_s;
           fresh_ = true;
-        } else {
-          ++stats_.encoder_rejected;
-          ++stats_.rejected_by_status[static_cast<std::size_t>(reading.status) % stats_.rejected_by_status.size()];
-          raise(Fault::EncoderRejected);
-          emit(EventCode::EncoderRejected, static_cast<std::uint32_t>(reading.status), frame.can_id);
         }
         break;
       }
@@ -413,6 +424,32 @@ void ControlLoop::receive_frames() noexcept {
         emit(EventCode::RxFault, static_cast<std::uint32_t>(st), static_cast<std::uint32_t>(info.error));
         return;  // nothing more to read this cycle
     }
+  }
+}
+
+void ControlLoop::reject_encoder(can::CodecStatus why, canid_t id) noexcept {
+  ++stats_.encoder_rejected;
+  ++stats_.rejected_by_status[static_cast<std::size_t>(why) % stats_.rejected_by_status.size()];
+  raise(Fault::EncoderRejected);
+  emit(EventCode::EncoderRejected, static_cast<std::uint32_t>(why), id);
+}
+
+void ControlLoop::derive_speed() noexcept {
+  if (!position_arrived_) return;
+  position_arrived_ = false;
+  const control::SpeedFromPosition::Result r = speed_->step(position_, cycle_);
+  switch (r.status) {
+    case control::SpeedFromPosition::Status::Speed:
+      ++stats_.encoder_frames;
+      y_ = r.speed_rad_s;
+      fresh_ = true;
+      break;
+    case control::SpeedFromPosition::Status::Started:  // a position, but no interval yet: not a speed
+      ++stats_.encoder_frames;
+      break;
+    case control::SpeedFromPosition::Status::Implausible:
+      reject_encoder(can::CodecStatus::OutOfRange, can::to_canid(settings_.frames.encoder.can_id()));
+      break;
   }
 }
 
@@ -524,6 +561,7 @@ void ControlLoop::run_cycle(std::chrono::nanoseconds t, std::chrono::nanoseconds
 
   // 2. Frames.
   receive_frames();
+  if (speed_) derive_speed();
 
   // 3. Staleness and recovery.
   const std::int64_t timeout = settings_.encoder_timeout.count();

@@ -13,7 +13,11 @@
 ///   2. receive() up to max_rx_per_cycle frames: the encoder PDO and (source can) the PLC's
 ///      set-point PDO are decoded (the newest valid one wins), anything rejected is counted by reason
 ///      and reported; error frames, kernel drops and link faults
-///      are counted and raise their (diagnostic) faults.
+///      are counted and raise their (diagnostic) faults. An encoder without a speed in its frame
+///      (settings.speed_from_position): y is the cycle's last position differentiated
+///      (control/speed_from_position.hpp); the first position after start or a gap longer than the
+///      encoder timeout gives no speed, and an implausible speed is a rejected frame (OutOfRange).
+///      Only a frame that gives a speed is fresh.
 ///   3. safety: no valid encoder frame can have arrived for encoder_timeout → EncoderStale latches,
 ///      the valve gets the safe command (safe spool set-point, safe control word) and the controller
 ///      holds on it. A frame read in this cycle is credited with the time of the last cycle whose
@@ -60,6 +64,7 @@
 #include "control/design.hpp"
 #include "control/reference_profile.hpp"
 #include "control/reference_schedule.hpp"
+#include "control/speed_from_position.hpp"
 #include "runtime/canopen_link.hpp"
 #include "runtime/cycle_clock.hpp"
 #include "runtime/fault_latch.hpp"
@@ -116,6 +121,9 @@ struct LoopSettings {
   std::chrono::nanoseconds steady_after{std::chrono::seconds(1)};  ///< page faults are counted from here on
   /// CANopen (canopen.enabled): the RT half of the master. nullopt: raw mode.
   std::optional<CanopenLinkSettings> canopen;
+  /// An encoder frame without a speed (frames.encoder.velocity_in_frame false): y is its position
+  /// differentiated, once per cycle from the last position received in it. Its ts_s is the period.
+  std::optional<control::SpeedFromPosition::Params> speed_from_position;
 };
 
 /// The queues between the RT loop and the supervisor's CANopen master (canopen_link.hpp).
@@ -224,6 +232,9 @@ class ControlLoop {
   /// True while the valve gets the safe command for a fault or while waiting for the encoder.
   /// RT-safe: wait-free.
   bool in_safe_state() const noexcept { return safe_; }
+  /// y: the measured speed of the last valid frame (or the last differentiated position), rad/s
+  /// (RT thread, or after run() returned).
+  double measured() const noexcept { return y_; }
   /// True while the operator (or the PLC's enable bit) has disabled the axis. RT-safe: wait-free.
   bool disabled() const noexcept { return !operator_enabled_ || !plc_enabled_; }
   /// The RT half of the CANopen master; null in raw mode (RT thread, or after run() returned).
@@ -252,6 +263,11 @@ class ControlLoop {
   double reference(bool controlling) noexcept;
   /// CANopen, per cycle: the link's supervision → faults and events; true when every node is ready.
   bool supervise_nodes() noexcept;
+  /// Speed from position (step 2): y from the cycle's last position; an implausible speed is a
+  /// rejected encoder frame.
+  void derive_speed() noexcept;
+  /// An encoder frame refused: counted by reason, EncoderRejected raised, the event emitted.
+  void reject_encoder(can::CodecStatus why, canid_t id) noexcept;
 
   LoopSettings settings_;
   control::Controller controller_;
@@ -267,6 +283,9 @@ class ControlLoop {
   std::uint64_t cycle_ = 0;
   std::int64_t now_ns_ = 0;
   double y_ = 0.0;                 ///< last valid encoder velocity
+  std::optional<control::SpeedFromPosition> speed_;  ///< speed from position: the differentiator
+  std::int64_t position_ = 0;      ///< speed from position: the cycle's last valid position
+  bool position_arrived_ = false;  ///< speed from position: a valid frame arrived this cycle
   bool fresh_ = false;             ///< a valid frame arrived this cycle
   std::int64_t last_fresh_ns_ = 0; ///< the earliest arrival time of the last valid frame
   std::int64_t last_drain_ns_ = 0; ///< the last cycle whose reads drained the socket

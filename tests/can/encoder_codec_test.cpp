@@ -110,6 +110,36 @@ TEST(EncoderCodecTest, RejectsInvalidLayouts) {
   EXPECT_EQ(encode_encoder(0, 0.0, l, f), CodecStatus::InvalidSpec);
 }
 
+TEST(EncoderCodecTest, APositionOnlyFrameIsFourBytesAndItsVelocityIsNeitherReadNorChecked) {
+  // A CiA 406 TPDO of 0x6004 alone: 4 bytes. The velocity spec may be anything (here one that would
+  // overlap the position and is out of its own range): it is not part of the frame.
+  EncoderLayout l{};
+  l.velocity_in_frame = false;
+  l.velocity.byte_offset = 0;
+  l.velocity.length_bytes = 2;
+  l.dlc = 4;
+  ASSERT_EQ(validate(l), CodecStatus::Ok);
+  EXPECT_EQ(l.covering_dlc(), 4);
+  const EncoderReading r = decode_encoder(make_frame(0x190, 4, {0x45, 0x23, 0x01, 0x00}), l);
+  ASSERT_EQ(r.status, CodecStatus::Ok);
+  EXPECT_EQ(r.position_counts, 74565);
+  EXPECT_EQ(r.velocity_rad_s, 0.0);
+  // An encoder that sends more bytes than its mapping is still read (the DLC covers the position).
+  EXPECT_EQ(decode_encoder(make_frame(0x190, 8, {0x45, 0x23, 0x01, 0x00, 9, 9, 9, 9}), l).position_counts, 74565);
+  EXPECT_EQ(decode_encoder(make_frame(0x190, 3, {0x45, 0x23, 0x01}), l).status, CodecStatus::DlcTooShort);
+  can_frame f{};
+  ASSERT_EQ(encode_encoder(-2, 1e9, l, f), CodecStatus::Ok);  // the velocity is ignored, not range-checked
+  EXPECT_EQ(f.len, 4);
+  const std::uint8_t expected[8] = {0xFE, 0xFF, 0xFF, 0xFF, 0, 0, 0, 0};
+  for (int i = 0; i < 8; ++i) EXPECT_EQ(f.data[i], expected[i]) << i;
+  l.dlc = 3;
+  EXPECT_EQ(validate(l), CodecStatus::InvalidSpec);  // shorter than the position
+  // With the velocity in the frame the same spec is refused (it overlaps the position).
+  l.dlc = 4;
+  l.velocity_in_frame = true;
+  EXPECT_EQ(validate(l), CodecStatus::InvalidSpec);
+}
+
 TEST(EncoderCodecTest, SupportsBigEndianExtendedLayouts) {
   EncoderLayout l{};
   for (SignalSpec* s : {&l.position, &l.velocity}) {

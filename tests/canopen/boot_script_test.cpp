@@ -74,6 +74,48 @@ TEST(BootScriptTest, EncoderScriptIsTheHandWrittenCiA406Boot) {
   EXPECT_EQ(slave.state, NmtState::Operational);
 }
 
+// An encoder without a speed object: its TPDO1 := {0x6004} alone (4 bytes), and its total measuring
+// range 0x6002 is read and checked (the differentiator wraps the position there). A wrong range fails
+// the boot naming the object.
+TEST(BootScriptTest, APositionOnlyEncoderMapsThePositionAloneAndChecksItsRange) {
+  MasterSettings m;
+  m.encoder.resolution = 4096;
+  m.encoder.total_range = 4096u * 4096u;
+  can::EncoderLayout frame;
+  frame.velocity_in_frame = false;
+  frame.dlc = 4;
+  NodeBoot boot(boot_settings(m.encoder), encoder_script(m, frame));
+  Slave slave = encoder_slave();
+  slave.od[{0x6002, 0}] = 4096u * 4096u;
+  Sink sink;
+  run(boot, slave, sink);
+  ASSERT_EQ(boot.status(), BootStatus::Done) << boot.failure_text();
+  const std::vector<std::string> expected = {
+      "000#8210",
+      "610#4000100000000000",  // 0x1000
+      "610#4001600000000000",  // 0x6001
+      "610#4002600000000000",  // 0x6002
+      "610#2300180190010080",  // 0x1800:01 = 0x80000190 (disabled)
+      "610#2F001A0000000000",  // 0x1A00:00 = 0
+      "610#23001A0120000460",  // 0x1A00:01 = 0x60040020
+      "610#2F001A0001000000",  // 0x1A00:00 = 1
+      "610#2F00180201000000",  // 0x1800:02 = 1 (every SYNC)
+      "610#2300180190010000",  // 0x1800:01 = 0x00000190 (enabled)
+      "610#2B17100032000000",  // 0x1017 = 50 ms
+      "000#0110",
+  };
+  EXPECT_EQ(without_read_backs(sink.log), expected);
+
+  Slave wrong = encoder_slave();
+  wrong.od[{0x6002, 0}] = 4096u * 65536u;
+  NodeBoot failed(boot_settings(m.encoder), encoder_script(m, frame));
+  Sink sink2;
+  run(failed, wrong, sink2);
+  ASSERT_EQ(failed.status(), BootStatus::Failed);
+  EXPECT_NE(failed.failure_text().find("total measuring range"), std::string::npos) << failed.failure_text();
+  EXPECT_NE(failed.failure_text().find("0x6002"), std::string::npos) << failed.failure_text();
+}
+
 // The valve's: CiA 408 node 0x20, RPDO1 := {0x6040, 0x6300:01} applied on reception, TPDO1 :=
 // {0x6041, 0x6301:01} on every SYNC, device mode 1, 50 ms heartbeat, the master (node 1) watched
 // with 150 ms. Besides the hand-written script: the limits 0x6320:01/0x6321:01 are read and checked.

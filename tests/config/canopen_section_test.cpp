@@ -73,6 +73,62 @@ TEST(CanopenSectionTest, TheEncoderSpeedUnitAndResolutionGiveTheVelocityScale) {
   }
 }
 
+TEST(CanopenSectionTest, SpeedPositionDifferentiatesAPositionOnlyFrame) {
+  const DaemonConfig c = parse_daemon_config(
+      kBase + "safety: {encoder_timeout_ms: 40}\n"
+              "canopen:\n  nodes: {encoder: {resolution: 65536, total_range: 0x10000000, speed: position,\n"
+              "                    speed_filter_ms: 8, max_speed_rad_s: 30}, valve: {}}\n",
+      "t.yaml");
+  EXPECT_FALSE(c.loop.frames.encoder.velocity_in_frame);
+  EXPECT_EQ(c.loop.frames.encoder.dlc, 4);
+  ASSERT_TRUE(c.loop.speed_from_position.has_value());
+  const control::SpeedFromPosition::Params& p = *c.loop.speed_from_position;
+  EXPECT_EQ(p.resolution, 65536u);
+  EXPECT_EQ(p.range_counts, 0x10000000u);
+  EXPECT_DOUBLE_EQ(p.filter_time_constant_s, 0.008);
+  EXPECT_DOUBLE_EQ(p.max_speed_rad_s, 30.0);
+  EXPECT_EQ(p.max_gap_samples, 20u);  // 40 ms at 500 Hz
+  EXPECT_DOUBLE_EQ(p.ts_s, 2e-3);
+  EXPECT_EQ(c.canopen.encoder.total_range, 0x10000000u);
+  // Without it the frame carries a velocity and y is that.
+  const DaemonConfig v = parse_daemon_config(
+      kBase + "canopen:\n  nodes: {encoder: {resolution: 4096, speed: steps_per_s}, valve: {}}\n", "t.yaml");
+  EXPECT_TRUE(v.loop.frames.encoder.velocity_in_frame);
+  EXPECT_FALSE(v.loop.speed_from_position.has_value());
+}
+
+TEST(CanopenSectionTest, SpeedPositionErrorsNameTheKey) {
+  struct Case {
+    std::string yaml, key, in_what;
+  };
+  const std::string enc = "canopen:\n  nodes: {valve: {}, encoder: {resolution: 4096, ";
+  const std::vector<Case> cases = {
+      {enc + "speed: position, speed_filter_ms: 8}}\n", "canopen.nodes.encoder.total_range", "0x6002"},
+      {enc + "speed: position, total_range: 16777216}}\n", "canopen.nodes.encoder.speed_filter_ms", "dead_time_s"},
+      {enc + "speed: position, total_range: 1, speed_filter_ms: 8}}\n", "canopen.nodes.encoder.total_range", "2"},
+      {enc + "speed: steps_per_s, speed_filter_ms: 8}}\n", "canopen.nodes.encoder.speed_filter_ms", "speed: position"},
+      {enc + "speed: steps_per_s, max_speed_rad_s: 8}}\n", "canopen.nodes.encoder.max_speed_rad_s", "speed: position"},
+      {enc + "speed: velocity}}\n", "canopen.nodes.encoder.speed", "position"},
+      // A single-turn encoder at 100 rad/s over the 25 samples of the 50 ms timeout: 3260 counts, more
+      // than half a turn: a wrap would be ambiguous.
+      {enc + "speed: position, total_range: 4096, speed_filter_ms: 8}}\n", "canopen.nodes.encoder",
+       "wrap would be ambiguous"},
+      {enc + "speed: position, total_range: 4096, speed_filter_ms: 8, max_speed_rad_s: 200}}\n",
+       "canopen.nodes.encoder.max_speed_rad_s", "wrap would be ambiguous"},
+      {"frames: {encoder: {velocity: {min: -5, max: 5}}}\n" + enc +
+           "speed: position, total_range: 16777216, speed_filter_ms: 8}}\n",
+       "frames.encoder.velocity", "no velocity"},
+      {"frames: {encoder: {position: {length_bytes: 2}}}\n" + enc +
+           "speed: position, total_range: 16777216, speed_filter_ms: 8, max_speed_rad_s: 10}}\n",
+       "canopen.nodes.encoder.total_range", "65536"},
+  };
+  for (const Case& c : cases) {
+    const ConfigError e = error_of(kBase + c.yaml);
+    EXPECT_EQ(e.key(), c.key) << c.yaml << e.what();
+    EXPECT_NE(std::string(e.what()).find(c.in_what), std::string::npos) << c.yaml << e.what();
+  }
+}
+
 TEST(CanopenSectionTest, ErrorsNameTheKeyTheValueAndWhatIsAllowed) {
   struct Case {
     std::string yaml, key, in_allowed_or_problem;

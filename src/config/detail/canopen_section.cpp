@@ -1,6 +1,7 @@
 #include "config/detail/canopen_section.hpp"
 
 #include "config/detail/sections.hpp"
+#include "control/speed_from_position.hpp"
 
 namespace pdr::config::detail {
 
@@ -10,7 +11,8 @@ const std::vector<std::string> kNodeKeys = {
     "node_id",       "profile",        "device_type",       "vendor_id",          "product_code",
     "revision_number", "boot_timeout_ms", "boot_retries",   "sdo_timeout_ms",     "sdo_retries",
     "heartbeat_producer_ms", "heartbeat_consumer_ms", "tpdo", "sdo"};
-const std::vector<std::string> kEncoderKeys = {"resolution", "speed"};
+const std::vector<std::string> kEncoderKeys = {"resolution", "total_range", "speed", "speed_filter_ms",
+                                               "max_speed_rad_s"};
 const std::vector<std::string> kValveKeys = {"rpdo", "rpdo_transmission", "master_heartbeat_timeout_ms", "safe_state",
                                              "fault_reset", "fault_reset_delay_ms", "fault_reset_max"};
 
@@ -95,12 +97,28 @@ CanopenSection parse_canopen(const Loader& ld, const Field& f, double ts_s) {
     ld.expect_map(*e, keys);
     parse_node(ld, *e, m.encoder, ts_s, "encoder");
     if (auto v = Loader::child(*e, "resolution")) m.encoder.resolution = static_cast<std::uint32_t>(parse_integer(ld, *v, 1, 0xFFFFFFFF));
+    if (auto v = Loader::child(*e, "total_range")) m.encoder.total_range = parse_integer(ld, *v, 2, 1ULL << 32);
+    const char* units = "steps_per_s or steps_per_ms (0x6030:01 as the encoder's manual gives it), or position "
+                        "(no speed object: 0x6004 differentiated)";
     if (auto v = Loader::child(*e, "speed")) {
-      const std::string s = ld.string(*v, "steps_per_s or steps_per_ms");
+      const std::string s = ld.string(*v, units);
       if (s == "steps_per_s") out.speed = EncoderSpeedUnit::StepsPerS;
       else if (s == "steps_per_ms") out.speed = EncoderSpeedUnit::StepsPerMs;
-      else ld.fail(*v, "unknown speed unit", "steps_per_s or steps_per_ms (0x6030:01 as the encoder's manual gives it)");
+      else if (s == "position") out.speed = EncoderSpeedUnit::Position;
+      else ld.fail(*v, "unknown speed unit", units);
       if (m.encoder.resolution == 0) ld.fail_missing(*e, "resolution", "the encoder's 0x6001 (measuring units per revolution): the speed's scale needs it");
+    }
+    if (out.speed == EncoderSpeedUnit::Position) {
+      if (m.encoder.total_range == 0)
+        ld.fail_missing(*e, "total_range", "the encoder's 0x6002 (total measuring range, 2..2^32 counts): where the position wraps");
+      const Field tf = ld.require(*e, "speed_filter_ms",
+                                  "0..1000 ms: the low-pass on the differentiated position (its lag belongs in model.dead_time_s)");
+      out.speed_filter_s = 1e-3 * ld.number(tf, Range{0.0, 1000.0, false, false, "ms"});
+      out.max_speed_rad_s = ld.number_or(*e, "max_speed_rad_s", Range{0.0, 1e6, true, false, "rad/s"},
+                                         control::SpeedFromPosition::Params{}.max_speed_rad_s);
+    } else {
+      for (const char* key : {"speed_filter_ms", "max_speed_rad_s"})
+        if (auto v = Loader::child(*e, key)) ld.fail(*v, "only with speed: position", "speed: position, or remove it");
     }
   }
   if (auto v = Loader::child(nodes, "valve")) {

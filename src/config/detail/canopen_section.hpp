@@ -12,7 +12,10 @@
 ///                 product_code: …, revision_number: …, boot_timeout_ms: 2000, boot_retries: 2,
 ///                 sdo_timeout_ms: 100, sdo_retries: 3, heartbeat_producer_ms: 50,
 ///                 heartbeat_consumer_ms: 150, tpdo: 1, resolution: 4096,
-///                 speed: steps_per_s | steps_per_ms,   # sets frames.encoder.velocity.scale
+///                 total_range: 16777216,               # 0x6002, checked at boot (where the position wraps)
+///                 speed: steps_per_s | steps_per_ms,   # 0x6030:01; sets frames.encoder.velocity.scale
+///                 speed: position,                     # or: 0x6004 differentiated (no velocity in the frame),
+///                 speed_filter_ms: 10, max_speed_rad_s: 100,   # with these two (and total_range)
 ///                 sdo: [{index: 0x6000, sub_index: 0, value: 4, size: 2, verify: true}]}
 ///       valve:   {node_id: 0x20, profile: cia408 | raw, …the same…, rpdo: 1, tpdo: 1,
 ///                 rpdo_transmission: 255, master_heartbeat_timeout_ms: 150, safe_state: disabled | hold,
@@ -25,13 +28,16 @@
 
 namespace pdr::config::detail {
 
-/// How the encoder's speed object counts (canopen.nodes.encoder.speed).
-enum class EncoderSpeedUnit : std::uint8_t { None, StepsPerS, StepsPerMs };
+/// How the encoder gives its speed (canopen.nodes.encoder.speed): its speed object 0x6030:01 in
+/// steps/s or steps/ms, or none (Position: pdrd differentiates the position 0x6004).
+enum class EncoderSpeedUnit : std::uint8_t { None, StepsPerS, StepsPerMs, Position };
 
 /// What parse_canopen() read besides the settings.
 struct CanopenSection {
   canopen::MasterSettings master;
   EncoderSpeedUnit speed = EncoderSpeedUnit::None;  ///< None: frames.encoder.velocity.scale as given
+  double speed_filter_s = 0.0;    ///< Position: the filter's time constant T_f (speed_filter_ms)
+  double max_speed_rad_s = 0.0;   ///< Position: a larger difference is a rejected frame
 };
 
 /// Parses `canopen` (ts_s: the loop period, the floor of every heartbeat time). @throws ConfigError.

@@ -583,7 +583,7 @@ can::FrameLayout parse_frames(const Loader& ld, const Field& f, can::FrameLayout
   }
   if (auto e = Loader::child(f, "encoder")) {
     ld.expect_map(*e, {"id", "extended", "dlc", "position", "velocity"});
-    const can::CanId id = parse_id(ld, *e, l.encoder.velocity.can_id());
+    const can::CanId id = parse_id(ld, *e, l.encoder.can_id());
     set_id(l.encoder.position, id);
     set_id(l.encoder.velocity, id);
     if (auto d = Loader::child(*e, "dlc")) l.encoder.dlc = static_cast<std::uint8_t>(parse_integer(ld, *d, 1, 8));
