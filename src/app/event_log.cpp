@@ -129,6 +129,11 @@ void log_event(const runtime::EventRecord& e, double ts_s) {
     case EventCode::ValveFaultReset:
       spdlog::warn("[t={:.3f}s] the valve's fault reset sent automatically (attempt {} of {})", t, e.a, e.b);
       break;
+    case EventCode::SpeedImplausible:
+      spdlog::warn("[t={:.3f}s] encoder frame id 0x{:X} rejected: the speed from its position, {:.4g} rad/s, is beyond "
+                   "max_speed_rad_s (a corrupt position, a preset of 0x6003, or a total_range other than the encoder's)",
+                   t, e.b & CAN_EFF_MASK, e.x);
+      break;
     case EventCode::CanopenReady:
       spdlog::info("[t={:.3f}s] CANopen nodes ready, the valve active (status word 0x{:04X}): control starts", t, e.a);
       break;

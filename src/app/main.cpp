@@ -120,15 +120,19 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "pdrd: invalid config: %s: %s\n", config_path.c_str(), load.text().c_str());
     return check ? kExitUsage : kExitConfig;
   }
+  const std::optional<pdr::config::SpeedSourceNote> speed = pdr::config::speed_source_note(cfg);
   if (check) {
     std::printf("%s: valid (%s at %g Hz, %s)\n%s: %s%s\n", config_path.c_str(),
                 std::string(pdr::control::to_string(cfg.controller.kind)).c_str(), cfg.rate_hz,
                 pdr::can::describe(cfg.bus).c_str(), config_path.c_str(),
                 load.level == pdr::can::BusLoad::Level::Warning ? "warning: " : "", load.text().c_str());
+    if (speed) std::printf("%s: %s%s\n", config_path.c_str(), speed->warning ? "warning: " : "", speed->text.c_str());
     return 0;
   }
   if (load.level == pdr::can::BusLoad::Level::Warning) spdlog::warn("pdrd: {}", load.text());
   else spdlog::info("pdrd: {}", load.text());
+  if (speed && speed->warning) spdlog::warn("pdrd: {}", speed->text);
+  else if (speed) spdlog::info("pdrd: {}", speed->text);
   try {
     return pdr::app::run_daemon(cfg, opt);
   } catch (const std::invalid_argument& e) {

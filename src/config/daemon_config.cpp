@@ -477,6 +477,21 @@ std::vector<can::PeriodicFrame> periodic_frames(const DaemonConfig& c) {
   return out;
 }
 
+std::optional<SpeedSourceNote> speed_source_note(const DaemonConfig& c) {
+  if (!c.loop.speed_from_position) return std::nullopt;
+  const control::SpeedFromPosition s(*c.loop.speed_from_position);
+  const control::SpeedFromPosition::Params& p = s.params();
+  const double lag = s.lag_s(), dead = c.controller.model.dead_time_s;
+  SpeedSourceNote n;
+  n.warning = lag > 0.1 * dead;
+  n.text = "speed from position: " + std::to_string(p.resolution) + " counts per turn, wrapping at " +
+           std::to_string(p.range_counts) + ", filter " + fmt(1e3 * p.filter_time_constant_s) + " ms: lag " +
+           fmt(1e3 * lag) + " ms, " + fmt(100.0 * lag / dead) + " % of model.dead_time_s " + fmt(1e3 * dead) +
+           " ms (which is to include it); rounding noise " + fmt(s.quantization_noise_rad_s()) +
+           " rad/s rms; a speed beyond ±" + fmt(p.max_speed_rad_s) + " rad/s is refused";
+  return n;
+}
+
 can::BusLoad bus_load(const DaemonConfig& c) {
   if (c.bus.bitrate_bps) return can::judge_bus_load(periodic_frames(c), c.bus.bitrate_bps, "bus.bitrate_bps");
   if (c.bus.transport != can::Transport::SocketCan)

@@ -33,6 +33,7 @@
 /// fixed tau_s) may change while running — restart_required() lists any other key that changed.
 
 #include <map>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -121,6 +122,16 @@ std::vector<can::PeriodicFrame> periodic_frames(const DaemonConfig& config);
 /// The bus-load verdict (can/bus_load.hpp): bus.bitrate_bps, else the interface's own bitrate from
 /// the kernel (a netlink query). Non-RT.
 can::BusLoad bus_load(const DaemonConfig& config);
+
+/// With loop.speed_from_position: what the differentiated position adds to the loop, for --check and
+/// the start's log — its lag (against the model's dead time, which is to include it), the noise of
+/// the counts' rounding and the speed beyond which a position is refused; `warning` when the lag is
+/// more than 10 % of the dead time. nullopt without it. Non-RT.
+struct SpeedSourceNote {
+  std::string text;
+  bool warning = false;
+};
+std::optional<SpeedSourceNote> speed_source_note(const DaemonConfig& config);
 
 /// Keys whose values differ between the running and a reloaded config and that cannot change
 /// without a restart (everything but controller.tau_s and controller.q with a fixed tau_s).

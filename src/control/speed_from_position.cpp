@@ -58,7 +58,7 @@ SpeedFromPosition::Result SpeedFromPosition::step(std::int64_t position_counts, 
   last_sample_ = sample;
   if (!(std::abs(v) <= p_.max_speed_rad_s)) {
     filtered_ = false;
-    return {Status::Implausible, 0.0};
+    return {Status::Implausible, v};
   }
   if (!filtered_ || p_.filter_time_constant_s == 0.0) {
     y_ = v;

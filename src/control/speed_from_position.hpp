@@ -52,7 +52,7 @@ class SpeedFromPosition {
   };
   struct Result {
     Status status = Status::Started;
-    double speed_rad_s = 0.0;  ///< y(k); meaningful only with Status::Speed
+    double speed_rad_s = 0.0;  ///< Speed: y(k); Implausible: the refused difference quotient v(k)
   };
 
   /// @throws std::invalid_argument for a resolution of 0, R outside [2, 2^32], T_f < 0 or not

@@ -41,6 +41,7 @@ const char* to_string(EventCode c) noexcept {
     case EventCode::ValveFault: return "valve fault state";
     case EventCode::CanopenReady: return "CANopen nodes ready";
     case EventCode::ValveFaultReset: return "valve fault reset";
+    case EventCode::SpeedImplausible: return "speed from position implausible";
   }
   return "unknown event";
 }
@@ -392,7 +393,8 @@ void ControlLoop::receive_frames() noexcept {
         }
         const can::EncoderReading reading = can::decode_encoder(frame, settings_.frames.encoder);
         if (reading.status != can::CodecStatus::Ok) {
-          reject_encoder(reading.status, frame.can_id);
+          reject_encoder(reading.status);
+          emit(EventCode::EncoderRejected, static_cast<std::uint32_t>(reading.status), frame.can_id);
         } else if (speed_) {
           position_ = reading.position_counts;  // differentiated once, after the reads (derive_speed)
           position_arrived_ = true;
@@ -427,11 +429,10 @@ void ControlLoop::receive_frames() noexcept {
   }
 }
 
-void ControlLoop::reject_encoder(can::CodecStatus why, canid_t id) noexcept {
+void ControlLoop::reject_encoder(can::CodecStatus why) noexcept {
   ++stats_.encoder_rejected;
   ++stats_.rejected_by_status[static_cast<std::size_t>(why) % stats_.rejected_by_status.size()];
   raise(Fault::EncoderRejected);
-  emit(EventCode::EncoderRejected, static_cast<std::uint32_t>(why), id);
 }
 
 void ControlLoop::derive_speed() noexcept {
@@ -448,7 +449,9 @@ void ControlLoop::derive_speed() noexcept {
       ++stats_.encoder_frames;
       break;
     case control::SpeedFromPosition::Status::Implausible:
-      reject_encoder(can::CodecStatus::OutOfRange, can::to_canid(settings_.frames.encoder.can_id()));
+      // Counted with the frames rejected for their range; the event says which range.
+      reject_encoder(can::CodecStatus::OutOfRange);
+      emit(EventCode::SpeedImplausible, 0, can::to_canid(settings_.frames.encoder.can_id()), r.speed_rad_s);
       break;
   }
 }

@@ -266,8 +266,8 @@ class ControlLoop {
   /// Speed from position (step 2): y from the cycle's last position; an implausible speed is a
   /// rejected encoder frame.
   void derive_speed() noexcept;
-  /// An encoder frame refused: counted by reason, EncoderRejected raised, the event emitted.
-  void reject_encoder(can::CodecStatus why, canid_t id) noexcept;
+  /// An encoder frame refused: counted by reason, EncoderRejected raised (the caller emits the event).
+  void reject_encoder(can::CodecStatus why) noexcept;
 
   LoopSettings settings_;
   control::Controller controller_;

@@ -16,7 +16,8 @@ namespace pdr::runtime {
 /// it (runtime/control_loop.cpp unless noted).
 enum class Fault : std::uint8_t {
   EncoderStale,     ///< No valid encoder frame can have arrived within encoder_timeout. Safe state.
-  EncoderRejected,  ///< A frame on the encoder id failed decoding (DLC, IDE, RTR, error flag) or its range.
+  EncoderRejected,  ///< A frame on the encoder id failed decoding (DLC, IDE, RTR, error flag) or its range,
+                    ///< or (speed from position) gave an implausible speed.
   TxOverflow,       ///< A send (valve or SYNC) found the transmit queue full (ENOBUFS / EAGAIN).
   LinkDown,         ///< A read or a send failed on the link: interface down, gone or an I/O error
                     ///< (ENETDOWN, ENODEV, EIO, ...).

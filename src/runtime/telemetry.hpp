@@ -126,6 +126,7 @@ enum class EventCode : std::uint16_t {
   ValveFault,         ///< CANopen: a = the valve's status word
   CanopenReady,       ///< CANopen with a CiA 408 valve: every node ready and the valve ACTIVE: control starts
   ValveFaultReset,    ///< CANopen: the loop sent the valve's fault reset itself (auto); a = attempt, b = max
+  SpeedImplausible,   ///< speed from position: a position refused, b = can_id, x = the speed it gave, rad/s
 };
 /// Name of an event code. RT-safe: wait-free.
 const char* to_string(EventCode c) noexcept;

@@ -32,11 +32,14 @@ bus: {transport: udp, udp: {local: "127.0.0.1:1", peer: "127.0.0.1:2"}}
 canopen: {encoder: {node_id: 0x10, speed: steps_per_s}, valve: {node_id: 0x20, fault_reaction: hold}}
 )";
 
+constexpr const char* kSpeedObject = "{resolution: 4096, speed: steps_per_s}";
+
 struct Cell {
-  Cell()
+  /// `encoder`: pdrd's canopen.nodes.encoder.
+  explicit Cell(const std::string& encoder = kSpeedObject)
       : pdrd(config::parse_daemon_config(
             test::daemon_yaml("astrom", "auto", 1000, "{value: 0.8, rate_limit_per_s: 0.5}") +
-                "canopen:\n  nodes: {encoder: {resolution: 4096, speed: steps_per_s}, valve: {}}\n",
+                "canopen:\n  nodes: {encoder: " + encoder + ", valve: {}}\n",
             "pdrd.yaml")),
         plant_cfg(config::parse_plant_config(kPlant, "plant.yaml")),
         loop_bus(can::FakeBus::Config{.rx_capacity = 1024, .tx_capacity = 1024, .cycle_period = 1ms}),
@@ -115,6 +118,40 @@ TEST(CanopenEmulatorTest, ColdBootRemapsTheEmulatorsDefaultsAndTheAxisReachesThe
   EXPECT_EQ(c.plant.canopen_valve().status_nibble(), 0xF);
   EXPECT_EQ(enc.counters().sdo_aborts_sent + valve.counters().sdo_aborts_sent, 0U);
   EXPECT_EQ(valve.counters().rpdos_short + valve.counters().rpdos_long, 0U) << "pdrd's RPDO has the mapped length";
+}
+
+// An encoder configured without its speed object: pdrd maps the emulator's TPDO1 to 0x6004 alone,
+// checks its total measuring range, and controls on the differentiated position.
+TEST(CanopenEmulatorTest, WithSpeedPositionTheAxisIsControlledOnTheDifferentiatedPosition) {
+  Cell c("{resolution: 4096, total_range: 16777216, speed: position, speed_filter_ms: 10}");
+  c.run(15000);
+  ASSERT_GE(c.first_controlled, 0) << c.master.status_json(15000ms).dump();
+  EXPECT_TRUE(c.controlled);
+  EXPECT_NEAR(c.plant.y_rad_s(), 0.8, 0.02) << "after 15 s";
+  const auto& enc = c.plant.canopen_encoder().slave();
+  EXPECT_EQ(enc.get(0x1A00, 0), 1U);
+  EXPECT_EQ(enc.get(0x1A00, 1), 0x60040020U);
+  EXPECT_EQ(enc.counters().sdo_aborts_sent, 0U);
+  EXPECT_EQ(c.loop.stats().encoder_rejected, 0U);
+  // A wrong total range: the boot stops at 0x6002 and the valve never leaves its safe state.
+  Cell wrong("{resolution: 4096, total_range: 4096, speed: position, speed_filter_ms: 10, max_speed_rad_s: 20}");
+  wrong.run(3000);
+  EXPECT_LT(wrong.first_controlled, 0);
+  EXPECT_NE(wrong.master.status_json(3000ms).dump().find("total measuring range"), std::string::npos)
+      << wrong.master.status_json(3000ms).dump();
+}
+
+// The emulated CiA 406 encoder's position counts 0..0x6002-1 and wraps there, in both directions.
+TEST(CanopenEmulatorTest, TheEmulatedEncodersPositionWrapsAtItsTotalMeasuringRange) {
+  plant_emulator::EncoderNode node(0x10, 4096, plant_emulator::EncoderNode::SpeedUnit::StepsPerS);
+  const std::uint32_t range = node.slave().get(0x6002, 0);
+  EXPECT_EQ(range, 4096U * 4096U);
+  node.update(std::int64_t{range} + 5, 0.0);
+  EXPECT_EQ(node.slave().get(0x6004, 0), 5U);
+  node.update(-5, 0.0);
+  EXPECT_EQ(node.slave().get(0x6004, 0), range - 5);
+  node.update(3 * std::int64_t{range} + 17, 0.0);
+  EXPECT_EQ(node.slave().get(0x6004, 0), 17U);
 }
 
 TEST(CanopenEmulatorTest, AValvePowerCycleIsSafeAtOnceRebootedAndControlResumes) {

@@ -90,6 +90,18 @@ TEST(CanopenSectionTest, SpeedPositionDifferentiatesAPositionOnlyFrame) {
   EXPECT_EQ(p.max_gap_samples, 20u);  // 40 ms at 500 Hz
   EXPECT_DOUBLE_EQ(p.ts_s, 2e-3);
   EXPECT_EQ(c.canopen.encoder.total_range, 0x10000000u);
+  // What --check and the start's log say of it: the lag against the model's dead time.
+  const auto note = speed_source_note(c);
+  ASSERT_TRUE(note.has_value());
+  EXPECT_FALSE(note->warning) << note->text;
+  EXPECT_NE(note->text.find("lag 8.04"), std::string::npos) << note->text;  // T_f + Ts²/(12 T_f) = 8.042 ms
+  EXPECT_NE(note->text.find("dead_time_s 834.2 ms"), std::string::npos) << note->text;
+  const DaemonConfig slow = parse_daemon_config(
+      kBase + "canopen:\n  nodes: {encoder: {resolution: 65536, total_range: 0x10000000, speed: position,\n"
+              "                    speed_filter_ms: 100}, valve: {}}\n",
+      "t.yaml");
+  EXPECT_TRUE(speed_source_note(slow)->warning) << "100 ms of lag is 12 % of L = 834 ms";
+  EXPECT_FALSE(speed_source_note(parse_daemon_config(kCanopen, "t.yaml")).has_value());
   // Without it the frame carries a velocity and y is that.
   const DaemonConfig v = parse_daemon_config(
       kBase + "canopen:\n  nodes: {encoder: {resolution: 4096, speed: steps_per_s}, valve: {}}\n", "t.yaml");

@@ -15,7 +15,10 @@
 #      its consumer time of pdrd's last heartbeat;
 #   6. interop (tools/e2e/canopen_py.sh): pdrd boots and controls an encoder and a valve written in
 #      Python from CiA 301/406/408 (tools/e2e/py_canopen_slave.py), sharing nothing with pdr: both
-#      booted, the valve ACTIVE, the axis at the reference.
+#      booted, the valve ACTIVE, the axis at the reference;
+#   7. the same with the Python encoder single-turn and without a speed object: pdrd maps 0x6004
+#      alone, differentiates it across the wraps without a rejected frame, y's spread within twice
+#      what the rounding to 4096 steps predicts, the axis at the reference.
 #   tests/e2e/check_canopen.sh BUILD [RATE_HZ]
 set -u
 build=$(cd "$1" && pwd) || { echo "FAIL: no build directory '$1'"; exit 1; }
@@ -34,4 +37,5 @@ echo "canopen e2e: the run took $((SECONDS - t0)) s of wall time ($(cat "$out/ha
 /usr/bin/python3 "$root/tests/e2e/judge_canopen.py" "$out/canopen" "$rate"
 rc=$?
 /usr/bin/python3 "$root/tests/e2e/judge_canopen.py" --interop "$out/interop" "$rate" || rc=1
+/usr/bin/python3 "$root/tests/e2e/judge_canopen.py" --interop --position "$out/position" "$rate" || rc=1
 exit $rc

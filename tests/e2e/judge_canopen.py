@@ -2,6 +2,9 @@
 """Judges tools/e2e/canopen.sh's run (see tests/e2e/check_canopen.sh for what is checked).
 
    judge_canopen.py PREFIX RATE_HZ      reads PREFIX.{candump.log,pdrd.log,status.json,plant.csv}
+   judge_canopen.py --interop [--position] PREFIX RATE_HZ
+                                        the Python slaves' run (--position: its encoder without a speed
+                                        object, single-turn; pdrd differentiates the position)
 Prints PASS/FAIL lines; exits 1 if any check failed. Times are candump's (guest time in the qemu
 guest)."""
 import csv
@@ -9,15 +12,18 @@ import json
 import re
 import sys
 
-interop = sys.argv[1] == "--interop"
-prefix, rate = sys.argv[1 + interop], float(sys.argv[2 + interop])
+args = sys.argv[1:]
+interop = "--interop" in args
+position = "--position" in args
+args = [a for a in args if a not in ("--interop", "--position")]
+prefix, rate = args[0], float(args[1])
 cycle = 1.0 / rate
 fails = 0
 
 
 def ok(cond, what):
     global fails
-    print(("PASS: " if cond else "FAIL: ") + ("interop: " if interop else "") + what)
+    print(("PASS: " if cond else "FAIL: ") + ("position: " if position else "interop: " if interop else "") + what)
     if not cond:
         fails += 1
     return cond
@@ -44,7 +50,26 @@ if interop:
     tail = [float(r["y"]) for r in rows if float(r["t_s"]) >= float(rows[-1]["t_s"]) - 3.0] if rows else []
     mean = sum(tail) / len(tail) if tail else float("nan")
     ok(abs(mean - 0.8) < 0.03, f"the Python axis at the reference: y over the last 3 s {mean:.4f} rad/s (r = 0.8)")
-    print(open(prefix + ".slave.log").read().strip())
+    slave_log = open(prefix + ".slave.log").read().strip()
+    if position:
+        # 4096 steps per turn at RATE_HZ, through the 20 ms filter: the rounding's noise on y is
+        # q/sqrt(12) (1 - a)/Ts sqrt(2/(1 + a)), a = exp(-Ts/Tf) (control/speed_from_position.hpp).
+        import math
+        ts, tf = 1.0 / rate, 0.02
+        a = math.exp(-ts / tf)
+        sigma = 2 * math.pi / 4096 / math.sqrt(12) * (1 - a) / ts * math.sqrt(2 / (1 + a))
+        sd = math.sqrt(sum((v - mean) ** 2 for v in tail) / len(tail)) if tail else float("nan")
+        ok(sd < 2.0 * sigma, f"y's spread over the last 3 s {sd:.4f} rad/s (the rounding alone: {sigma:.4f})")
+        m = re.search(r"wrapped (\d+) times", slave_log)
+        ok(m is not None and int(m.group(1)) >= 1, f"the single-turn position wrapped {m.group(1) if m else '?'} times")
+        ok("rejected" not in log, "no encoder frame rejected (none across the wraps)")
+        ok("speed from position" in log, "pdrd logged the speed from position and its lag")
+        try:
+            n = json.load(open(prefix + ".status.json"))["counters"]["encoder_rejected"]
+            ok(n == 0, f"pdrctl status at 13 s: {n} encoder frames rejected")
+        except (OSError, ValueError, KeyError, TypeError) as x:
+            ok(False, f"pdrctl status counters: {x}")
+    print(slave_log)
     sys.exit(1 if fails else 0)
 
 

@@ -144,6 +144,15 @@ TEST(ControlLoopSpeedTest, AGlitchedPositionIsRejectedTwiceAndControlGoesOn) {
   const LoopStats& s = rig.loop->stats();
   EXPECT_EQ(s.encoder_rejected, 2u);
   EXPECT_EQ(s.rejected_by_status[static_cast<std::size_t>(can::CodecStatus::OutOfRange)], 2u);
+  std::size_t implausible = 0;
+  while (const EventRecord* e = rig.telemetry.events.front()) {
+    if (e->code == EventCode::SpeedImplausible) {
+      ++implausible;
+      EXPECT_GT(std::abs(e->x), 20.0);  // the refused speed, beyond max_speed_rad_s
+    }
+    rig.telemetry.events.pop();
+  }
+  EXPECT_EQ(implausible, 2u);
   EXPECT_EQ(s.safe_cycles, safe_before);  // two cycles without a fresh speed are not a staleness
   EXPECT_NEAR(rig.loop->measured(), rig.plant.output(), 0.05);
   EXPECT_EQ(rig.allocations, 0u);

@@ -19,3 +19,8 @@ echo "${PDR_VCAN_HARNESS:-none}" >"$work/harness"
 echo "canopen: script exit $?" | tee "$work/canopen.rc"
 "$here/canopen_py.sh" "$build" vcan0 "$rate" "$work/interop" >"$work/interop.steps.log" 2>&1
 echo "interop: pdrd exit $?" | tee "$work/interop.rc"
+# The same with a single-turn Python encoder without a speed object: pdrd differentiates 0x6004.
+"$here/canopen_py.sh" "$build" vcan0 "$rate" "$work/position" 1 --set canopen.nodes.encoder.speed=position \
+  --set canopen.nodes.encoder.total_range=4096 --set canopen.nodes.encoder.speed_filter_ms=20 \
+  --set canopen.nodes.encoder.max_speed_rad_s=20 >"$work/position.steps.log" 2>&1
+echo "position: pdrd exit $?" | tee "$work/position.rc"

@@ -15,7 +15,11 @@ The axis: y(k+1) = a y(k) + K (1 - a) u(k - d), a = exp(-Ts/T), d = round(L/Ts),
 u = spool % / 100 * 10 (valve units); the encoder reports the angle in steps and the speed in
 steps/s at 4096 steps per revolution.
 
-   py_canopen_slave.py IFACE RATE_HZ DURATION_S
+With TURNS the encoder is one without a speed object (as many CiA 406 encoders are): no 0x6030, a
+total measuring range 0x6002 of 4096 * TURNS steps, and its position 0x6004 counts 0..range-1 and
+wraps there (TURNS 1: a single-turn encoder, wrapping once per revolution).
+
+   py_canopen_slave.py IFACE RATE_HZ DURATION_S [TURNS]
 Prints one summary line at the end."""
 import math
 import struct
@@ -25,6 +29,7 @@ import time
 import can
 
 iface, rate, duration = sys.argv[1], float(sys.argv[2]), float(sys.argv[3])
+turns = int(sys.argv[4]) if len(sys.argv) > 4 else 0
 K, T, L = 0.3103, 0.8681, 0.8342
 RES = 4096
 ts = 1.0 / rate
@@ -161,9 +166,13 @@ def s16(v):
     return v - 0x10000 if v & 0x8000 else v
 
 
-encoder = Node(0x10, 0x00020196,
-               {(0x6001, 0): [RES, 4, False, False], (0x6004, 0): [0, 4, False, True],
-                (0x6030, 1): [0, 4, False, True]},
+encoder_objects = {(0x6001, 0): [RES, 4, False, False], (0x6004, 0): [0, 4, False, True]}
+if turns:
+    encoder_objects[(0x6002, 0)] = [RES * turns, 4, False, False]
+else:
+    encoder_objects[(0x6030, 1)] = [0, 4, False, True]
+position_range = RES * turns if turns else 1 << 32
+encoder = Node(0x10, 0x00020196, encoder_objects,
                {}, {(0x1800, 1): 0x190, (0x1A00, 0): 1, (0x1A00, 1): 0x60040020})
 valve = Node(0x20, 0x00000198,
              {(0x6040, 0): [0, 2, True, True], (0x6041, 0): [0x8, 2, False, True],
@@ -176,7 +185,8 @@ status = 0x8  # the valve's state nibble: INIT
 a = math.exp(-ts / T)
 delay = [0.0] * max(1, round(L / ts))
 y = angle = 0.0
-steps = boots = 0
+steps = boots = wraps = 0
+last_position = 0
 
 encoder.boot(False)
 valve.boot(False)
@@ -208,8 +218,13 @@ while time.monotonic() < end:
         y = a * y + K * (1 - a) * u
         angle += y * ts
         steps += 1
-        encoder.od[(0x6004, 0)][0] = int(round(angle * RES / (2 * math.pi))) & 0xFFFFFFFF
-        encoder.od[(0x6030, 1)][0] = int(round(y * RES / (2 * math.pi))) & 0xFFFFFFFF
+        position = int(round(angle * RES / (2 * math.pi))) % position_range
+        if abs(position - last_position) > position_range // 2:
+            wraps += 1
+        last_position = position
+        encoder.od[(0x6004, 0)][0] = position
+        if not turns:
+            encoder.od[(0x6030, 1)][0] = int(round(y * RES / (2 * math.pi))) & 0xFFFFFFFF
         valve.od[(0x6041, 0)][0] = status
         valve.od[(0x6301, 1)][0] = int(round(sp / 100.0 * 16384)) & 0xFFFF
         encoder.on_sync()
@@ -225,4 +240,5 @@ while time.monotonic() < end:
         else:
             status = 0xF if status in (0xB, 0xF) else 0xB
 print(f"py_canopen_slave: {steps} SYNCs, {boots} NMT resets, final speed {y:.4f} rad/s, valve state 0x{status:X}, "
-      f"encoder NMT 0x{encoder.state:02X}, valve NMT 0x{valve.state:02X}")
+      f"encoder NMT 0x{encoder.state:02X}, valve NMT 0x{valve.state:02X}, "
+      f"encoder position wrapped {wraps} times at {position_range} steps")

@@ -1,5 +1,6 @@
 #include "plant_emulator/canopen_profiles.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <numbers>
 
@@ -19,10 +20,14 @@ std::uint32_t from_i16(double v) noexcept {
 }  // namespace
 
 EncoderNode::EncoderNode(canopen::NodeId node, std::uint32_t resolution, SpeedUnit unit)
-    : slave_(node, 0x00020196, 0x000000A5, 0x00000406, 0x00010000), resolution_(resolution), unit_(unit) {
+    : slave_(node, 0x00020196, 0x000000A5, 0x00000406, 0x00010000),
+      resolution_(resolution),
+      range_(std::min<std::int64_t>(std::int64_t{resolution} * 4096, 0xFFFFFFFF)),
+      unit_(unit) {
+  const auto range = static_cast<std::uint32_t>(range_);
   slave_.add({0x6000, 0, 2, true, false, 0, 0});
   slave_.add({0x6001, 0, 4, false, false, resolution, resolution});
-  slave_.add({0x6002, 0, 4, false, false, resolution * 4096U, resolution * 4096U});
+  slave_.add({0x6002, 0, 4, false, false, range, range});
   slave_.add({0x6004, 0, 4, false, true, 0, 0});
   slave_.add({0x6030, 1, static_cast<std::uint8_t>(unit == SpeedUnit::StepsPerS ? 4 : 2), false, true, 0, 0});
   slave_.add({0x6200, 0, 2, true, false, 100, 100});
@@ -38,8 +43,9 @@ EncoderNode::EncoderNode(canopen::NodeId node, std::uint32_t resolution, SpeedUn
   e->value = e->default_value = 0x60040020;
 }
 
-void EncoderNode::update(std::int64_t position_counts, double speed_rad_s) noexcept {
-  slave_.set(0x6004, 0, static_cast<std::uint32_t>(position_counts));
+void EncoderNode::update(std::int64_t angle_counts, double speed_rad_s) noexcept {
+  const std::int64_t wrapped = ((angle_counts % range_) + range_) % range_;  // 0..range-1, as CiA 406's 0x6004
+  slave_.set(0x6004, 0, static_cast<std::uint32_t>(wrapped));
   const double steps_per_s = speed_rad_s * resolution_ / (2.0 * std::numbers::pi);
   if (unit_ == SpeedUnit::StepsPerS) {
     const double r = std::round(std::fmax(-2147483648.0, std::fmin(2147483647.0, steps_per_s)));

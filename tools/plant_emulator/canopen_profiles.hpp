@@ -31,14 +31,16 @@ class EncoderNode {
  public:
   enum class SpeedUnit : std::uint8_t { StepsPerS, StepsPerMs };
   EncoderNode(canopen::NodeId node, std::uint32_t resolution, SpeedUnit unit);
-  /// The objects at a SYNC or an event: position counts (wrapped to 32 bits) and speed, rad/s.
-  void update(std::int64_t position_counts, double speed_rad_s) noexcept;
+  /// The objects at a SYNC or an event: the angle in counts (not wrapped; 0x6004 wraps it at its
+  /// total measuring range 0x6002, resolution · 4096 turns) and the speed, rad/s.
+  void update(std::int64_t angle_counts, double speed_rad_s) noexcept;
   CanopenSlave& slave() noexcept { return slave_; }
   const CanopenSlave& slave() const noexcept { return slave_; }
 
  private:
   CanopenSlave slave_;
   std::uint32_t resolution_;
+  std::int64_t range_;  ///< 0x6002
   SpeedUnit unit_;
 };
 

@@ -121,7 +121,7 @@ void PlantEmulator::canopen_frame(const can_frame& frame) noexcept {
     for (std::int64_t i = 0; i < steps_per_sync_; ++i) advance();  // timing: sync
     const std::uint64_t before = co_encoder_->slave().counters().tpdos;
     (void)co_encoder_->slave().on_frame(frame, t_s(), bus_,
-                                        [&] { co_encoder_->update(position_counts(), velocity_.output()); });
+                                        [&] { co_encoder_->update(angle_counts(), velocity_.output()); });
     if (co_encoder_->slave().counters().tpdos != before) ++counters_.syncs_answered;
     const CanopenSlave::Event ev = co_valve_->slave().on_frame(frame, t_s(), bus_, [&] { co_valve_->step(); });
     if (ev == CanopenSlave::Event::RpdoApplied) co_valve_->on_control_word();
@@ -288,6 +288,11 @@ double PlantEmulator::quantize_velocity(double y) const noexcept {
   const double v = q > 0.0 ? std::round(y / q) * q : y;
   const can::SignalSpec& s = config_.frames.encoder.velocity;
   return s.offset + std::round((v - s.offset) / s.scale) * s.scale;
+}
+
+std::int64_t PlantEmulator::angle_counts() const noexcept {
+  const double c = std::round(angle_.output() * counts_per_rad_);
+  return std::isfinite(c) && std::abs(c) < 0x1p62 ? static_cast<std::int64_t>(c) : 0;
 }
 
 std::int64_t PlantEmulator::wrap_counts(double angle_rad) const noexcept {

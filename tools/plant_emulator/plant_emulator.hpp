@@ -133,6 +133,8 @@ class PlantEmulator {
   double y_reported_rad_s() const noexcept { return quantize_velocity(velocity_.output()); }
   /// θ(k) in counts as the encoder reports it (wrapped). RT-safe: wait-free.
   std::int64_t position_counts() const noexcept { return wrap_counts(angle_.output()); }
+  /// θ(k) in counts, not wrapped (the CANopen encoder wraps it at its own range). RT-safe: wait-free.
+  std::int64_t angle_counts() const noexcept;
   /// The valve's state after the last plant step. RT-safe: wait-free.
   ValveState valve_state() const noexcept { return state_; }
   /// The sample of the last plant step (all zero before the first). RT-safe: wait-free.
