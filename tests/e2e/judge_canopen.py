@@ -62,7 +62,8 @@ if interop:
         ok(sd < 2.0 * sigma, f"y's spread over the last 3 s {sd:.4f} rad/s (the rounding alone: {sigma:.4f})")
         m = re.search(r"wrapped (\d+) times", slave_log)
         ok(m is not None and int(m.group(1)) >= 1, f"the single-turn position wrapped {m.group(1) if m else '?'} times")
-        ok("rejected" not in log, "no encoder frame rejected (none across the wraps)")
+        ok("encoder frame id" not in log and re.search(r"encoder \d+ valid / 0 rejected", log) is not None,
+           "no encoder frame rejected (none across the wraps), by pdrd's log")
         ok("speed from position" in log, "pdrd logged the speed from position and its lag")
         try:
             n = json.load(open(prefix + ".status.json"))["counters"]["encoder_rejected"]
