@@ -30,6 +30,12 @@ canopen:
       profile: cia406
       resolution: 4096            # 0x6001, checked at boot
       speed: steps_per_s          # 0x6030:01 as this encoder's manual gives it
+      # An encoder without a speed object: pdrd maps 0x6004 alone and differentiates it; its lag
+      # (about speed_filter_ms) belongs in model.dead_time_s (docs/canopen.md).
+      #   total_range: 16777216     # 0x6002, checked at boot: where the position wraps
+      #   speed: position
+      #   speed_filter_ms: 10
+      #   max_speed_rad_s: 20       # a faster difference is a corrupt position: the frame is refused
       heartbeat_producer_ms: 50
       heartbeat_consumer_ms: 150
       boot_timeout_ms: 2000

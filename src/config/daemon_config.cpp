@@ -188,8 +188,12 @@ void parse_canopen_wiring(const Loader& ld, const Field& root, DaemonConfig& c, 
     try {
       control::SpeedFromPosition::validate(sp);
     } catch (const std::invalid_argument& e) {
+      // Half the range, in rad, over the longest gap: the largest speed whose difference cannot wrap.
+      const double bound = std::numbers::pi * static_cast<double>(sp.range_counts) / std::max<double>(1.0, sp.resolution) /
+                           (static_cast<double>(sp.max_gap_samples) * sp.ts_s);
       ld.fail(Loader::child(enc, "max_speed_rad_s").value_or(enc), e.what(),
-              "max_speed_rad_s · safety.encoder_timeout_ms below half of total_range in turns (resolution counts each)");
+              "max_speed_rad_s below π · total_range / resolution / safety.encoder_timeout_ms = " + fmt(bound) +
+                  " rad/s (or a shorter encoder timeout)");
     }
     if (const std::uint64_t span = 1ull << (8 * frames.encoder.position.length_bytes); sp.range_counts > span)
       ld.fail(Loader::child(enc, "total_range").value_or(enc),
