@@ -1,0 +1,114 @@
+#pragma once
+/// @file
+/// fit_model: the process model Pm e^{-Ls} of an axis from a record of its input u and output y
+/// (a step or a relay experiment run through pdrd, or any recording), by output-error least squares.
+/// fit_model() runs these steps, one function each (model_fit.cpp):
+///
+///  1. operating point — u_0 = u(0) and the first samples' y before the input moves: the model
+///     explains the deviations Δu = u − u_0 (FOPDT) or u − u_b (IPDT, u_b the input that holds y
+///     still, fitted).
+///  2. integral initialisation — for each dead time L on a grid over [0, max_dead_time_s], the
+///     integral form of the model is linear in the other parameters and solved by least squares
+///     (after Bi et al., Control Eng. Practice 7 (1999) 71, generalised from a step to any input):
+///       FOPDT  T y'(t) + y(t) = K u(t − L) + y_0(1)  →  T (y(t) − y(0)) + ∫_0^t (y − y_0) = K ∫_0^{t−L} Δu
+///                                                       (unknowns T, K, y_0; the integral runs over y − y(0))
+///       IPDT   y'(t) = K (u(t − L) − u_b)           →  y(t) = y_0 + K ∫_0^t u(τ − L) dτ − K u_b t
+///     the L with the smallest equation residual starts step 3.
+///  3. output-error refinement — Levenberg–Marquardt on θ = (K, T, L, y_0) (FOPDT) or
+///     (K, L, y_0, u_b) (IPDT), minimising Σ (y(k) − ŷ(k; θ))², ŷ simulated exactly at the samples
+///     (control::PlantModel: ZOH with the fractional dead time of the modified z-transform; y(k)
+///     answers u(k−1) at the earliest, as the controller's own model does, so whatever pdrd's CAN
+///     path adds — the encoder's answer read a cycle later, a synchronous RPDO — ends up in L, where
+///     the controller needs it). The Jacobian by central differences; unlike the equation-error
+///     form of step 2, noise on y does not bias the result (it only widens σ).
+///  4. uncertainty and quality — σ_θ = √diag(s² (JᵀJ)⁻¹), s² = RSS/(N − p) (valid for white
+///     residuals); NRMSE fit = 100 (1 − ‖y − ŷ‖/‖y − ȳ‖) %; the residuals' autocorrelation r(k) at
+///     lags 1..20 and the Ljung–Box statistic Q = N (N + 2) Σ r(k)²/(N − k), against χ²(20)'s 95 %
+///     quantile 31.41 (above it the residuals are coloured: unmodelled dynamics, and σ too small).
+///
+/// Experiment design matters as much as the fit: an integrating plant's operating point u_b is seen
+/// only while y is still, so the record needs a still stretch before the step of at least L and
+/// better twice that (K's σ falls from 4.5 % to 0.25 % for example (a) with 1 % noise when the
+/// stretch grows from 10 s to 28 s: ModelFitTest).
+///
+/// The IPDT's K is the integrator's gain (the config's gain/time_constant_s: it writes
+/// time_constant_s = 1). Non-RT.
+
+#include <cstdint>
+#include <span>
+#include <string>
+#include <vector>
+
+#include "control/design.hpp"
+
+namespace pdr::analysis {
+
+/// The model structure to fit.
+enum class ModelStructure : std::uint8_t {
+  Fopdt,  ///< K e^{-Ls}/(T s + 1): a stable axis (the manipulator's speed)
+  Ipdt,   ///< K e^{-Ls}/s: an integrating one (the paper's examples (a), (b))
+};
+const char* to_string(ModelStructure s) noexcept;
+
+/// Options of fit_model().
+struct FitSettings {
+  ModelStructure structure = ModelStructure::Fopdt;
+  double max_dead_time_s = 0.0;      ///< the grid of step 2 spans [0, this]; 0: a third of the record
+  int dead_time_grid = 200;          ///< points of that grid
+  int max_iterations = 100;          ///< step 3
+  double relative_tolerance = 1e-10; ///< step 3 stops when the cost improves by less than this, relatively
+};
+
+/// Why fit_model() stopped.
+enum class FitStatus : std::uint8_t {
+  Converged,      ///< the cost stopped improving
+  MaxIterations,  ///< max_iterations reached: the result is the best so far
+  NoExcitation,   ///< u (or y) does not move: nothing to identify
+  BadRecord,      ///< too short (< 20 samples), lengths differ, a value not finite, or ts_s not > 0
+  Singular,       ///< JᵀJ singular: a parameter the record cannot tell apart
+};
+const char* to_string(FitStatus s) noexcept;
+
+/// One parameter and its standard deviation.
+struct Estimated {
+  double value = 0.0;
+  double sigma = 0.0;
+};
+
+/// The result.
+struct ModelFit {
+  FitStatus status = FitStatus::BadRecord;
+  ModelStructure structure = ModelStructure::Fopdt;
+  Estimated gain;           ///< K
+  Estimated time_constant;  ///< T, s (FOPDT; 0 for IPDT)
+  Estimated dead_time;      ///< L, s
+  Estimated y0;             ///< y at the operating point
+  Estimated u_bias;         ///< IPDT: u_b, the input that holds y still; FOPDT: u_0 (not fitted, σ 0)
+  double initial_dead_time_s = 0.0;  ///< step 2's L
+  int iterations = 0;
+  double residual_rms = 0.0;         ///< √(RSS/N)
+  double nrmse_percent = 0.0;        ///< 100 (1 − ‖y − ŷ‖/‖y − ȳ‖)
+  std::vector<double> autocorrelation;  ///< residuals' r(k)/r(0), k = 1..20
+  double autocorrelation_band = 0.0;    ///< 1.96/√N: a single white r(k)'s 95 % band
+  double ljung_box_q = 0.0;             ///< Q over those 20 lags
+  std::vector<double> y_fit;            ///< ŷ(k)
+
+  /// Q below χ²(20)'s 95 % quantile: the residuals look white (σ is then meaningful).
+  bool residuals_white() const;
+  /// The fitted model as ModelSpec (IPDT: gain K, time_constant_s 1).
+  control::ModelSpec model() const;
+  /// "model: {kind: fopdt, gain: …, time_constant_s: …, dead_time_s: …}" with the σ as a comment.
+  std::string yaml() const;
+  /// A few lines for people: each parameter ± σ, the fit, the residuals' whiteness.
+  std::string report() const;
+};
+
+/// Steps 1–4 of the file comment on a record sampled every ts_s: u(k) the command of cycle k, y(k)
+/// the measurement read in cycle k.
+ModelFit fit_model(std::span<const double> u, std::span<const double> y, double ts_s, const FitSettings& settings);
+
+/// ŷ of a model for an input record (step 3's simulation), from the operating point (y0, u0).
+std::vector<double> simulate_model(ModelStructure structure, double gain, double time_constant_s, double dead_time_s,
+                                   double y0, double u0, std::span<const double> u, double ts_s);
+
+}  // namespace pdr::analysis
