@@ -249,7 +249,7 @@ std::string ModelFit::report() const {
     return std::string("  ") + name + " = " + format_number(e.value) + " ± " + format_number(e.sigma) + unit + "\n";
   };
   std::string s = std::string(to_string(structure)) + " fit: " + to_string(status) + " after " +
-                  std::to_string(iterations) + " iterations (integral start L = " + format_number(initial_dead_time_s) +
+                  std::to_string(iterations) + " iterations (from L = " + format_number(initial_dead_time_s) +
                   " s)\n";
   s += pm("K", gain, structure == ModelStructure::Fopdt ? "" : " 1/s");
   if (structure == ModelStructure::Fopdt) s += pm("T", time_constant, " s");
@@ -276,7 +276,9 @@ ModelFit fit_model(std::span<const double> u, std::span<const double> y, double 
   const double l_max = fs.max_dead_time_s > 0.0 ? fs.max_dead_time_s : static_cast<double>(y.size()) * ts / 3.0;
 
   // 2. Integral initialisation.
-  const Initial init = integral_initialisation(fs.structure, u, y, u0, ts, fs);
+  Initial init;
+  if (fs.initial) init.theta = {fs.initial->gain, fs.initial->time_constant_s, fs.initial->dead_time_s, y[0], u0};
+  else init = integral_initialisation(fs.structure, u, y, u0, ts, fs);
   fit.initial_dead_time_s = init.theta.l;
 
   // 3. Levenberg–Marquardt on the output error.

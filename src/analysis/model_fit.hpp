@@ -35,6 +35,7 @@
 /// time_constant_s = 1). Non-RT.
 
 #include <cstdint>
+#include <optional>
 #include <span>
 #include <string>
 #include <vector>
@@ -50,6 +51,13 @@ enum class ModelStructure : std::uint8_t {
 };
 const char* to_string(ModelStructure s) noexcept;
 
+/// A start for step 3 instead of step 2 (e.g. estimate_relay()'s relations).
+struct InitialModel {
+  double gain = 0.0;
+  double time_constant_s = 0.0;  ///< FOPDT
+  double dead_time_s = 0.0;
+};
+
 /// Options of fit_model().
 struct FitSettings {
   ModelStructure structure = ModelStructure::Fopdt;
@@ -57,6 +65,7 @@ struct FitSettings {
   int dead_time_grid = 200;          ///< points of that grid
   int max_iterations = 100;          ///< step 3
   double relative_tolerance = 1e-10; ///< step 3 stops when the cost improves by less than this, relatively
+  std::optional<InitialModel> initial;  ///< given: step 2 is skipped and this starts step 3
 };
 
 /// Why fit_model() stopped.
@@ -84,7 +93,7 @@ struct ModelFit {
   Estimated dead_time;      ///< L, s
   Estimated y0;             ///< y at the operating point
   Estimated u_bias;         ///< IPDT: u_b, the input that holds y still; FOPDT: u_0 (not fitted, σ 0)
-  double initial_dead_time_s = 0.0;  ///< step 2's L
+  double initial_dead_time_s = 0.0;  ///< the L step 3 started from (step 2's, or the given one)
   int iterations = 0;
   double residual_rms = 0.0;         ///< √(RSS/N)
   double nrmse_percent = 0.0;        ///< 100 (1 − ‖y − ŷ‖/‖y − ȳ‖)
