@@ -144,7 +144,7 @@ std::vector<BootStep> encoder_script(const MasterSettings& master, const can::En
   identify(script, n, 406);
   script.push_back({.kind = K::Read, .at = {0x6001, 0}, .value = n.resolution,
                     .check = n.resolution != 0 ? C::Equal : C::None, .what = "measuring units per revolution"});
-  if (n.total_range != 0 && n.total_range <= 0xFFFFFFFFULL) {
+  if (n.check_total_range && n.total_range != 0 && n.total_range <= 0xFFFFFFFFULL) {
     // 0x6002 is UNSIGNED32: it cannot hold a range of 2^32 (a counter that wraps with its field), which
     // is therefore not checked.
     script.push_back({.kind = K::Read, .at = {0x6002, 0}, .value = static_cast<std::uint32_t>(n.total_range),

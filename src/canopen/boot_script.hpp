@@ -70,6 +70,9 @@ struct NodeSettings {
   /// the UNSIGNED32 object holds): unchecked. The speed differentiated from the position needs it
   /// (canopen.nodes.encoder.speed: position).
   std::uint64_t total_range = 0;
+  /// encoder: read 0x6002 at boot and compare it with total_range (false: an encoder without the
+  /// object, e.g. some of CiA 406's class C1; total_range is then the configured value alone).
+  bool check_total_range = true;
   /// valve: consumer time of pdrd's heartbeat written to 0x1016:01 (its fault reaction on loss).
   std::chrono::milliseconds master_heartbeat_timeout{150};
   ValveSafeState safe_state = ValveSafeState::Disabled;  ///< valve: where pdrd's safe command takes it

@@ -177,14 +177,20 @@ void parse_canopen_wiring(const Loader& ld, const Field& root, DaemonConfig& c, 
       if (auto v = Loader::child(*e, "velocity"))
         ld.fail(*v, "the encoder's speed is its position differentiated (canopen.nodes.encoder.speed: position): "
                     "its frame has no velocity", "remove frames.encoder.velocity, or a speed unit of 0x6030:01");
-    // Beyond the encoder timeout the encoder is stale anyway: a position after a longer gap starts anew.
+    // A gap of timeout/period samples makes the encoder stale (the loop latches EncoderStale in the last
+    // cycle before the silence exceeds the timeout): a position after it starts anew, so no speed
+    // averaged over a silence that stopped control reaches the controller.
     control::SpeedFromPosition::Params sp;
     sp.resolution = c.canopen.encoder.resolution;
     sp.range_counts = c.canopen.encoder.total_range;
     sp.filter_time_constant_s = co.speed_filter_s;
     sp.max_speed_rad_s = co.max_speed_rad_s;
-    sp.max_gap_samples = static_cast<std::uint32_t>(c.loop.encoder_timeout / c.loop.period);
+    sp.max_gap_samples = std::max<std::uint32_t>(1, static_cast<std::uint32_t>(c.loop.encoder_timeout / c.loop.period) - 1);
+    sp.field_bits = static_cast<std::uint8_t>(8 * frames.encoder.position.length_bytes);
     sp.ts_s = 1.0 / c.rate_hz;
+    if (const std::uint64_t span = 1ull << (8 * frames.encoder.position.length_bytes); sp.range_counts > span)
+      ld.fail(Loader::child(enc, "total_range").value_or(enc),
+              "larger than the position field counts (" + std::to_string(span) + ")", "<= 2^(8 · frames.encoder.position.length_bytes)");
     try {
       control::SpeedFromPosition::validate(sp);
     } catch (const std::invalid_argument& e) {
@@ -192,12 +198,9 @@ void parse_canopen_wiring(const Loader& ld, const Field& root, DaemonConfig& c, 
       const double bound = std::numbers::pi * static_cast<double>(sp.range_counts) / std::max<double>(1.0, sp.resolution) /
                            (static_cast<double>(sp.max_gap_samples) * sp.ts_s);
       ld.fail(Loader::child(enc, "max_speed_rad_s").value_or(enc), e.what(),
-              "max_speed_rad_s below π · total_range / resolution / safety.encoder_timeout_ms = " + fmt(bound) +
-                  " rad/s (or a shorter encoder timeout)");
+              "max_speed_rad_s below π · total_range / resolution / (the encoder timeout in s, less one period) = " +
+                  fmt(bound) + " rad/s (or a shorter encoder timeout)");
     }
-    if (const std::uint64_t span = 1ull << (8 * frames.encoder.position.length_bytes); sp.range_counts > span)
-      ld.fail(Loader::child(enc, "total_range").value_or(enc),
-              "larger than the position field counts (" + std::to_string(span) + ")", "<= 2^(8 · frames.encoder.position.length_bytes)");
     c.loop.speed_from_position = sp;
   }
   if (c.canopen.valve.profile == canopen::DeviceProfile::Cia408) {
@@ -488,11 +491,13 @@ std::optional<SpeedSourceNote> speed_source_note(const DaemonConfig& c) {
   const double lag = s.lag_s(), dead = c.controller.model.dead_time_s;
   SpeedSourceNote n;
   n.warning = lag > 0.1 * dead;
+  const std::string share = dead > 0.0 ? fmt(100.0 * lag / dead) + " % of model.dead_time_s " + fmt(1e3 * dead) + " ms"
+                                       : "and model.dead_time_s is 0";
   n.text = "speed from position: " + std::to_string(p.resolution) + " counts per turn, wrapping at " +
            std::to_string(p.range_counts) + ", filter " + fmt(1e3 * p.filter_time_constant_s) + " ms: lag " +
-           fmt(1e3 * lag) + " ms, " + fmt(100.0 * lag / dead) + " % of model.dead_time_s " + fmt(1e3 * dead) +
-           " ms (which is to include it); rounding noise " + fmt(s.quantization_noise_rad_s()) +
-           " rad/s rms; a speed beyond ±" + fmt(p.max_speed_rad_s) + " rad/s is refused";
+           fmt(1e3 * lag) + " ms, " + share + " (which is to include it); rounding noise " +
+           fmt(s.quantization_noise_rad_s()) + " rad/s rms; a speed beyond ±" + fmt(p.max_speed_rad_s) +
+           " rad/s is refused";
   return n;
 }
 

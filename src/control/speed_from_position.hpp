@@ -4,8 +4,9 @@
 /// speed object, differentiated from its position (CiA 406 0x6004). Not a block of Fig. 2: it sits
 /// in front of it, between the encoder and y, so its lag is part of the loop's dead time L.
 ///
-///   position p(k) in counts, 0 <= p < R (R = total measuring range, 0x6002; a signed field's
-///   negative half is the same residue mod R), resolution c counts per turn (0x6001)
+///   position p(k) in counts, 0 <= p < R (R = total measuring range, 0x6002), resolution c counts
+///   per turn (0x6001); a field of b bits read as signed is taken back to its unsigned value
+///   p mod 2^b first (CiA 406's 0x6004 is UNSIGNED32: −1 in an int32 field is 2^32 − 1)
 ///
 ///   Δp(k) = (p(k) − p(k−n)) mod R, taken in [−R/2, R/2)             (the wrap of the counter)
 ///   v(k)  = 2π Δp(k) / (c · n·Ts)                                    backward difference over the n
@@ -20,10 +21,12 @@
 ///   filtered speed's noise is  σ_y = q/√12 · (1 − α)/Ts · √(2/(1 + α))  rad/s rms (≈ q/(√12 T_f)).
 ///
 /// Start and gaps: the first position after a reset (and one more than max_gap_samples after the
-/// last) only starts the difference (Status::Started, no speed); the first speed then sets y
-/// without a filter transient. A speed beyond ±max_speed_rad_s (a corrupt position, a preset
-/// written to 0x6003, a wrong R) is refused (Status::Implausible, y unchanged) and the difference
-/// starts again from that position, so a single glitch costs two samples and a preset one.
+/// last) starts a warm-up of W = max(1, ⌈T_f/Ts⌉) samples (Status::Started, no speed); at its end
+/// y starts from the mean speed over the warm-up, Σ Δp over W samples (its rounding error is
+/// q/(W Ts), not the q/Ts of a single difference), and the filter runs from there. A speed beyond
+/// ±max_speed_rad_s (a corrupt position, a preset written to 0x6003, a wrong R) is refused
+/// (Status::Implausible, y and the filter unchanged) and the difference starts again from that
+/// position, so a single glitch costs two samples and a preset one (within a warm-up: it restarts).
 ///
 /// Ports: p (counts) and the sample index k → y (rad/s).
 
@@ -42,12 +45,13 @@ class SpeedFromPosition {
     double max_speed_rad_s = 100.0;        ///< |v| above this: Implausible
     std::uint32_t max_gap_samples = 1;     ///< a position more samples than this after the last: Started
     double ts_s = 0.0;                     ///< sample time Ts (the loop's period)
+    std::uint8_t field_bits = 32;          ///< b: the position field's width, 8, 16 or 32; R <= 2^b
   };
   static_assert(std::is_trivially_copyable_v<Params>);
 
   enum class Status : std::uint8_t {
     Speed,        ///< y updated
-    Started,      ///< first position (after a reset or a gap): the difference starts here, no speed yet
+    Started,      ///< the warm-up after a reset or a gap: no speed yet
     Implausible,  ///< |v| > max_speed_rad_s: refused, the difference starts again from this position
   };
   struct Result {
@@ -55,20 +59,23 @@ class SpeedFromPosition {
     double speed_rad_s = 0.0;  ///< Speed: y(k); Implausible: the refused difference quotient v(k)
   };
 
-  /// @throws std::invalid_argument for a resolution of 0, R outside [2, 2^32], T_f < 0 or not
-  ///         finite, max speed <= 0, max_gap_samples of 0, ts_s not > 0, or a max speed at which
-  ///         a wrap of the counter could pass for a plausible speed (max speed · max gap · Ts ≥ R/2
-  ///         counts).
+  /// @throws std::invalid_argument for a resolution of 0, R outside [2, 2^b], b not 8, 16 or 32,
+  ///         T_f < 0 or not finite, max speed <= 0, max_gap_samples of 0, ts_s not > 0, or a max
+  ///         speed at which a wrap of the counter could pass for a plausible speed (max speed ·
+  ///         max gap · Ts ≥ R/2 counts).
   static void validate(const Params& p);
 
   SpeedFromPosition() = default;
   /// Non-RT. @throws std::invalid_argument (see validate()).
   explicit SpeedFromPosition(const Params& params);
 
-  /// One position, received at sample k (strictly after the last one given). RT-safe: wait-free.
+  /// One position, sampled at sample k (strictly after the last one given; the grid index of the
+  /// SYNC it answers, so that a skipped cycle is a longer interval). RT-safe: wait-free.
   Result step(std::int64_t position_counts, std::uint64_t sample) noexcept;
-  /// Forgets the last position: the next one starts the difference. RT-safe: wait-free.
+  /// Forgets the last position: the next one starts a warm-up. RT-safe: wait-free.
   void reset() noexcept { started_ = false; }
+  /// W of the file comment. RT-safe: wait-free.
+  std::uint64_t warmup_samples() const noexcept { return warmup_; }
 
   /// −arg G(ω)/ω as ω → 0: Ts/2 of the difference plus the filter's discrete lag α Ts/(1 − α). The
   /// dead time L of the model is to include it. Non-RT.
@@ -80,12 +87,21 @@ class SpeedFromPosition {
   const Params& params() const noexcept { return p_; }
 
  private:
+  /// Δp(k) mod R in [−R/2, R/2) from the last position.
+  std::int64_t difference(std::int64_t position) const noexcept;
+  /// The difference starts at this position: a warm-up when `warm_up`, else the filter goes on.
+  void restart(std::int64_t position, std::uint64_t sample, bool warm_up) noexcept;
+
   Params p_{};
   double rad_per_count_ = 0.0;
+  std::uint64_t field_mask_ = 0;
+  std::uint64_t warmup_ = 1;
   bool started_ = false;
-  bool filtered_ = false;  ///< y holds a speed: the filter runs from it
-  std::int64_t last_position_ = 0;
+  bool filtered_ = false;           ///< past the warm-up: y holds a speed and the filter runs from it
+  std::int64_t last_position_ = 0;  ///< p mod 2^b of the last position
   std::uint64_t last_sample_ = 0;
+  std::int64_t warm_counts_ = 0;    ///< Σ Δp since the warm-up's start
+  std::uint64_t warm_start_ = 0;    ///< the sample it started at
   double y_ = 0.0;
 };
 

@@ -438,7 +438,9 @@ void ControlLoop::reject_encoder(can::CodecStatus why) noexcept {
 void ControlLoop::derive_speed() noexcept {
   if (!position_arrived_) return;
   position_arrived_ = false;
-  const control::SpeedFromPosition::Result r = speed_->step(position_, cycle_);
+  // The position answers the SYNC of the previous cycle: its grid index, so that the cycles an
+  // overrun skipped count in the interval.
+  const control::SpeedFromPosition::Result r = speed_->step(position_, sync_grid_);
   switch (r.status) {
     case control::SpeedFromPosition::Status::Speed:
       ++stats_.encoder_frames;
@@ -471,6 +473,8 @@ bool ControlLoop::supervise_nodes() noexcept {
       raise(Fault::NodeReset);
       emit(EventCode::NodeReset, index, id);
     }
+    // An encoder lost or reset (its position may have been preset by the boot): the difference starts anew.
+    if (speed_ && node == CanopenNode::Encoder && (((s.lost | s.reset) >> i) & 1U)) speed_->reset();
     if ((s.emergency >> i) & 1U) {
       raise(Fault::NodeEmergency);
       emit(EventCode::NodeEmergency, index | id << 8,
@@ -649,6 +653,7 @@ void ControlLoop::run_cycle(std::chrono::nanoseconds t, std::chrono::nanoseconds
   }
   if (controller_.transition_active()) flags |= kCycleSwitching;
   send_counted(sync_frame_, stats_.sync_sent, 1);
+  sync_grid_ = static_cast<std::uint64_t>(now_ns_ / settings_.period.count());
   if (link_) link_->transmit(bus_, now_ns_);  // pdrd's heartbeat, then the master's frames
 
   // 6. Telemetry.

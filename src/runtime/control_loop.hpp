@@ -15,9 +15,10 @@
 ///      and reported; error frames, kernel drops and link faults
 ///      are counted and raise their (diagnostic) faults. An encoder without a speed in its frame
 ///      (settings.speed_from_position): y is the cycle's last position differentiated
-///      (control/speed_from_position.hpp); the first position after start or a gap longer than the
-///      encoder timeout gives no speed, and an implausible speed is a rejected frame (OutOfRange).
-///      Only a frame that gives a speed is fresh.
+///      (control/speed_from_position.hpp) over the grid points between the SYNCs the positions
+///      answer (an overrun's skipped cycles included); after start, a gap that made the encoder
+///      stale, or the encoder's loss or reset, a warm-up of about T_f gives no speed, and an
+///      implausible speed is a rejected frame (OutOfRange). Only a frame that gives a speed is fresh.
 ///   3. safety: no valid encoder frame can have arrived for encoder_timeout → EncoderStale latches,
 ///      the valve gets the safe command (safe spool set-point, safe control word) and the controller
 ///      holds on it. A frame read in this cycle is credited with the time of the last cycle whose
@@ -286,6 +287,7 @@ class ControlLoop {
   std::optional<control::SpeedFromPosition> speed_;  ///< speed from position: the differentiator
   std::int64_t position_ = 0;      ///< speed from position: the cycle's last valid position
   bool position_arrived_ = false;  ///< speed from position: a valid frame arrived this cycle
+  std::uint64_t sync_grid_ = 0;    ///< the grid index (t / period) of the last SYNC sent
   bool fresh_ = false;             ///< a valid frame arrived this cycle
   std::int64_t last_fresh_ns_ = 0; ///< the earliest arrival time of the last valid frame
   std::int64_t last_drain_ns_ = 0; ///< the last cycle whose reads drained the socket

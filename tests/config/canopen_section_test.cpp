@@ -87,7 +87,8 @@ TEST(CanopenSectionTest, SpeedPositionDifferentiatesAPositionOnlyFrame) {
   EXPECT_EQ(p.range_counts, 0x10000000u);
   EXPECT_DOUBLE_EQ(p.filter_time_constant_s, 0.008);
   EXPECT_DOUBLE_EQ(p.max_speed_rad_s, 30.0);
-  EXPECT_EQ(p.max_gap_samples, 20u);  // 40 ms at 500 Hz
+  EXPECT_EQ(p.max_gap_samples, 19u);  // 40 ms at 500 Hz is 20 periods: a gap of 20 is a staleness
+  EXPECT_EQ(p.field_bits, 32u);
   EXPECT_DOUBLE_EQ(p.ts_s, 2e-3);
   EXPECT_EQ(c.canopen.encoder.total_range, 0x10000000u);
   // What --check and the start's log say of it: the lag against the model's dead time.

@@ -43,13 +43,18 @@ TEST(SpeedFromPositionTest, AConstantSpeedComesBackExactlyAcrossTheWrapInBothDir
   for (std::int64_t step : {7, -7, 25, -25}) {  // 25 counts per sample: 19.2 rad/s
     SpeedFromPosition s(params(0.05));
     const double expected = static_cast<double>(step) * 2.0 * kPi / 4096 / 2e-3;
-    std::int64_t p = step > 0 ? range - 5 * step : 4 * -step;  // the counter wraps after 5 (4) samples
+    const std::uint64_t w = s.warmup_samples();  // 25: T_f/Ts
+    ASSERT_EQ(w, 25u);
+    // The counter wraps 5 samples after the warm-up (4 going down).
+    std::int64_t p = step > 0 ? range - static_cast<std::int64_t>(w + 5) * step : static_cast<std::int64_t>(w + 4) * -step;
     (void)s.step(p, 0);
-    for (std::uint64_t k = 1; k <= 12; ++k) {
+    for (std::uint64_t k = 1; k <= w + 12; ++k) {
       p = ((p + step) % range + range) % range;
       const auto r = s.step(p, k);
-      ASSERT_EQ(r.status, Status::Speed) << "step " << step << " sample " << k;
-      EXPECT_NEAR(r.speed_rad_s, expected, 1e-12 * std::abs(expected)) << "step " << step << " sample " << k;
+      ASSERT_EQ(r.status, k < w ? Status::Started : Status::Speed) << "step " << step << " sample " << k;
+      if (k >= w) {
+        EXPECT_NEAR(r.speed_rad_s, expected, 1e-12 * std::abs(expected)) << "step " << step << " sample " << k;
+      }
     }
   }
 }
@@ -65,6 +70,51 @@ TEST(SpeedFromPositionTest, ASignedFieldIsTheSameResidueAsTheUnsignedCounter) {
   EXPECT_DOUBLE_EQ(r.speed_rad_s, 2.0 * kPi / 4096 / 2e-3);
 }
 
+TEST(SpeedFromPositionTest, AfterTheWarmUpYIsTheMeanSpeedNotOneRoundedDifference) {
+  // 4096 counts per turn at 1 kHz: one count per sample is 1.53 rad/s. A shaft at 0.8 rad/s moves
+  // 0.52 counts per sample, so single differences are 0 or 1 count (0 or 1.53 rad/s); the warm-up's
+  // mean over T_f = 20 ms (20 samples) is within one count over 20 samples (0.077 rad/s) of the truth,
+  // and it stays so.
+  SpeedFromPosition::Params p = params(0.02);
+  p.ts_s = 1e-3;
+  SpeedFromPosition s(p);
+  ASSERT_EQ(s.warmup_samples(), 20u);
+  const double w = 0.8, counts_per_rad = 4096 / (2.0 * kPi);
+  double worst = 0.0;
+  for (std::uint64_t k = 0; k < 400; ++k) {
+    const auto c = static_cast<std::int64_t>(std::floor(0.3 + w * static_cast<double>(k) * 1e-3 * counts_per_rad));
+    const auto r = s.step(c, k);
+    if (k < 20) {
+      EXPECT_EQ(r.status, Status::Started) << k;
+      continue;
+    }
+    ASSERT_EQ(r.status, Status::Speed) << k;
+    worst = std::max(worst, std::abs(r.speed_rad_s - w));
+  }
+  EXPECT_LT(worst, 2.0 * kPi / 4096 / (20 * 1e-3)) << "within one count over the filter's time constant";
+}
+
+TEST(SpeedFromPositionTest, ASignedFieldIsTakenBackToTheUnsignedCounterForAnyRange) {
+  // R = 3600 · 2^20 counts (more than 2^31, not a divisor of 2^32), read from an int32 field: the
+  // counter's values from 2^31 on arrive negative. Crossing 2^31 and the wrap at R are one step.
+  SpeedFromPosition::Params p = params();
+  p.resolution = 3600;
+  p.range_counts = std::uint64_t{3600} << 20;
+  SpeedFromPosition s(p);
+  const auto as_int32 = [](std::uint64_t v) { return static_cast<std::int64_t>(static_cast<std::int32_t>(static_cast<std::uint32_t>(v))); };
+  const double one = 2.0 * kPi / 3600 / 2e-3;
+  std::uint64_t k = 0;
+  for (std::uint64_t start : {(std::uint64_t{1} << 31) - 3, p.range_counts - 3}) {
+    s.reset();
+    for (std::uint64_t i = 0; i < 7; ++i, ++k) {
+      const auto r = s.step(as_int32((start + i) % p.range_counts), k);
+      if (i == 0) continue;
+      ASSERT_EQ(r.status, Status::Speed) << "from " << start << " + " << i;
+      EXPECT_NEAR(r.speed_rad_s, one, 1e-9) << "from " << start << " + " << i;
+    }
+  }
+}
+
 TEST(SpeedFromPositionTest, ASpeedStepGivesTheFirstOrderResponse) {
   const double tf = 0.02, ts = 2e-3;
   SpeedFromPosition s(params(tf));
@@ -72,6 +122,7 @@ TEST(SpeedFromPositionTest, ASpeedStepGivesTheFirstOrderResponse) {
   std::int64_t p = 0;
   std::uint64_t k = 0;
   (void)s.step(p, k);
+  while (k < s.warmup_samples()) (void)s.step(p += 10, ++k);  // the warm-up: y starts at its mean, v0
   for (int i = 0; i < 5; ++i) EXPECT_NEAR(s.step(p += 10, ++k).speed_rad_s, v0, 1e-9);
   for (int i = 1; i <= 60; ++i) {
     const auto r = s.step(p += 20, ++k);
@@ -84,12 +135,16 @@ TEST(SpeedFromPositionTest, AMissedSampleIsAnIntervalOfTwoPeriods) {
   const double tf = 0.02, ts = 2e-3;
   SpeedFromPosition s(params(tf));
   const double v0 = 10.0 * 2.0 * kPi / 4096 / ts;
+  // A warm-up of 10 samples with one missed: its mean is still v0.
   (void)s.step(0, 0);
-  EXPECT_NEAR(s.step(10, 1).speed_rad_s, v0, 1e-9);
+  for (std::int64_t k = 1; k <= 10; ++k) {
+    if (k != 4) (void)s.step(10 * k, static_cast<std::uint64_t>(k));
+  }
+  EXPECT_NEAR(s.step(110, 11).speed_rad_s, v0, 1e-9);
   // Two samples late, at the same speed: the speed is still v0 (not twice it).
-  EXPECT_NEAR(s.step(30, 3).speed_rad_s, v0, 1e-9);
+  EXPECT_NEAR(s.step(130, 13).speed_rad_s, v0, 1e-9);
   // Three samples at speed 2·v0 since: the filter decays by e^{−3Ts/T_f} at once.
-  const auto r = s.step(90, 6);
+  const auto r = s.step(190, 16);
   EXPECT_NEAR(r.speed_rad_s, 2.0 * v0 + (v0 - 2.0 * v0) * std::exp(-3.0 * ts / tf), 1e-9);
 }
 
@@ -111,14 +166,14 @@ TEST(SpeedFromPositionTest, AnImplausibleSpeedIsRefusedAndAGlitchCostsTwoSamples
   std::uint64_t k = 0;
   (void)s.step(p, k);
   double y = 0.0;
-  for (int i = 0; i < 5; ++i) y = s.step(p += 10, ++k).speed_rad_s;
+  for (int i = 0; i < 15; ++i) y = s.step(p += 10, ++k).speed_rad_s;  // past the warm-up of 10
   // 20 rad/s is 26.1 counts per sample: a corrupt position 5000 counts off is refused ...
   EXPECT_EQ(s.step(p + 5000, ++k).status, Status::Implausible);
   // ... and so is the good one after it (relative to the glitch); the next one is a speed again.
   EXPECT_EQ(s.step(p += 20, ++k).status, Status::Implausible);
   const auto r = s.step(p += 10, ++k);
   ASSERT_EQ(r.status, Status::Speed);
-  EXPECT_NEAR(r.speed_rad_s, y, 1e-9);  // restarted without a transient: the speed at once
+  EXPECT_NEAR(r.speed_rad_s, y, 1e-9);  // the filter kept its speed: no spike, no warm-up
   // A preset (the position jumps for good) costs one sample.
   p = 9'000'000;
   EXPECT_EQ(s.step(p, ++k).status, Status::Implausible);
@@ -223,6 +278,12 @@ TEST(SpeedFromPositionTest, InvalidParamsAreRefusedNamingThem) {
   p = params();
   p.max_gap_samples = 0;
   refused(p, "max gap");
+  p = params();
+  p.field_bits = 24;
+  refused(p, "8, 16 or 32 bits");
+  p = params();
+  p.field_bits = 16;
+  refused(p, "2^16");  // R = 2^24 does not fit a 16-bit field
   // A single-turn encoder (R = c = 4096) at 20 rad/s over 25 samples: 326 counts, fine; over 200
   // samples 2608 counts > 2048: a wrap would be ambiguous.
   p = params();

@@ -54,6 +54,14 @@ struct Rig {
         loop(std::make_unique<ControlLoop>(s, design, bus, telemetry, tunings)),
         plant(control::PlantModel::zoh(design.model.rational(), design.model.dead_time_s, kTs)) {}
 
+  /// An overrun: the loop misses `n` grid points while the plant runs on.
+  void skip(int n) {
+    for (int i = 0; i < n; ++i) {
+      plant.update(spool / 10.0);
+      angle += plant.output() * kTs;
+    }
+    k += n;
+  }
   void cycle(bool answer = true) {
     bus.clear_sent();
     {
@@ -119,15 +127,33 @@ TEST(ControlLoopSpeedTest, YIsThePositionDifferentiatedAndTheStepIsTracked) {
   EXPECT_EQ(rig.allocations, 0u);
 }
 
-TEST(ControlLoopSpeedTest, TheFirstPositionIsNotASpeedSoTheEncoderIsOnlineOneFrameLater) {
+TEST(ControlLoopSpeedTest, TheWarmUpDelaysTheEncoderOnlineByTheFiltersTimeConstant) {
   Rig rig;
   const int recovery = rig.loop->settings().recovery_cycles;
-  // Cycle 0 reads nothing; cycles 1..recovery read a position: the first only starts the difference.
-  for (int i = 0; i <= recovery; ++i) rig.cycle();
-  EXPECT_EQ(rig.loop->stats().encoder_frames, static_cast<std::uint64_t>(recovery));
+  const int w = 20;  // T_f / Ts
+  // Cycle 0 reads nothing; cycle 1 the first position, which starts the warm-up; cycle 1 + w the
+  // first speed; recovery fresh speeds later the encoder is online.
+  for (int i = 0; i < w + recovery; ++i) rig.cycle();
+  EXPECT_EQ(rig.loop->stats().encoder_frames, static_cast<std::uint64_t>(w + recovery - 1));
   EXPECT_TRUE(rig.loop->in_safe_state());  // waiting for the encoder
   rig.cycle();
   EXPECT_FALSE(rig.loop->in_safe_state());
+}
+
+TEST(ControlLoopSpeedTest, AnOverrunsSkippedCyclesAreInTheInterval) {
+  // The loop misses 5 grid points (an overrun): the SYNCs around it are 6 periods apart, and the
+  // position difference over them is a speed over 6 periods, not 1 (which would read 4.8 rad/s).
+  Rig rig;
+  for (int i = 0; i < 8000; ++i) rig.cycle();
+  ASSERT_NEAR(rig.plant.output(), 0.8, 0.01);
+  rig.skip(5);
+  double worst = 0.0;
+  for (int i = 0; i < 50; ++i) {
+    rig.cycle();
+    worst = std::max(worst, std::abs(rig.loop->measured() - rig.plant.output()));
+  }
+  EXPECT_LT(worst, 0.02);
+  EXPECT_EQ(rig.loop->stats().encoder_rejected, 0u);
 }
 
 TEST(ControlLoopSpeedTest, AGlitchedPositionIsRejectedTwiceAndControlGoesOn) {

@@ -17,12 +17,20 @@ std::uint32_t from_i16(double v) noexcept {
   return static_cast<std::uint32_t>(static_cast<std::uint16_t>(static_cast<std::int16_t>(r)));
 }
 
+/// 4096 turns of the resolution, fewer (halved) where that would not fit 0x6002's UNSIGNED32: a whole
+/// number of turns, as a multi-turn encoder counts.
+std::int64_t total_range(std::uint32_t resolution) noexcept {
+  std::int64_t turns = 4096;
+  while (turns > 1 && std::int64_t{resolution} * turns > 0xFFFFFFFF) turns /= 2;
+  return std::int64_t{resolution} * turns;
+}
+
 }  // namespace
 
 EncoderNode::EncoderNode(canopen::NodeId node, std::uint32_t resolution, SpeedUnit unit)
     : slave_(node, 0x00020196, 0x000000A5, 0x00000406, 0x00010000),
       resolution_(resolution),
-      range_(std::min<std::int64_t>(std::int64_t{resolution} * 4096, 0xFFFFFFFF)),
+      range_(total_range(resolution)),
       unit_(unit) {
   const auto range = static_cast<std::uint32_t>(range_);
   slave_.add({0x6000, 0, 2, true, false, 0, 0});

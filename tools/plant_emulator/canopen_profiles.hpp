@@ -32,7 +32,8 @@ class EncoderNode {
   enum class SpeedUnit : std::uint8_t { StepsPerS, StepsPerMs };
   EncoderNode(canopen::NodeId node, std::uint32_t resolution, SpeedUnit unit);
   /// The objects at a SYNC or an event: the angle in counts (not wrapped; 0x6004 wraps it at its
-  /// total measuring range 0x6002, resolution · 4096 turns) and the speed, rad/s.
+  /// total measuring range 0x6002: resolution · 4096 turns, fewer turns for a resolution above 2^20)
+  /// and the speed, rad/s.
   void update(std::int64_t angle_counts, double speed_rad_s) noexcept;
   CanopenSlave& slave() noexcept { return slave_; }
   const CanopenSlave& slave() const noexcept { return slave_; }

@@ -11,8 +11,8 @@ const std::vector<std::string> kNodeKeys = {
     "node_id",       "profile",        "device_type",       "vendor_id",          "product_code",
     "revision_number", "boot_timeout_ms", "boot_retries",   "sdo_timeout_ms",     "sdo_retries",
     "heartbeat_producer_ms", "heartbeat_consumer_ms", "tpdo", "sdo"};
-const std::vector<std::string> kEncoderKeys = {"resolution", "total_range", "speed", "speed_filter_ms",
-                                               "max_speed_rad_s"};
+const std::vector<std::string> kEncoderKeys = {"resolution", "total_range", "check_total_range", "speed",
+                                               "speed_filter_ms", "max_speed_rad_s"};
 const std::vector<std::string> kValveKeys = {"rpdo", "rpdo_transmission", "master_heartbeat_timeout_ms", "safe_state",
                                              "fault_reset", "fault_reset_delay_ms", "fault_reset_max"};
 
@@ -98,6 +98,10 @@ CanopenSection parse_canopen(const Loader& ld, const Field& f, double ts_s) {
     parse_node(ld, *e, m.encoder, ts_s, "encoder");
     if (auto v = Loader::child(*e, "resolution")) m.encoder.resolution = static_cast<std::uint32_t>(parse_integer(ld, *v, 1, 0xFFFFFFFF));
     if (auto v = Loader::child(*e, "total_range")) m.encoder.total_range = parse_integer(ld, *v, 2, 1ULL << 32);
+    if (auto v = Loader::child(*e, "check_total_range")) {
+      m.encoder.check_total_range = parse_bool(ld, *v);
+      if (m.encoder.total_range == 0) ld.fail(*v, "without total_range", "total_range: the encoder's range, then this");
+    }
     const char* units = "steps_per_s or steps_per_ms (0x6030:01 as the encoder's manual gives it), or position "
                         "(no speed object: 0x6004 differentiated)";
     if (auto v = Loader::child(*e, "speed")) {

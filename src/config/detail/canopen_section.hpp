@@ -13,6 +13,7 @@
 ///                 sdo_timeout_ms: 100, sdo_retries: 3, heartbeat_producer_ms: 50,
 ///                 heartbeat_consumer_ms: 150, tpdo: 1, resolution: 4096,
 ///                 total_range: 16777216,               # 0x6002, checked at boot (where the position wraps)
+///                 check_total_range: true,             # false: an encoder without 0x6002 (class C1)
 ///                 speed: steps_per_s | steps_per_ms,   # 0x6030:01; sets frames.encoder.velocity.scale
 ///                 speed: position,                     # or: 0x6004 differentiated (no velocity in the frame),
 ///                 speed_filter_ms: 10, max_speed_rad_s: 100,   # with these two (and total_range)
