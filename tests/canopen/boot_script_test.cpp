@@ -114,6 +114,15 @@ TEST(BootScriptTest, APositionOnlyEncoderMapsThePositionAloneAndChecksItsRange) 
   ASSERT_EQ(failed.status(), BootStatus::Failed);
   EXPECT_NE(failed.failure_text().find("total measuring range"), std::string::npos) << failed.failure_text();
   EXPECT_NE(failed.failure_text().find("0x6002"), std::string::npos) << failed.failure_text();
+
+  // An encoder without 0x6002 (check_total_range: false): the object is not read, the boot goes on.
+  m.encoder.check_total_range = false;
+  Slave without = encoder_slave();
+  NodeBoot unchecked(boot_settings(m.encoder), encoder_script(m, frame));
+  Sink sink3;
+  run(unchecked, without, sink3);
+  ASSERT_EQ(unchecked.status(), BootStatus::Done) << unchecked.failure_text();
+  for (const std::string& f : sink3.log) EXPECT_EQ(f.find("610#40026000"), std::string::npos) << f;
 }
 
 // The valve's: CiA 408 node 0x20, RPDO1 := {0x6040, 0x6300:01} applied on reception, TPDO1 :=

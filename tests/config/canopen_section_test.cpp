@@ -122,6 +122,7 @@ TEST(CanopenSectionTest, SpeedPositionErrorsNameTheKey) {
       {enc + "speed: steps_per_s, speed_filter_ms: 8}}\n", "canopen.nodes.encoder.speed_filter_ms", "speed: position"},
       {enc + "speed: steps_per_s, max_speed_rad_s: 8}}\n", "canopen.nodes.encoder.max_speed_rad_s", "speed: position"},
       {enc + "speed: velocity}}\n", "canopen.nodes.encoder.speed", "position"},
+      {enc + "check_total_range: false}}\n", "canopen.nodes.encoder.check_total_range", "total_range"},
       // A single-turn encoder at 100 rad/s over the 25 samples of the 50 ms timeout: 3260 counts, more
       // than half a turn: a wrap would be ambiguous.
       {enc + "speed: position, total_range: 4096, speed_filter_ms: 8}}\n", "canopen.nodes.encoder",
