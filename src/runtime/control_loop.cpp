@@ -41,6 +41,7 @@ const char* to_string(EventCode c) noexcept {
     case EventCode::ValveFault: return "valve fault state";
     case EventCode::CanopenReady: return "CANopen nodes ready";
     case EventCode::ValveFaultReset: return "valve fault reset";
+    case EventCode::SpeedImplausible: return "speed from position implausible";
   }
   return "unknown event";
 }
@@ -122,6 +123,16 @@ void check_settings(const LoopSettings& s, const control::Design& d) {
   // A frame answers the SYNC of one cycle and is read in the next: between two valid frames the loop
   // knows of, up to two periods pass.
   if (s.encoder_timeout < 2 * s.period) throw std::invalid_argument("encoder timeout shorter than two periods");
+  if (s.speed_from_position.has_value() == s.frames.encoder.velocity_in_frame)
+    throw std::invalid_argument(s.frames.encoder.velocity_in_frame
+                                    ? "speed from position with a velocity in the encoder frame: one speed only"
+                                    : "an encoder frame without a velocity needs speed from position");
+  if (s.speed_from_position) {
+    control::SpeedFromPosition::validate(*s.speed_from_position);
+    if (std::abs(s.speed_from_position->ts_s - ts) > 1e-12 * ts)
+      throw std::invalid_argument("speed from position: ts_s " + format_number(s.speed_from_position->ts_s) +
+                                  " s differs from the loop period " + format_number(ts) + " s");
+  }
   if (s.recovery_cycles < 1) throw std::invalid_argument("recovery_cycles must be >= 1");
   if (s.max_rx_per_cycle < 1) throw std::invalid_argument("max_rx_per_cycle must be >= 1");
   const ReferenceSettings& r = s.reference;
@@ -192,6 +203,7 @@ ControlLoop::ControlLoop(const LoopSettings& settings, const control::Design& de
     if (!canopen) throw std::invalid_argument("CANopen needs the master's queues");
     link_.emplace(*settings_.canopen, canopen->tx, canopen->rx);
   }
+  if (settings_.speed_from_position) speed_.emplace(*settings_.speed_from_position);
 }
 
 void ControlLoop::emit(EventCode code, std::uint32_t a, std::uint32_t b, double x) noexcept {
@@ -349,7 +361,7 @@ double ControlLoop::reference(bool controlling) noexcept {
 }
 
 void ControlLoop::receive_frames() noexcept {
-  const can::CanId encoder_id = settings_.frames.encoder.velocity.can_id();
+  const can::CanId encoder_id = settings_.frames.encoder.can_id();
   const canid_t setpoint_id =
       settings_.frames.setpoint ? can::to_canid(settings_.frames.setpoint->value.can_id()) : CAN_ERR_FLAG;
   can_frame frame{};
@@ -380,15 +392,16 @@ void ControlLoop::receive_frames() noexcept {
           break;
         }
         const can::EncoderReading reading = can::decode_encoder(frame, settings_.frames.encoder);
-        if (reading.status == can::CodecStatus::Ok) {
+        if (reading.status != can::CodecStatus::Ok) {
+          reject_encoder(reading.status);
+          emit(EventCode::EncoderRejected, static_cast<std::uint32_t>(reading.status), frame.can_id);
+        } else if (speed_) {
+          position_ = reading.position_counts;  // differentiated once, after the reads (derive_speed)
+          position_arrived_ = true;
+        } else {
           ++stats_.encoder_frames;
           y_ = reading.velocity_rad_s;
           fresh_ = true;
-        } else {
-          ++stats_.encoder_rejected;
-          ++stats_.rejected_by_status[static_cast<std::size_t>(reading.status) % stats_.rejected_by_status.size()];
-          raise(Fault::EncoderRejected);
-          emit(EventCode::EncoderRejected, static_cast<std::uint32_t>(reading.status), frame.can_id);
         }
         break;
       }
@@ -416,6 +429,35 @@ void ControlLoop::receive_frames() noexcept {
   }
 }
 
+void ControlLoop::reject_encoder(can::CodecStatus why) noexcept {
+  ++stats_.encoder_rejected;
+  ++stats_.rejected_by_status[static_cast<std::size_t>(why) % stats_.rejected_by_status.size()];
+  raise(Fault::EncoderRejected);
+}
+
+void ControlLoop::derive_speed() noexcept {
+  if (!position_arrived_) return;
+  position_arrived_ = false;
+  // The position answers the SYNC of the previous cycle: its grid index, so that the cycles an
+  // overrun skipped count in the interval.
+  const control::SpeedFromPosition::Result r = speed_->step(position_, sync_grid_);
+  switch (r.status) {
+    case control::SpeedFromPosition::Status::Speed:
+      ++stats_.encoder_frames;
+      y_ = r.speed_rad_s;
+      fresh_ = true;
+      break;
+    case control::SpeedFromPosition::Status::Started:  // a position, but no interval yet: not a speed
+      ++stats_.encoder_frames;
+      break;
+    case control::SpeedFromPosition::Status::Implausible:
+      // Counted with the frames rejected for their range; the event says which range.
+      reject_encoder(can::CodecStatus::OutOfRange);
+      emit(EventCode::SpeedImplausible, 0, can::to_canid(settings_.frames.encoder.can_id()), r.speed_rad_s);
+      break;
+  }
+}
+
 bool ControlLoop::supervise_nodes() noexcept {
   const CanopenLink::Supervision s = link_->supervise(now_ns_);
   for (std::size_t i = 0; i < kCanopenNodes; ++i) {
@@ -431,6 +473,8 @@ bool ControlLoop::supervise_nodes() noexcept {
       raise(Fault::NodeReset);
       emit(EventCode::NodeReset, index, id);
     }
+    // An encoder lost or reset (its position may have been preset by the boot): the difference starts anew.
+    if (speed_ && node == CanopenNode::Encoder && (((s.lost | s.reset) >> i) & 1U)) speed_->reset();
     if ((s.emergency >> i) & 1U) {
       raise(Fault::NodeEmergency);
       emit(EventCode::NodeEmergency, index | id << 8,
@@ -524,6 +568,7 @@ void ControlLoop::run_cycle(std::chrono::nanoseconds t, std::chrono::nanoseconds
 
   // 2. Frames.
   receive_frames();
+  if (speed_) derive_speed();
 
   // 3. Staleness and recovery.
   const std::int64_t timeout = settings_.encoder_timeout.count();
@@ -608,6 +653,7 @@ void ControlLoop::run_cycle(std::chrono::nanoseconds t, std::chrono::nanoseconds
   }
   if (controller_.transition_active()) flags |= kCycleSwitching;
   send_counted(sync_frame_, stats_.sync_sent, 1);
+  sync_grid_ = static_cast<std::uint64_t>(now_ns_ / settings_.period.count());
   if (link_) link_->transmit(bus_, now_ns_);  // pdrd's heartbeat, then the master's frames
 
   // 6. Telemetry.
