@@ -1,7 +1,7 @@
 # Install layout (GNUInstallDirs). Included at the end of the top-level CMakeLists.txt, after every
 # target exists. With the Debian prefix, `cmake --install build --prefix /usr` lays out:
 #
-#   /usr/bin/pdrd, pdr-plant, pdr-sim, pdrctl   the programs that were built
+#   /usr/bin/pdrd, pdr-plant, pdr-sim, pdr-identify, pdrctl   the programs that were built
 #   /usr/share/bash-completion/completions/pdrctl   pdrctl's bash completion
 #   ${PDR_SYSTEMD_UNIT_DIR}/pdrd.service        /lib/systemd/system on Debian 12 (pkg-config systemd)
 #   /usr/lib/sysusers.d/pdr.conf                the user pdr (PDR_SYSUSERS_DIR)
@@ -34,7 +34,7 @@ set(PDR_SYSUSERS_DIR "lib/sysusers.d" CACHE STRING "sysusers.d directory (relati
 
 # Programs. pdrd and pdr-plant are built by other parts of the tree and may not exist yet.
 set(_pdr_programs "")
-foreach(_pdr_program pdrd pdr-plant pdr-sim pdrctl)
+foreach(_pdr_program pdrd pdr-plant pdr-sim pdr-identify pdrctl)
   if(TARGET ${_pdr_program})
     install(TARGETS ${_pdr_program} RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
     list(APPEND _pdr_programs ${_pdr_program})

@@ -12,3 +12,7 @@ target_compile_definitions(sim_retuning_test PRIVATE PDR_SOURCE_DIR="${PROJECT_S
 pdr_add_test(sim_exe_test pdr_sim_exe_test.cpp)
 target_compile_definitions(sim_exe_test PRIVATE PDR_SOURCE_DIR="${PROJECT_SOURCE_DIR}" PDR_SIM_EXE="$<TARGET_FILE:pdr-sim>")
 add_dependencies(sim_exe_test pdr-sim)
+# pdr-identify: its engine on records written by the test, and the program (model block, plot).
+pdr_add_test(sim_identify_test identify_test.cpp LIBS pdr::offline_sim)
+target_compile_definitions(sim_identify_test PRIVATE PDR_IDENTIFY_EXE="$<TARGET_FILE:pdr-identify>")
+add_dependencies(sim_identify_test pdr-identify)

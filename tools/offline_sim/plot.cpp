@@ -83,8 +83,7 @@ void require_gnuplot() {
 }
 
 void write_plot(const std::string& png_path, const config::Scenario& sc, const std::vector<RunResult>& runs) {
-  const std::string gnuplot = find_gnuplot();
-  if (gnuplot.empty()) require_gnuplot();
+  require_gnuplot();
 
   std::vector<const RunResult*> shown;
   for (const RunResult& r : runs)
@@ -92,32 +91,55 @@ void write_plot(const std::string& png_path, const config::Scenario& sc, const s
   if (shown.empty()) throw PlotError("--plot: no controller run to plot");
 
   // Data: one block per run (gnuplot `index i`), columns t r y u, subsampled to kMaxPlotPoints.
+  std::string text;
+  for (const RunResult* r : shown) {
+    const Trace& t = *r->trace;
+    const std::size_t stride = (t.size() + kMaxPlotPoints - 1) / kMaxPlotPoints;
+    text += "# " + r->controller + "\n";
+    for (std::size_t i = 0; i < t.size(); i += stride) {
+      append_number(text, t.t_s[i]);
+      text += ' ';
+      append_number(text, t.r[i]);
+      text += ' ';
+      append_number(text, t.y[i]);
+      text += ' ';
+      append_number(text, t.u[i]);
+      text += '\n';
+    }
+    text += "\n\n";
+  }
+
+  std::string title = sc.name;
+  if (!sc.description.empty()) title += ": " + sc.description;
+  std::string script;
+  script += "set multiplot layout 2,1 title " + gp_quote(title) + "\n";
+  const std::string file = kPlotData;
+  script += "set ylabel 'r, y'\nunset xlabel\n";
+  script += "plot " + file + " index 0 using 1:2 with lines dashtype 2 lc rgb '#000000' lw 1.5 title 'r'";
+  for (std::size_t i = 0; i < shown.size(); ++i)
+    script += ", " + file + " index " + std::to_string(i) + " using 1:3 with lines lw 1.2" + dash_of(shown[i]->kind) +
+              " lc rgb '" + color_of(shown[i]->kind) + "' title " + gp_quote("y " + shown[i]->controller);
+  script += "\nset ylabel 'u'\nset xlabel 't (s)'\nplot ";
+  for (std::size_t i = 0; i < shown.size(); ++i)
+    script += (i ? ", " : "") + file + " index " + std::to_string(i) + " using 1:4 with lines lw 1.0" +
+              dash_of(shown[i]->kind) + " lc rgb '" + color_of(shown[i]->kind) + "' title " +
+              gp_quote("u " + shown[i]->controller);
+  script += "\nunset multiplot\n";
+  run_gnuplot(png_path, script, text);
+}
+
+void run_gnuplot(const std::string& png_path, const std::string& body, const std::string& data_text) {
+  const std::string gnuplot = find_gnuplot();
+  if (gnuplot.empty()) require_gnuplot();
   TempFile data;
   {
-    char name[] = "/tmp/pdr-sim-plot-XXXXXX";
+    char name[] = "/tmp/pdr-plot-XXXXXX";
     const int fd = ::mkstemp(name);
     if (fd < 0) throw PlotError("--plot: cannot create a temporary data file in /tmp");
     data.path = name;
-    std::string text;
-    for (const RunResult* r : shown) {
-      const Trace& t = *r->trace;
-      const std::size_t stride = (t.size() + kMaxPlotPoints - 1) / kMaxPlotPoints;
-      text += "# " + r->controller + "\n";
-      for (std::size_t i = 0; i < t.size(); i += stride) {
-        append_number(text, t.t_s[i]);
-        text += ' ';
-        append_number(text, t.r[i]);
-        text += ' ';
-        append_number(text, t.y[i]);
-        text += ' ';
-        append_number(text, t.u[i]);
-        text += '\n';
-      }
-      text += "\n\n";
-    }
     std::size_t written = 0;
-    while (written < text.size()) {
-      const ssize_t n = ::write(fd, text.data() + written, text.size() - written);
+    while (written < data_text.size()) {
+      const ssize_t n = ::write(fd, data_text.data() + written, data_text.size() - written);
       if (n <= 0) {
         ::close(fd);
         throw PlotError("--plot: cannot write the temporary data file " + data.path);
@@ -126,9 +148,6 @@ void write_plot(const std::string& png_path, const config::Scenario& sc, const s
     }
     ::close(fd);
   }
-
-  std::string title = sc.name;
-  if (!sc.description.empty()) title += ": " + sc.description;
   std::string script;
   script += "if (strstrt(GPVAL_TERMINALS, 'pngcairo') > 0) {\n"
             "  set terminal pngcairo size 1400,900 noenhanced font 'Sans,11' linewidth 1\n"
@@ -140,20 +159,20 @@ void write_plot(const std::string& png_path, const config::Scenario& sc, const s
             "set grid lc rgb '#dddddd'\n"
             "set key outside right top vertical box\n"
             "set lmargin 10\n";
-  script += "set multiplot layout 2,1 title " + gp_quote(title) + "\n";
+  // The body names its data kPlotData: here it becomes the temporary file.
   const std::string file = gp_quote(data.path);
-  script += "set ylabel 'r, y'\nunset xlabel\n";
-  script += "plot " + file + " index 0 using 1:2 with lines dashtype 2 lc rgb '#000000' lw 1.5 title 'r'";
-  for (std::size_t i = 0; i < shown.size(); ++i)
-    script += ", " + file + " index " + std::to_string(i) + " using 1:3 with lines lw 1.2" + dash_of(shown[i]->kind) +
-              " lc rgb '" + color_of(shown[i]->kind) + "' title " + gp_quote("y " + shown[i]->controller);
-  script += "\nset ylabel 'u'\nset xlabel 't (s)'\nplot ";
-  for (std::size_t i = 0; i < shown.size(); ++i)
-    script += (i ? ", " : "") + file + " index " + std::to_string(i) + " using 1:4 with lines lw 1.0" +
-              dash_of(shown[i]->kind) + " lc rgb '" + color_of(shown[i]->kind) + "' title " +
-              gp_quote("u " + shown[i]->controller);
-  script += "\nunset multiplot\nset output\n";
-
+  const std::string_view mark = kPlotData;
+  for (std::size_t at = 0; at < body.size();) {
+    const std::size_t next = body.find(mark, at);
+    if (next == std::string::npos) {
+      script.append(body, at, std::string::npos);
+      break;
+    }
+    script.append(body, at, next - at);
+    script += file;
+    at = next + mark.size();
+  }
+  script += "\nset output\n";
   FILE* pipe = ::popen(sh_quote(gnuplot).c_str(), "w");
   if (!pipe) throw PlotError("--plot: cannot start " + gnuplot);
   const bool sent = std::fwrite(script.data(), 1, script.size(), pipe) == script.size();

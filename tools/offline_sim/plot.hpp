@@ -28,6 +28,15 @@ std::string find_gnuplot();
 /// @throws PlotError naming the Debian package if gnuplot is not on PATH.
 void require_gnuplot();
 
+/// What a run_gnuplot() body writes where its data file goes.
+inline constexpr const char* kPlotData = "@@PDR_DATA@@";
+
+/// Runs gnuplot on `body` (plot commands that name their data file kPlotData) after the terminal,
+/// output and style lines, with `data_text` in a temporary file in its place; checks that the PNG
+/// was written.
+/// @throws PlotError if gnuplot is missing or fails.
+void run_gnuplot(const std::string& png_path, const std::string& body, const std::string& data_text);
+
 /// Writes the PNG. Runs without a trace and refused runs are left out.
 /// @throws PlotError if gnuplot is missing, fails, or no run has a trace.
 void write_plot(const std::string& png_path, const config::Scenario& scenario, const std::vector<RunResult>& runs);

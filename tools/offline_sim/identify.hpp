@@ -1,0 +1,66 @@
+#pragma once
+/// @file
+/// pdr-identify's work: a record of an axis' input and output (pdrd --trace, pdrctl record, or any
+/// CSV with a header) → the model fit (analysis/model_fit.hpp), from a step or a relay experiment
+/// (analysis/relay_estimate.hpp), its report, its model: YAML block, and a plot of the data with
+/// the fitted response. Non-RT.
+
+#include <optional>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include "analysis/model_fit.hpp"
+#include "analysis/relay_estimate.hpp"
+
+namespace pdr::sim {
+
+/// A record that cannot be read; the message names the file, the line and the column.
+class RecordError : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
+/// Which columns hold time, input and output, and which stretch of the record to use.
+struct RecordColumns {
+  std::string time = "t_s";
+  std::string input = "u";
+  std::string output = "y";
+  double from_s = -1e300;  ///< rows with t < from_s are left out
+  double to_s = 1e300;     ///< rows with t > to_s are left out
+};
+
+/// Equally spaced samples of u and y.
+struct IoRecord {
+  std::vector<double> t, u, y;
+  double ts_s = 0.0;
+  std::size_t filled = 0;  ///< grid points without a row (a cycle pdrd skipped): u held, y interpolated
+};
+
+/// Reads `path`. The sample time is the median spacing of t; a row off the grid by more than a
+/// quarter of it is an error, a missing grid point is filled (at most 1 % of them).
+/// @throws RecordError.
+IoRecord read_record(const std::string& path, const RecordColumns& columns);
+
+struct IdentifyOptions {
+  analysis::FitSettings fit;
+  std::optional<analysis::RelaySettings> relay;  ///< the record is a relay experiment: its relations start the fit
+};
+
+struct Identification {
+  analysis::ModelFit fit;
+  std::optional<analysis::RelayEstimate> relay;
+  /// The relations' T or L more than 10 % from the fit's: reported, the fit is kept.
+  bool relay_disagrees = false;
+  std::string report() const;
+};
+
+/// The fit of the record (a relay record: started from its relations, else from the integral method).
+Identification identify(const IoRecord& record, const IdentifyOptions& options);
+
+/// PNG: y and the fitted ŷ over t (top), u (bottom), the model and its fit in the title.
+/// @throws PlotError.
+void write_identification_plot(const std::string& png_path, const std::string& title, const IoRecord& record,
+                               const Identification& id);
+
+}  // namespace pdr::sim
