@@ -14,5 +14,6 @@ target_compile_definitions(sim_exe_test PRIVATE PDR_SOURCE_DIR="${PROJECT_SOURCE
 add_dependencies(sim_exe_test pdr-sim)
 # pdr-identify: its engine on records written by the test, and the program (model block, plot).
 pdr_add_test(sim_identify_test identify_test.cpp LIBS pdr::offline_sim)
-target_compile_definitions(sim_identify_test PRIVATE PDR_IDENTIFY_EXE="$<TARGET_FILE:pdr-identify>")
+target_compile_definitions(sim_identify_test PRIVATE PDR_IDENTIFY_EXE="$<TARGET_FILE:pdr-identify>"
+                                                     PDR_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 add_dependencies(sim_identify_test pdr-identify)

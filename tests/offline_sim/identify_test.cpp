@@ -140,6 +140,11 @@ TEST(IdentifyTest, TheProgramWritesAModelBlockTheDaemonReadsAndAPlot) {
   char magic[4] = {};
   image.read(magic, 4);
   EXPECT_EQ(std::string(magic + 1, 3), "PNG");
+  // --tune: λ for the shipped pdrd.yaml's controller with the identified model.
+  pdr::test::ChildProcess tune({PDR_IDENTIFY_EXE, csv.path, "--tune", std::string(PDR_SOURCE_DIR) + "/config/pdrd.yaml"});
+  ASSERT_EQ(tune.wait(120s).value_or(-1), 0) << tune.out() << tune.err();
+  EXPECT_NE(tune.out().find("λ = "), std::string::npos) << tune.out();
+  EXPECT_NE(tune.out().find("controller: {lambda: "), std::string::npos) << tune.out();
   // Bad input: exit 2 with one line naming it.
   pdr::test::ChildProcess bad({PDR_IDENTIFY_EXE, csv.path, "--structure", "sopdt"});
   EXPECT_EQ(bad.wait(30s).value_or(-1), 2);

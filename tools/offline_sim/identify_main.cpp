@@ -4,6 +4,7 @@
 //   pdr-identify RECORD.csv [--time COL] [--input COL] [--output COL] [--from S] [--to S]
 //                [--structure fopdt|ipdt] [--max-dead-time S]
 //                [--relay U0,D_HIGH,D_LOW,HYSTERESIS,Y_REF] [--plot FILE.png] [--yaml FILE]
+//                [--tune PDRD.yaml [--margin M]]
 //
 // Prints each parameter with its standard deviation, the fit (NRMSE), the residuals' whiteness and
 // the config's model: block. Exit status: 0 a fit; 3 no fit (the record cannot tell the model); 2 bad
@@ -16,6 +17,8 @@
 #include <string>
 #include <vector>
 
+#include "analysis/robust_tuning.hpp"
+#include "config/daemon_config.hpp"
 #include "offline_sim/identify.hpp"
 #include "offline_sim/plot.hpp"
 
@@ -25,6 +28,7 @@ constexpr const char* kUsage =
     "usage: pdr-identify RECORD.csv [--time COL] [--input COL] [--output COL] [--from S] [--to S]\n"
     "                    [--structure fopdt|ipdt] [--max-dead-time S]\n"
     "                    [--relay U0,D_HIGH,D_LOW,HYSTERESIS,Y_REF] [--plot FILE.png] [--yaml FILE]\n"
+    "                    [--tune PDRD.yaml [--margin M]]\n"
     "  RECORD.csv     a CSV with a header: pdrd --trace, pdrctl record, or any (t_s, u, y by default)\n"
     "  --time/--input/--output  the columns of t (s), the command u and the measured y\n"
     "  --from/--to    the stretch of the record to fit (s); it must start at rest\n"
@@ -32,7 +36,9 @@ constexpr const char* kUsage =
     "  --relay        the record is a relay experiment with these settings: its limit-cycle relations\n"
     "                 start the fit and are its cross-check\n"
     "  --plot         a PNG of y, the fitted response and u (needs gnuplot-nox)\n"
-    "  --yaml         write the model: block to FILE\n";
+    "  --yaml         write the model: block to FILE\n"
+    "  --tune         the controller of PDRD.yaml with the identified model: the smallest λ whose loop stays\n"
+    "                 stable over the model's ±3σ uncertainty with the margin M (default 1.5)\n";
 
 [[noreturn]] void usage_error(const std::string& what) {
   std::cerr << "pdr-identify: " << what << "\n" << kUsage;
@@ -49,7 +55,8 @@ double number(const std::string& option, const std::string& v) {
 }  // namespace
 
 int main(int argc, char** argv) {
-  std::string record_path, plot, yaml;
+  std::string record_path, plot, yaml, tune;
+  pdr::analysis::LambdaSettings lambda;
   pdr::sim::RecordColumns cols;
   pdr::sim::IdentifyOptions opt;
   const std::vector<std::string> args(argv + 1, argv + argc);
@@ -84,6 +91,10 @@ int main(int argc, char** argv) {
       if (v.size() != 5) usage_error("--relay needs U0,D_HIGH,D_LOW,HYSTERESIS,Y_REF (5 numbers)");
       if (!(v[1] > 0.0) || !(v[2] > 0.0) || !(v[3] >= 0.0)) usage_error("--relay: D_HIGH, D_LOW > 0 and HYSTERESIS >= 0");
       opt.relay = pdr::analysis::RelaySettings{.u0 = v[0], .d_high = v[1], .d_low = v[2], .hysteresis = v[3], .y_ref = v[4]};
+    } else if (a == "--tune") tune = value();
+    else if (a == "--margin") {
+      lambda.margin = number(a, value());
+      if (!(lambda.margin >= 1.0)) usage_error("--margin must be >= 1");
     } else if (a == "--plot") plot = value();
     else if (a == "--yaml") yaml = value();
     else if (!a.empty() && a[0] == '-') usage_error("unknown option " + a);
@@ -102,6 +113,15 @@ int main(int argc, char** argv) {
     }
   }
 
+  pdr::config::DaemonConfig daemon;
+  if (!tune.empty()) {
+    try {
+      daemon = pdr::config::load_daemon_config(tune, {});
+    } catch (const std::exception& e) {
+      std::cerr << "pdr-identify: --tune " << tune << ": " << e.what() << "\n";
+      return 2;
+    }
+  }
   pdr::sim::IoRecord rec;
   try {
     rec = pdr::sim::read_record(record_path, cols);
@@ -119,6 +139,11 @@ int main(int argc, char** argv) {
     return 3;
   }
   int rc = 0;
+  if (!tune.empty()) {
+    const pdr::analysis::LambdaChoice ch = pdr::analysis::choose_lambda(daemon.controller, id.fit, lambda);
+    std::cout << ch.report() << "\n";
+    if (ch.found) std::cout << "controller: {lambda: " << ch.lambda_s << "}  # with the model above, in " << tune << "\n";
+  }
   if (!yaml.empty()) {
     std::ofstream out(yaml);
     out << id.fit.yaml() << "\n";
