@@ -271,8 +271,9 @@ ModelFit fit_model(std::span<const double> u, std::span<const double> y, double 
     fit.status = FitStatus::NoExcitation;
     return fit;
   }
-  // 1. The operating point: the command before the record is its first.
-  const double u0 = u[0];
+  // 1. The operating point: the command before the record is its first, or the one given.
+  const double u0 = fs.operating_u.value_or(u[0]);
+  if (!std::isfinite(u0)) return fit;  // BadRecord
   const double l_max = fs.max_dead_time_s > 0.0 ? fs.max_dead_time_s : static_cast<double>(y.size()) * ts / 3.0;
 
   // 2. Integral initialisation.

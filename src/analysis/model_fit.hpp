@@ -10,7 +10,7 @@
 ///  2. integral initialisation — for each dead time L on a grid over [0, max_dead_time_s], the
 ///     integral form of the model is linear in the other parameters and solved by least squares
 ///     (after Bi et al., Control Eng. Practice 7 (1999) 71, generalised from a step to any input):
-///       FOPDT  T y'(t) + y(t) = K u(t − L) + y_0(1)  →  T (y(t) − y(0)) + ∫_0^t (y − y_0) = K ∫_0^{t−L} Δu
+///       FOPDT  T y'(t) + y(t) = y_0 + K Δu(t − L)   →  T (y(t) − y(0)) + ∫_0^t (y − y_0) = K ∫_0^{t−L} Δu
 ///                                                       (unknowns T, K, y_0; the integral runs over y − y(0))
 ///       IPDT   y'(t) = K (u(t − L) − u_b)           →  y(t) = y_0 + K ∫_0^t u(τ − L) dτ − K u_b t
 ///     the L with the smallest equation residual starts step 3.
@@ -28,8 +28,9 @@
 ///
 /// Experiment design matters as much as the fit: an integrating plant's operating point u_b is seen
 /// only while y is still, so the record needs a still stretch before the step of at least L and
-/// better twice that (K's σ falls from 4.5 % to 0.25 % for example (a) with 1 % noise when the
-/// stretch grows from 10 s to 28 s: ModelFitTest).
+/// better twice that (K is a slope change over u_b's own error: a short still stretch multiplies
+/// K's σ several times). Step 2 takes the input before the record to be u(0) and step 3 takes it to
+/// be u_b: they agree for a record that starts at rest, which is what the experiments give.
 ///
 /// The IPDT's K is the integrator's gain (the config's gain/time_constant_s: it writes
 /// time_constant_s = 1). Non-RT.
@@ -65,7 +66,10 @@ struct FitSettings {
   int dead_time_grid = 200;          ///< points of that grid
   int max_iterations = 100;          ///< step 3
   double relative_tolerance = 1e-10; ///< step 3 stops when the cost improves by less than this, relatively
-  std::optional<InitialModel> initial;  ///< given: step 2 is skipped and this starts step 3
+  std::optional<InitialModel> initial{};  ///< given: step 2 is skipped and this starts step 3
+  /// The command of the operating point, if the record does not start with it (a relay record
+  /// begins on one of its sides); else u(0).
+  std::optional<double> operating_u{};
 };
 
 /// Why fit_model() stopped.

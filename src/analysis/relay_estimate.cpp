@@ -22,13 +22,19 @@ struct Cycle {
 
 // ---- step 2 ----
 
-/// The switches of u: indices where it goes high (rises) and low (falls).
-std::vector<Cycle> find_cycles(std::span<const double> u, double u0) {
+/// The switches of u: indices where it goes high (rises) and low (falls). A side is u beyond half of
+/// its step from u0, so a command that merely wanders about u0 (before the relay) is no switch.
+std::vector<Cycle> find_cycles(std::span<const double> u, const RelaySettings& rs, std::size_t first) {
   std::vector<std::size_t> rises, falls;
-  for (std::size_t k = 1; k < u.size(); ++k) {
-    const bool was_high = u[k - 1] > u0, is_high = u[k] > u0;
-    if (!was_high && is_high) rises.push_back(k);
-    if (was_high && !is_high) falls.push_back(k);
+  bool high = u[first] > rs.u0;
+  for (std::size_t k = first + 1; k < u.size(); ++k) {
+    if (!high && u[k] > rs.u0 + 0.5 * rs.d_high) {
+      high = true;
+      rises.push_back(k);
+    } else if (high && u[k] < rs.u0 - 0.5 * rs.d_low) {
+      high = false;
+      falls.push_back(k);
+    }
   }
   std::vector<Cycle> out;
   for (std::size_t i = 0; i + 1 < rises.size(); ++i) {
@@ -90,6 +96,7 @@ const char* to_string(RelayStatus s) noexcept {
     case RelayStatus::Symmetric: return "symmetric relay (no gain)";
     case RelayStatus::NotFopdt: return "not a FOPDT's limit cycle";
     case RelayStatus::BadRecord: return "bad record";
+    case RelayStatus::NoOperatingPoint: return "no still stretch at u0 before the relay";
   }
   return "unknown";
 }
@@ -112,18 +119,22 @@ RelayEstimate estimate_relay(std::span<const double> u, std::span<const double> 
     return r;
   }
 
-  // 1. Operating point: y before the relay's first switch away from u0.
+  // 1. Operating point: the mean of y while u is still at u0, before the relay's first side.
   std::size_t first = 0;
-  while (first < u.size() && std::abs(u[first] - rs.u0) <= 1e-12 * std::max(1.0, std::abs(rs.u0))) ++first;
+  const double half = 0.5 * std::min(rs.d_high, rs.d_low);
+  while (first < u.size() && std::abs(u[first] - rs.u0) < half) ++first;
+  if (first < 10 || first >= u.size()) {
+    r.status = RelayStatus::NoOperatingPoint;
+    return r;
+  }
   double y0 = 0.0;
   for (std::size_t k = 0; k < first; ++k) y0 += y[k] / static_cast<double>(first);
-  if (first == 0) y0 = y[0];
   r.y0 = y0;
   const double h = rs.d_high, l = rs.d_low;
   const double y_up = rs.y_ref - y0 + rs.hysteresis, y_dn = rs.y_ref - y0 - rs.hysteresis;
 
   // 2. Cycles after the transient.
-  std::vector<Cycle> cycles = find_cycles(u, rs.u0);
+  std::vector<Cycle> cycles = find_cycles(u, rs, first);
   if (static_cast<int>(cycles.size()) < rs.skip_cycles + 2) {
     r.status = RelayStatus::TooFewCycles;
     return r;

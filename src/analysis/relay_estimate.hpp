@@ -2,11 +2,13 @@
 /// @file
 /// estimate_relay: a FOPDT model K e^{-Ls}/(Ts + 1) from a relay-feedback record (control/
 /// relay_feedback.hpp) by the exact limit-cycle relations, not the describing function (which at
-/// L/T ≈ 1 is about 11 % off in the ultimate gain and makes T about 17 % short). The result starts
+/// L/T ≈ 1 is about 11 % off in the ultimate gain and makes T about 17 % short for a symmetric
+/// ideal relay, 15 % for the asymmetric one with hysteresis of RelayEstimateTest). The result starts
 /// fit_model()'s output-error refinement on the same record, and is its cross-check.
 /// estimate_relay() runs these steps, one function each (relay_estimate.cpp):
 ///
-///  1. operating point — (u_0, y_0): the relay's centre and the mean of y before its first switch;
+///  1. operating point — (u_0, y_0): the relay's centre and the mean of y while u stays within half a
+///     side of u_0 before the relay starts (at least 10 samples, or NoOperatingPoint);
 ///     deviations Δu, Δy from there. The relay's sides Δu = +h, −l; its thresholds in Δy
 ///     y_up = y_r − y_0 + ε (high → low), y_dn = y_r − y_0 − ε (low → high).
 ///  2. cycles — the switches of u; the first `skip_cycles` periods are the start's transient; each
@@ -47,6 +49,7 @@ enum class RelayStatus : std::uint8_t {
   Symmetric,      ///< d_high = d_low: K cannot be had from the relay
   NotFopdt,       ///< the relations have no solution (x outside (0, 1), T <= 0): not a FOPDT's cycle
   BadRecord,      ///< lengths differ, non-finite values, ts_s not > 0
+  NoOperatingPoint,  ///< fewer than 10 samples at u0 before the relay's first side: y0 unknown
 };
 const char* to_string(RelayStatus s) noexcept;
 

@@ -146,7 +146,7 @@ TEST(ModelFitTest, AStepWithFivePercentNoiseIsWithinFivePercentAndLWithinTwoPerc
 
 TEST(ModelFitTest, ExampleAsIntegratingPlantIsWithinTheSameBounds) {
   // The bump test: 20 s still (the operating point u_b is seen only while y is still), a pulse of
-  // one dead time, 32 s of rest at the new level. Noise relative to the rise K du L.
+  // one dead time, then 24 s of y at rest at the new level. Noise relative to the rise K du L.
   accuracy_over_seeds(kExampleA, 0.1, 20.0, 60.0, 0.05, 0.01, 0.02, 0.01, 20, "IPDT pulse, 1 % noise", 8.0);
   accuracy_over_seeds(kExampleA, 0.1, 20.0, 60.0, 0.05, 0.05, 0.05, 0.02, 20, "IPDT pulse, 5 % noise", 8.0);
 }

@@ -79,6 +79,51 @@ TEST(IdentifyTest, AStepTraceGivesTheModelBackAndRowsPdrdSkippedAreFilled) {
   EXPECT_FALSE(id.relay.has_value());
 }
 
+TEST(IdentifyTest, ARateThatIsNoWholeNumberOfMicrosecondsIsOnItsGrid) {
+  // 1280 Hz (781.25 µs) printed with %.6f as pdrd does: the printed spacing alternates, its median is
+  // off by the rounding, which would add up to a quarter sample within 0.6 s.
+  TempPath csv(".csv");
+  {
+    std::ofstream out(csv.path);
+    out << "t_s,u,y\n";
+    for (int k = 0; k < 10000; ++k) {
+      char line[64];
+      std::snprintf(line, sizeof line, "%.6f,%d,%d\n", (k + 1) / 1280.0, k > 5000, k > 5300);
+      out << line;
+    }
+  }
+  const IoRecord rec = read_record(csv.path, {});
+  EXPECT_EQ(rec.t.size(), 10000u);
+  EXPECT_EQ(rec.filled, 0u);
+  EXPECT_NEAR(rec.ts_s, 1.0 / 1280.0, 1e-10);
+}
+
+TEST(IdentifyTest, ARelayRecordThatBeginsWithTheRelayIsFittedFromTheRelaysCentre) {
+  // The relay from the first row (no still stretch): its relations cannot tell y0, but the fit, told
+  // the relay's centre, is still the model; a command that wanders about u0 before the relay is no
+  // switch of it.
+  TempPath csv(".csv");
+  write_trace(csv.path, true, 0.001);
+  IoRecord rec = read_record(csv.path, {});
+  const std::size_t start = static_cast<std::size_t>(5.0 / kTs);
+  IoRecord cut = rec;
+  cut.t.erase(cut.t.begin(), cut.t.begin() + static_cast<std::ptrdiff_t>(start));
+  cut.u.erase(cut.u.begin(), cut.u.begin() + static_cast<std::ptrdiff_t>(start));
+  cut.y.erase(cut.y.begin(), cut.y.begin() + static_cast<std::ptrdiff_t>(start));
+  const analysis::RelaySettings rs{.u0 = 2.578, .d_high = 1.0, .d_low = 0.6, .hysteresis = 0.01, .y_ref = kK * 2.578};
+  const Identification id = identify(cut, {.fit = {}, .relay = rs});
+  EXPECT_EQ(id.relay->status, analysis::RelayStatus::NoOperatingPoint) << id.report();
+  ASSERT_EQ(id.fit.status, analysis::FitStatus::Converged) << id.report();
+  EXPECT_NEAR(id.fit.gain.value, kK, 0.01 * kK) << id.report();
+  EXPECT_NEAR(id.fit.time_constant.value, kT, 0.01 * kT) << id.report();
+  EXPECT_NEAR(id.fit.dead_time.value, kL, 0.01 * kL) << id.report();
+  IoRecord dither = rec;
+  for (std::size_t k = 0; k < start; ++k) dither.u[k] += k % 2 ? 1e-3 : -1e-3;
+  const Identification d = identify(dither, {.fit = {}, .relay = rs});
+  ASSERT_EQ(d.relay->status, analysis::RelayStatus::Ok) << d.report();
+  EXPECT_NEAR(d.relay->time_constant_s, kT, 0.02 * kT) << d.report();
+}
+
 TEST(IdentifyTest, ARelayTraceStartsTheFitFromItsRelationsAndTheyAgree) {
   TempPath csv(".csv");
   write_trace(csv.path, true, 0.001);
@@ -89,6 +134,7 @@ TEST(IdentifyTest, ARelayTraceStartsTheFitFromItsRelationsAndTheyAgree) {
   ASSERT_TRUE(id.relay.has_value());
   ASSERT_EQ(id.relay->status, analysis::RelayStatus::Ok) << id.report();
   EXPECT_FALSE(id.relay_disagrees) << id.report();
+  EXPECT_EQ(id.fit.initial_dead_time_s, id.relay->dead_time_s) << "the fit started from the relations";
   EXPECT_NEAR(id.fit.time_constant.value, kT, 0.01 * kT) << id.report();
   EXPECT_NEAR(id.fit.dead_time.value, kL, 0.01 * kL) << id.report();
   EXPECT_NE(id.report().find("relay: ok"), std::string::npos);
@@ -111,7 +157,8 @@ TEST(IdentifyTest, ARecordThatCannotBeUsedIsRefusedNamingWhere) {
   refused("t_s,u,y\n" + rows + "0.2,1\n", {}, ":32: 2 cells, the header has 3");
   refused("t_s,u,y\n" + rows + "0.3,x,2\n", {}, ":32: u = 'x' is not a finite number");
   refused("t_s,u,y\n" + rows + "0.1,1,2\n", {}, "t_s does not increase");
-  refused("t_s,u,y\n" + rows + "0.1215,1,2\n", {}, "samples off the grid");
+  refused("t_s,u,y\n" + rows + "0.1215,1,2\n", {}, "two rows on one grid point");
+  refused("t_s,u,y\n" + rows + "0.1255,1,2\n", {}, "samples off the grid");
   refused("t_s,u,y\n" + rows, {.from_s = 0.1}, "rows in the chosen stretch");
   std::string sparse;
   for (int k = 0; k < 300; k += (k % 10 == 0 ? 2 : 1)) sparse += std::to_string(0.004 * (k + 1)) + ",1,2\n";

@@ -43,14 +43,14 @@ struct IoRecord {
 IoRecord read_record(const std::string& path, const RecordColumns& columns);
 
 struct IdentifyOptions {
-  analysis::FitSettings fit;
-  std::optional<analysis::RelaySettings> relay;  ///< the record is a relay experiment: its relations start the fit
+  analysis::FitSettings fit{};
+  std::optional<analysis::RelaySettings> relay{};  ///< the record is a relay experiment: its relations start the fit
 };
 
 struct Identification {
   analysis::ModelFit fit;
   std::optional<analysis::RelayEstimate> relay;
-  /// The relations' T or L more than 10 % from the fit's: reported, the fit is kept.
+  /// The relations' K, T or L more than 10 % from the fit's: reported, the fit is kept.
   bool relay_disagrees = false;
   std::string report() const;
 };

@@ -7,8 +7,8 @@
 //                [--tune PDRD.yaml [--margin M]]
 //
 // Prints each parameter with its standard deviation, the fit (NRMSE), the residuals' whiteness and
-// the config's model: block. Exit status: 0 a fit; 3 no fit (the record cannot tell the model); 2 bad
-// input (CLI, record); 1 output failures.
+// the config's model: block. Exit status: 0 a fit; 3 no fit (the record cannot tell the model), or
+// with --tune no robust λ; 2 bad input (CLI, record); 1 output failures.
 #include <cmath>
 #include <cstdlib>
 #include <fstream>
@@ -143,6 +143,7 @@ int main(int argc, char** argv) {
     const pdr::analysis::LambdaChoice ch = pdr::analysis::choose_lambda(daemon.controller, id.fit, lambda);
     std::cout << ch.report() << "\n";
     if (ch.found) std::cout << "controller: {lambda: " << ch.lambda_s << "}  # with the model above, in " << tune << "\n";
+    else rc = 3;
   }
   if (!yaml.empty()) {
     std::ofstream out(yaml);
