@@ -1,7 +1,6 @@
 #include "offline_sim/identify.hpp"
 
 #include <algorithm>
-#include <charconv>
 #include <cmath>
 #include <cstdint>
 #include <fstream>
@@ -25,12 +24,6 @@ std::vector<std::string> split(const std::string& line) {
   while (std::getline(ss, cell, ',')) out.push_back(cell);
   if (!line.empty() && line.back() == ',') out.emplace_back();
   return out;
-}
-
-void append_number(std::string& out, double v) {
-  char buf[32];
-  const auto res = std::to_chars(buf, buf + sizeof buf, v, std::chars_format::general, 8);
-  out.append(buf, res.ptr);
 }
 
 }  // namespace
@@ -181,11 +174,7 @@ void write_identification_plot(const std::string& png, const std::string& title,
     append_number(text, rec.u[i]);
     text += '\n';
   }
-  const auto q = [](const std::string& s) {
-    std::string out = "'";
-    for (const char c : s) out += c == '\'' ? std::string("''") : std::string(1, c);
-    return out + "'";
-  };
+  const auto q = [](const std::string& s) { return gp_quote(s); };
   const std::string model = id.fit.model().to_string() + ", fit " + format_number(id.fit.nrmse_percent) + " %";
   std::string body = "set multiplot layout 2,1 title " + q(title + ": " + model) + "\n";
   body += std::string("set ylabel 'y'\nunset xlabel\nplot ") + kPlotData +

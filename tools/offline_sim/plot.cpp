@@ -13,13 +13,6 @@ namespace pdr::sim {
 
 namespace {
 
-// A gnuplot single-quoted string: '' stands for one quote.
-std::string gp_quote(std::string_view s) {
-  std::string out = "'";
-  for (const char c : s) out += c == '\'' ? std::string("''") : std::string(1, c);
-  return out + "'";
-}
-
 // A /bin/sh single-quoted word.
 std::string sh_quote(std::string_view s) {
   std::string out = "'";
@@ -43,12 +36,6 @@ const char* dash_of(control::ControllerKind k) {
   return k == control::ControllerKind::ProposedLag ? " dashtype 2" : "";
 }
 
-void append_number(std::string& out, double v) {
-  char buf[32];
-  const auto res = std::to_chars(buf, buf + sizeof buf, v, std::chars_format::general, 8);
-  out.append(buf, res.ptr);
-}
-
 // Removes the temporary data file however write_plot() leaves.
 struct TempFile {
   std::string path;
@@ -58,6 +45,18 @@ struct TempFile {
 };
 
 }  // namespace
+
+std::string gp_quote(std::string_view s) {
+  std::string out = "'";
+  for (const char c : s) out += c == '\'' ? std::string("''") : std::string(1, c);
+  return out + "'";
+}
+
+void append_number(std::string& out, double v) {
+  char buf[32];
+  const auto res = std::to_chars(buf, buf + sizeof buf, v, std::chars_format::general, 8);
+  out.append(buf, res.ptr);
+}
 
 std::string find_gnuplot() {
   const char* env = std::getenv("PATH");

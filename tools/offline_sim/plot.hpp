@@ -6,6 +6,7 @@
 
 #include <stdexcept>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "config/scenario.hpp"
@@ -27,6 +28,11 @@ std::string find_gnuplot();
 
 /// @throws PlotError naming the Debian package if gnuplot is not on PATH.
 void require_gnuplot();
+
+/// A gnuplot single-quoted string ('' stands for one quote), for titles and paths in a body.
+std::string gp_quote(std::string_view s);
+/// `v` appended to gnuplot data text (8 significant digits).
+void append_number(std::string& out, double v);
 
 /// What a run_gnuplot() body writes where its data file goes.
 inline constexpr const char* kPlotData = "@@PDR_DATA@@";
