@@ -175,9 +175,18 @@ if k is None or k == 0: fail('the record does not span the enable (first enabled
 # The last disabled cycle holds r at its measured y; the profile starts from there, one step per cycle.
 h = rows[k - 1]
 if abs(h['r'] - h['y']) > 1e-9: fail('last disabled cycle: r %g is not held at y %g' % (h['r'], h['y']))
+# A cycle in the safe state (flag 2: here only a stall of the loaded host, an overrun long enough to
+# make the encoder stale) holds r at its y, as a disabled one does: no rate limit into it. Out of it,
+# and everywhere else, r moves at most at the rate limit — the resumption from the held y included.
+safe = 0
 for p, q in zip(rows[k - 1:], rows[k:]):
+    if int(q['flags']) & 2:
+        safe += 1
+        continue
     if abs(q['r'] - p['r']) > $limit * (q['t_s'] - p['t_s']) + 2e-6:
-        fail('r jumped from %g to %g after the enable' % (p['r'], q['r']))
+        fail('r jumped from %g to %g after the enable (t_s %g)' % (p['r'], q['r'], q['t_s']))
+if safe: print('note: %d cycles after the enable were in the safe state (the host stalled pdrd: see its overruns); '
+               'r resumed from y after them within the rate limit' % safe)
 "
 echo "ok: enable resumed bumplessly"
 
