@@ -90,6 +90,7 @@ Initial integral_at(ModelStructure s, std::span<const double> u, std::span<const
   Initial best;
   Eigen::MatrixXd a(n, 3);
   Eigen::VectorXd b(n);
+  Eigen::Vector3d x;
   if (s == ModelStructure::Fopdt) {
     // ∫_0^t y = −T (y(t) − y(0)) + y0 t + K ∫_0^{t−L} Δu
     std::vector<double> du(u.begin(), u.end());
@@ -103,7 +104,7 @@ Initial integral_at(ModelStructure s, std::span<const double> u, std::span<const
       b[static_cast<Eigen::Index>(k)] = iy;
       iy += 0.5 * (y[k] + (k + 1 < n ? y[k + 1] : y[k])) * ts;
     }
-    const Eigen::Vector3d x = a.colPivHouseholderQr().solve(b);
+    x = a.colPivHouseholderQr().solve(b);
     best.theta = {x[2], x[0], l, x[1], u0};
   } else {
     // y(t) = y0 + K ∫_0^t u(τ − L) dτ − K u_b t,  u before the record = u(0)
@@ -115,11 +116,11 @@ Initial integral_at(ModelStructure s, std::span<const double> u, std::span<const
       a(static_cast<Eigen::Index>(k), 2) = 1.0;
       b[static_cast<Eigen::Index>(k)] = y[k];
     }
-    const Eigen::Vector3d x = a.colPivHouseholderQr().solve(b);
+    x = a.colPivHouseholderQr().solve(b);
     const double k = x[0];
     best.theta = {k, 0.0, l, x[2], k != 0.0 ? x[1] / k : u0};
   }
-  best.cost = (a * a.colPivHouseholderQr().solve(b) - b).squaredNorm();
+  best.cost = (a * x - b).squaredNorm();  // the residual of the solution above, not a second QR
   return best;
 }
 
