@@ -37,6 +37,13 @@ class RelayFeedback {
   /// Non-RT. @throws std::invalid_argument (see validate()).
   explicit RelayFeedback(const Params& params);
 
+  /// New params (already validated) and a fresh start, as reset(). RT-safe: wait-free.
+  void restart(const Params& params) noexcept {
+    p_ = params;
+    started_ = false;
+    high_ = true;
+    switches_ = 0;
+  }
   /// u for the measured y. RT-safe: wait-free.
   double step(double y) noexcept;
   /// The relay forgets its side: the next step decides it from y. RT-safe: wait-free.
