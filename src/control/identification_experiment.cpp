@@ -50,6 +50,7 @@ const char* IdentificationExperiment::check(const Params& p) noexcept {
   if (!(p.duration_s > 0.0)) return "duration_s must be > 0";
   if (!(p.max_excursion > 0.0)) return "max_excursion must be > 0";
   if (std::isnan(p.u_min) || std::isnan(p.u_max) || !(p.u_min < p.u_max)) return "u_min < u_max needed";
+  if (!(p.rate_max_per_s > 0.0)) return "rate_max_per_s must be > 0";
   switch (p.kind) {
     case Kind::Step:
       if (p.step_u == 0.0) return "step: step_u must not be 0";
@@ -129,6 +130,8 @@ IdentificationExperiment::Output IdentificationExperiment::settle(double y, doub
     const double lo = step ? u0_ + std::min(p_.step_u, 0.0) : u0_ - p_.d_low;
     if (hi > p_.u_max || lo < p_.u_min) return finish(Outcome::OutOfLimits, false);
     relay_.restart(RelayFeedback::Params{u0_, p_.d_high, p_.d_low, p_.hysteresis, y0_});
+    u_last_ = u;  // the controller's last command, in this cycle: the lead moves from there
+    t_last_ = t_;
     enter(Phase::Lead);
     lead_pending_ = true;  // this cycle's u is the controller's: the lead's time starts at its first cycle
     return Output{false, false, 0.0};
@@ -144,12 +147,21 @@ IdentificationExperiment::Output IdentificationExperiment::excite(double y) noex
   }
   if (std::abs(y - y0_) > p_.max_excursion) return finish(Outcome::Excursion, true);
   if (phase_ == Phase::Lead && t_ - phase_start_ >= p_.lead_s) enter(Phase::Exciting);
-  if (phase_ == Phase::Lead) return Output{true, false, u0_};
+  if (phase_ == Phase::Lead) return drive(u0_);
   const double into = t_ - phase_start_;
   if (into >= p_.duration_s) return finish(Outcome::Completed, false);
-  if (p_.kind == Kind::Relay) return Output{true, false, relay_.step(y)};
+  if (p_.kind == Kind::Relay) return drive(relay_.step(y));
   const bool on = p_.pulse_s == 0.0 || into < p_.pulse_s;
-  return Output{true, false, on ? u0_ + p_.step_u : u0_};
+  return drive(on ? u0_ + p_.step_u : u0_);
+}
+
+IdentificationExperiment::Output IdentificationExperiment::drive(double u) noexcept {
+  const double max_move = p_.rate_max_per_s * (t_ - t_last_);  // inf · 0 is NaN: no limit, see below
+  if (std::isfinite(p_.rate_max_per_s) && std::abs(u - u_last_) > max_move)
+    u = u > u_last_ ? u_last_ + max_move : u_last_ - max_move;
+  u_last_ = u;
+  t_last_ = t_;
+  return Output{true, false, u};
 }
 
 double IdentificationExperiment::remaining_s() const noexcept {

@@ -12,6 +12,8 @@
 ///      and the excitation's commands must lie within the controller's limits [u_min, u_max]
 ///      (u_0 + Δu for a step; u_0 + d_high and u_0 − d_low for the relay), else OutOfLimits.
 ///      Not steady within settle_timeout_s → NotSteady. Nothing has moved: the controller goes on.
+///   While it drives, u moves at most rate_max_per_s (the controller's own rate limit, which the
+///   valve is designed for): a step is then a ramp, and the record holds the u that was sent.
 ///   2. Lead — u = u_0 open loop for lead_s: the still stretch at the operating point that the fit
 ///      takes y_0 (and an integrating axis' u_b) from.
 ///   3. Exciting — for duration_s:
@@ -67,6 +69,7 @@ class IdentificationExperiment {
     double hysteresis = 0.0;        ///< relay: ε >= 0, output units
     double u_min = -std::numeric_limits<double>::infinity();  ///< the controller's limits (the loop sets them)
     double u_max = std::numeric_limits<double>::infinity();
+    double rate_max_per_s = std::numeric_limits<double>::infinity();  ///< > 0: the controller's |u̇| limit
   };
   static_assert(std::is_trivially_copyable_v<Params>);
 
@@ -115,6 +118,7 @@ class IdentificationExperiment {
   Output finish(Outcome why, bool safe) noexcept;
   Output settle(double y, double u_controller) noexcept;
   Output excite(double y) noexcept;
+  Output drive(double u) noexcept;
 
   Params p_{};
   Phase phase_ = Phase::Idle;
@@ -127,6 +131,8 @@ class IdentificationExperiment {
   double sum_u_ = 0.0, sum_y_ = 0.0;
   std::uint64_t n_ = 0;
   double u0_ = 0.0, y0_ = 0.0;
+  double u_last_ = 0.0;        ///< the last command, for the rate limit
+  double t_last_ = 0.0;
   bool lead_pending_ = false;  ///< Lead entered, its first cycle not yet run
   RelayFeedback relay_{};
 };

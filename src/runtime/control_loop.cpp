@@ -42,6 +42,8 @@ const char* to_string(EventCode c) noexcept {
     case EventCode::CanopenReady: return "CANopen nodes ready";
     case EventCode::ValveFaultReset: return "valve fault reset";
     case EventCode::SpeedImplausible: return "speed from position implausible";
+    case EventCode::ExperimentPhase: return "identification phase";
+    case EventCode::ExperimentEnded: return "identification ended";
   }
   return "unknown event";
 }
@@ -63,6 +65,8 @@ const char* to_string(OperatorCommand::Kind k) noexcept {
     case OperatorCommand::Kind::ResetFaults: return "reset-faults";
     case OperatorCommand::Kind::NodeBooted: return "node-booted";
     case OperatorCommand::Kind::NodeBooting: return "node-booting";
+    case OperatorCommand::Kind::Identify: return "identify";
+    case OperatorCommand::Kind::Abort: return "abort";
   }
   return "unknown";
 }
@@ -72,11 +76,17 @@ const char* to_string(CommandRefusal r) noexcept {
     case CommandRefusal::WrongSource: return "the reference source is not socket";
     case CommandRefusal::OutOfRange: return "outside [reference.min, reference.max]";
     case CommandRefusal::NotCanopen: return "CANopen is not enabled";
+    case CommandRefusal::BadExperiment: return "the experiment's parameters are invalid";
+    case CommandRefusal::ExperimentRunning: return "an identification experiment is running";
+    case CommandRefusal::NotControlling: return "the axis is not under steady control (safe state, disabled, or a tuning switch running)";
+    case CommandRefusal::NoExperiment: return "no identification experiment is running";
   }
   return "unknown";
 }
 
 std::optional<CommandRefusal> check_command(const OperatorCommand& c, const ReferenceSettings& r) noexcept {
+  if (c.kind == OperatorCommand::Kind::Identify && control::IdentificationExperiment::check(c.experiment) != nullptr)
+    return CommandRefusal::BadExperiment;
   if (c.kind != OperatorCommand::Kind::SetReference) return std::nullopt;
   if (r.source != ReferenceSource::Socket) return CommandRefusal::WrongSource;
   if (!(c.value >= r.min && c.value <= r.max)) return CommandRefusal::OutOfRange;  // NaN fails both
@@ -224,7 +234,8 @@ void ControlLoop::clear(Fault f) noexcept {
 
 void ControlLoop::take_tuning() noexcept {
   // take() only when no switch runs: the pointer it returns stays valid until the next take().
-  if (controller_.transition_active() || safe_) return;
+  // An experiment's record would not be the axis' response under one controller: the tuning waits.
+  if (controller_.transition_active() || safe_ || experiment_.running()) return;
   const TuningRequest* req = tunings_.take();
   if (!req) return;
   const auto serial = static_cast<std::uint32_t>(req->serial);
@@ -275,9 +286,48 @@ void ControlLoop::apply(const OperatorCommand& c) noexcept {
       link_->mark_booted(static_cast<CanopenNode>(n), c.kind == OperatorCommand::Kind::NodeBooted);
       break;
     }
+    case OperatorCommand::Kind::Identify:
+      if (const auto why = start_experiment(c)) return refuse(*why);
+      break;
+    case OperatorCommand::Kind::Abort: {
+      if (!experiment_.running()) return refuse(CommandRefusal::NoExperiment);
+      const auto before = experiment_.phase();
+      note_experiment(experiment_.abort(control::IdentificationExperiment::Outcome::Operator), before);
+      break;
+    }
   }
   ++stats_.commands_applied;
   emit(EventCode::CommandApplied, kind, serial, x);
+}
+
+std::optional<CommandRefusal> ControlLoop::start_experiment(const OperatorCommand& c) noexcept {
+  if (experiment_.running()) return CommandRefusal::ExperimentRunning;
+  // The previous cycle's state: the experiment starts from an axis under control.
+  if (!controlled_ || disabled() || controller_.transition_active())
+    return CommandRefusal::NotControlling;
+  control::IdentificationExperiment::Params p = c.experiment;
+  const control::Limits& lim = controller_.design().limits;
+  p.u_min = lim.u_min;
+  p.u_max = lim.u_max;
+  p.rate_max_per_s = lim.rate_max_per_s;
+  if (control::IdentificationExperiment::check(p) != nullptr) return CommandRefusal::BadExperiment;
+  experiment_.start(p, static_cast<double>(now_ns_) * 1e-9);
+  experiment_serial_ = c.serial;
+  emit(EventCode::ExperimentPhase, static_cast<std::uint32_t>(experiment_.phase()), static_cast<std::uint32_t>(c.serial));
+  return std::nullopt;
+}
+
+void ControlLoop::note_experiment(const control::IdentificationExperiment::Output& out,
+                                  control::IdentificationExperiment::Phase before) noexcept {
+  using Phase = control::IdentificationExperiment::Phase;
+  const Phase now = experiment_.phase();
+  if (out.safe) experiment_safe_ = true;
+  if (now == before) return;
+  const auto serial = static_cast<std::uint32_t>(experiment_serial_);
+  if (now == Phase::Finished)
+    emit(EventCode::ExperimentEnded, static_cast<std::uint32_t>(experiment_.outcome()), serial, y_);
+  else
+    emit(EventCode::ExperimentPhase, static_cast<std::uint32_t>(now), serial, experiment_.y0());
 }
 
 std::uint32_t ControlLoop::reset_faults() noexcept {
@@ -630,10 +680,42 @@ void ControlLoop::run_cycle(std::chrono::nanoseconds t, std::chrono::nanoseconds
     valve_following_ = follow;
   }
   const double fs = settings_.valve_full_scale_units;
-  const double r = reference(follow);
+  // The experiment: the safe state or a disable ends it; it drives u from its lead on.
+  using ExpOutcome = control::IdentificationExperiment::Outcome;
+  if (experiment_.running() && !follow) {
+    const auto before = experiment_.phase();
+    note_experiment(experiment_.abort(disabled_now && !safe_ ? ExpOutcome::Disabled : ExpOutcome::Fault), before);
+  }
+  double exp_u = 0.0;
+  bool exp_drives = false;
+  if (follow && experiment_.drives()) {
+    const auto before = experiment_.phase();
+    const control::IdentificationExperiment::Output out =
+        experiment_.step(static_cast<double>(now_ns_) * 1e-9, y_, std::numeric_limits<double>::quiet_NaN());
+    note_experiment(out, before);
+    exp_drives = out.drives;
+    exp_u = out.u;
+  }
+  const bool abort_safe = experiment_safe_;
+  experiment_safe_ = false;
+  const bool controls = follow && !exp_drives && !abort_safe;
+  const double r = reference(controls);
   std::uint32_t flags = fresh_ ? kCycleFresh : 0;
   double u = 0.0;
-  if (!follow) {
+  if (exp_drives) {
+    u = exp_u;
+    controller_.hold(u);
+    send_valve(spool_of(u, fs), cw_enable);
+    flags |= kCycleExperiment;
+  } else if (abort_safe && follow) {
+    // An experiment's abort (the operator's, its excursion guard): the safe command for this cycle.
+    u = settings_.safe_spool_percent / 100.0 * fs;
+    controller_.hold(u);
+    if (cw_safe == settings_.control_word_safe) send_counted(safe_frame_, stats_.valve_sent, 0);
+    else send_valve(settings_.safe_spool_percent, cw_safe);
+    ++stats_.safe_cycles;
+    flags |= kCycleSafe;
+  } else if (!follow) {
     u = settings_.safe_spool_percent / 100.0 * fs;
     controller_.hold(u);
     if (cw_safe == settings_.control_word_safe) send_counted(safe_frame_, stats_.valve_sent, 0);
@@ -650,8 +732,13 @@ void ControlLoop::run_cycle(std::chrono::nanoseconds t, std::chrono::nanoseconds
     u = s.u;
     send_valve(spool_of(u, fs), cw_enable);
     flags |= kCycleControlled | (s.saturated ? kCycleSaturated : 0);
+    if (experiment_.running()) {  // settling: it watches the controlled loop
+      const auto before = experiment_.phase();
+      note_experiment(experiment_.step(static_cast<double>(now_ns_) * 1e-9, y_, u), before);
+    }
   }
   if (controller_.transition_active()) flags |= kCycleSwitching;
+  controlled_ = (flags & kCycleControlled) != 0;
   send_counted(sync_frame_, stats_.sync_sent, 1);
   sync_grid_ = static_cast<std::uint64_t>(now_ns_ / settings_.period.count());
   if (link_) link_->transmit(bus_, now_ns_);  // pdrd's heartbeat, then the master's frames
@@ -695,6 +782,15 @@ void ControlLoop::push_snapshot() noexcept {
   snap.operator_enabled = operator_enabled_;
   snap.plc_enabled = plc_enabled_;
   snap.plc_seen = plc_seen_;
+  snap.experiment.serial = experiment_serial_;
+  snap.experiment.kind = static_cast<std::uint8_t>(experiment_.params().kind);
+  snap.experiment.phase = static_cast<std::uint8_t>(experiment_.phase());
+  snap.experiment.outcome = static_cast<std::uint8_t>(experiment_.outcome());
+  snap.experiment.elapsed_s = experiment_.elapsed_s();
+  snap.experiment.remaining_s = experiment_.remaining_s();
+  snap.experiment.u0 = experiment_.u0();
+  snap.experiment.y0 = experiment_.y0();
+  snap.experiment.switches = experiment_.switches();
   if (link_) {
     snap.canopen = true;
     snap.valve_status_word = link_->valve_status_word();

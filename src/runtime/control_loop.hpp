@@ -34,6 +34,11 @@
 ///      measured y, so control resumes from r = y (bumpless). u = Controller::step(r, y);
 ///      spool % = 100 u / valve_full_scale_units. An operator `disable` (or the PLC's enable bit
 ///      clear) gives the safe command as a fault does, with the controller on hold.
+///      An identification experiment (identify, control/identification_experiment.hpp) watches the
+///      controlled loop while it settles, then drives u itself (the controller on hold, r held at
+///      y, the cycles flagged kCycleExperiment); the safe state or a disable ends it (Fault,
+///      Disabled), an abort or its excursion guard gives the safe command for one cycle; then the
+///      controller resumes bumplessly from r = y. A tuning waits in the mailbox while it runs.
 ///   5. send the valve RPDO, then SYNC (the encoder answers it; the answer is read next cycle).
 ///   6. one CycleRecord to telemetry; the heartbeat advances.
 ///   With CANopen (settings.canopen, runtime/canopen_link.hpp): in 2 the nodes' heartbeats, EMCY,
@@ -63,6 +68,7 @@
 #include "can/bus_settings.hpp"
 #include "control/controller.hpp"
 #include "control/design.hpp"
+#include "control/identification_experiment.hpp"
 #include "control/reference_profile.hpp"
 #include "control/reference_schedule.hpp"
 #include "control/speed_from_position.hpp"
@@ -151,14 +157,18 @@ struct OperatorCommand {
     ResetFaults,   ///< clears the latched faults whose cause is gone (see ControlLoop::reset_faults)
     NodeBooted,    ///< CANopen master: the boot script of node `value` (a CanopenNode) ran
     NodeBooting,   ///< CANopen master: node `value` is being booted (again)
+    Identify,      ///< start the identification experiment `experiment` (docs/commissioning.md)
+    Abort,         ///< end the running experiment: the safe command for a cycle, then the controller
   };
   Kind kind = Kind::Enable;
   double value = 0.0;         ///< SetReference: r*, plant-output units; NodeBooted/NodeBooting: CanopenNode
   std::uint64_t serial = 0;   ///< echoed in CommandApplied / CommandRefused (low 32 bits)
+  /// Identify: the experiment (its u_min, u_max and rate_max_per_s are the controller's: the loop sets them).
+  control::IdentificationExperiment::Params experiment{};
 };
 static_assert(std::is_trivially_copyable_v<OperatorCommand>);
 /// Name of a command kind ("set-reference", "enable", "disable", "reset-faults", "node-booted",
-/// "node-booting"). RT-safe: wait-free.
+/// "node-booting", "identify", "abort"). RT-safe: wait-free.
 const char* to_string(OperatorCommand::Kind k) noexcept;
 
 /// Why a command was refused (CommandRefused's a >> 8; see EventCode).
@@ -166,6 +176,10 @@ enum class CommandRefusal : std::uint8_t {
   WrongSource,  ///< set-reference while reference.source is not socket
   OutOfRange,   ///< r* outside [reference.min, reference.max], or not finite (or no such CANopen node)
   NotCanopen,   ///< a CANopen master's command while canopen is not enabled
+  BadExperiment,      ///< identify: its parameters fail IdentificationExperiment::check
+  ExperimentRunning,  ///< identify while an experiment runs
+  NotControlling,     ///< identify while the axis is not under control (safe state, disabled) or a tuning switch runs
+  NoExperiment,       ///< abort with no experiment running
 };
 const char* to_string(CommandRefusal r) noexcept;
 /// The one rule for operator commands, applied by the RT loop and, to answer at once, by the
@@ -240,6 +254,8 @@ class ControlLoop {
   bool disabled() const noexcept { return !operator_enabled_ || !plc_enabled_; }
   /// The RT half of the CANopen master; null in raw mode (RT thread, or after run() returned).
   const CanopenLink* canopen() const noexcept { return link_ ? &*link_ : nullptr; }
+  /// The identification experiment, running or the last one (RT thread, or after run() returned).
+  const control::IdentificationExperiment& experiment() const noexcept { return experiment_; }
 
  private:
   void emit(EventCode code, std::uint32_t a = 0, std::uint32_t b = 0, double x = 0.0) noexcept;
@@ -269,6 +285,11 @@ class ControlLoop {
   void derive_speed() noexcept;
   /// An encoder frame refused: counted by reason, EncoderRejected raised (the caller emits the event).
   void reject_encoder(can::CodecStatus why) noexcept;
+  /// identify: refused, or the experiment started (its phase Settling).
+  std::optional<CommandRefusal> start_experiment(const OperatorCommand& c) noexcept;
+  /// An experiment's cycle output: its phase changes and its end as events; a safe abort armed.
+  void note_experiment(const control::IdentificationExperiment::Output& out,
+                       control::IdentificationExperiment::Phase before) noexcept;
 
   LoopSettings settings_;
   control::Controller controller_;
@@ -317,6 +338,10 @@ class ControlLoop {
   bool valve_following_ = false;     ///< CANopen CiA 408: the valve follows the set-point (ACTIVE)
   std::int64_t valve_fault_since_ns_ = 0;  ///< the valve's fault (or the last automatic reset of it)
   int auto_resets_ = 0;                    ///< automatic valve fault resets since the last reset-faults
+  control::IdentificationExperiment experiment_;  ///< identify: the running (or the last) experiment
+  std::uint64_t experiment_serial_ = 0;           ///< the identify command's serial
+  bool experiment_safe_ = false;                  ///< this cycle: an abort's safe command
+  bool controlled_ = false;                       ///< the last cycle's u was the controller's
 };
 
 }  // namespace pdr::runtime

@@ -40,6 +40,7 @@ inline constexpr std::uint32_t kCycleSaturated = 1U << 2;   ///< the controller'
 inline constexpr std::uint32_t kCycleSwitching = 1U << 3;   ///< a bumpless tuning switch is running
 inline constexpr std::uint32_t kCycleControlled = 1U << 4;  ///< the controller computed u (not hold)
 inline constexpr std::uint32_t kCycleDisabled = 1U << 5;    ///< the axis is disabled (operator or PLC): safe command
+inline constexpr std::uint32_t kCycleExperiment = 1U << 6;  ///< an identification experiment drove u (lead, excitation)
 
 /// The loop's counters (LoopStats without its histograms): trivially copyable, so that the RT thread
 /// can hand a copy to the supervisor (LoopSnapshot) while it runs. Written by the RT thread only.
@@ -79,6 +80,21 @@ struct LoopCounters {
 };
 static_assert(std::is_trivially_copyable_v<LoopCounters>);
 
+/// The identification experiment as the loop runs it (control::IdentificationExperiment's phase and
+/// outcome as their underlying values: telemetry.hpp does not depend on control/).
+struct ExperimentStatus {
+  std::uint64_t serial = 0;   ///< the identify command's (0: none since start)
+  std::uint8_t kind = 0;      ///< IdentificationExperiment::Kind
+  std::uint8_t phase = 0;     ///< IdentificationExperiment::Phase
+  std::uint8_t outcome = 0;   ///< IdentificationExperiment::Outcome
+  double elapsed_s = 0.0;     ///< in the current phase
+  double remaining_s = 0.0;   ///< the phases still to run, at least
+  double u0 = 0.0;            ///< the operating point (from the lead on)
+  double y0 = 0.0;
+  std::uint64_t switches = 0; ///< relay: its switches
+};
+static_assert(std::is_trivially_copyable_v<ExperimentStatus>);
+
 /// What the supervisor needs of the loop between records: the counters and the reference source's
 /// state, pushed every ControlLoop::snapshot_every() cycles (the supervisor keeps the newest).
 struct LoopSnapshot {
@@ -96,6 +112,7 @@ struct LoopSnapshot {
   std::uint64_t valve_status_frames = 0;      ///< its status PDOs decoded
   std::array<double, 2> heartbeat_age_s{};    ///< encoder, valve: since their last heartbeat (-1: none)
   std::array<std::uint64_t, 2> node_drops{};  ///< encoder, valve: losses + resets since start (CanopenLink::drops)
+  ExperimentStatus experiment{};              ///< identify: the running or the last experiment
 };
 static_assert(std::is_trivially_copyable_v<LoopSnapshot>);
 
@@ -127,6 +144,8 @@ enum class EventCode : std::uint16_t {
   CanopenReady,       ///< CANopen with a CiA 408 valve: every node ready and the valve ACTIVE: control starts
   ValveFaultReset,    ///< CANopen: the loop sent the valve's fault reset itself (auto); a = attempt, b = max
   SpeedImplausible,   ///< speed from position: a position refused, b = can_id, x = the speed it gave, rad/s
+  ExperimentPhase,    ///< identify: a = IdentificationExperiment::Phase entered, b = serial, x = y_0 (from Lead on)
+  ExperimentEnded,    ///< identify: a = IdentificationExperiment::Outcome, b = serial, x = y at the end
 };
 /// Name of an event code. RT-safe: wait-free.
 const char* to_string(EventCode c) noexcept;

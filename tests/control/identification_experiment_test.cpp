@@ -163,6 +163,21 @@ TEST(IdentificationExperimentTest, StepRunsLeadThenStepThenCompletes) {
   EXPECT_FALSE(e.drives());
 }
 
+// The controller's rate limit holds for the experiment's commands too: the step becomes a ramp of
+// rate_max · Ts per cycle, and the record is what was sent.
+TEST(IdentificationExperimentTest, StepIsRateLimitedLikeTheController) {
+  Exp::Params p = step_params();
+  p.rate_max_per_s = 10.0;  // 0.04 per 4 ms cycle
+  Exp e;
+  e.start(p, 0.0);
+  const Record run = run_fopdt(e, 0.31, 0.87, 0.83, 2.0);
+  ASSERT_EQ(run.outcome, Exp::Outcome::Completed);
+  ASSERT_EQ(run.u[124], 2.0);
+  for (int i = 0; i < 37; ++i) EXPECT_NEAR(run.u[125 + i], 2.0 + 0.04 * (i + 1), 1e-9) << i;
+  EXPECT_EQ(run.u[162], 3.5);  // 1.5 / 0.04 = 37.5 cycles
+  for (std::size_t i = 1; i < run.u.size(); ++i) EXPECT_LE(std::abs(run.u[i] - run.u[i - 1]), 0.04 + 1e-9);
+}
+
 TEST(IdentificationExperimentTest, BumpReturnsToTheOperatingPointAfterThePulse) {
   Exp::Params p = step_params();
   p.pulse_s = 0.4;
