@@ -15,7 +15,7 @@ find_package(spdlog REQUIRED)
 find_package(Threads REQUIRED)
 find_package(nlohmann_json 3 REQUIRED)
 add_library(pdr_app STATIC daemon.cpp rt_thread.cpp supervisor.cpp event_log.cpp stats_json.cpp trace_writer.cpp
-            control_server.cpp live_stats.cpp supervisor_control.cpp canopen_master.cpp)
+            control_server.cpp live_stats.cpp supervisor_control.cpp canopen_master.cpp identifier.cpp)
 add_library(pdr::app ALIAS pdr_app)
 target_include_directories(pdr_app PUBLIC ${PROJECT_SOURCE_DIR}/src)
 target_link_libraries(pdr_app PUBLIC pdr::app_notify pdr::runtime pdr::config pdr::analysis pdr::can spdlog::spdlog

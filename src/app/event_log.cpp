@@ -137,6 +137,24 @@ void log_event(const runtime::EventRecord& e, double ts_s) {
     case EventCode::CanopenReady:
       spdlog::info("[t={:.3f}s] CANopen nodes ready, the valve active (status word 0x{:04X}): control starts", t, e.a);
       break;
+    case EventCode::ExperimentPhase: {
+      using Phase = control::IdentificationExperiment::Phase;
+      const auto ph = static_cast<Phase>(e.a);
+      if (ph == Phase::Settling)
+        spdlog::info("[t={:.3f}s] identification #{}: settling (waiting for a steady operating point)", t, e.b);
+      else
+        spdlog::info("[t={:.3f}s] identification #{}: {} (y0 = {:.6g})", t, e.b, control::to_string(ph), e.x);
+      break;
+    }
+    case EventCode::ExperimentEnded: {
+      using Outcome = control::IdentificationExperiment::Outcome;
+      const auto o = static_cast<Outcome>(e.a);
+      if (o == Outcome::Completed)
+        spdlog::info("[t={:.3f}s] identification #{}: completed (y = {:.6g}); control resumes", t, e.b, e.x);
+      else
+        spdlog::warn("[t={:.3f}s] identification #{} ended: {} (y = {:.6g}); control resumes", t, e.b, control::to_string(o), e.x);
+      break;
+    }
   }
 }
 

@@ -9,6 +9,7 @@
 
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <fstream>
 
 #include "app/event_log.hpp"
@@ -18,6 +19,30 @@
 
 namespace pdr::app {
 
+namespace {
+
+/// identification.record_dir, or the unit's StateDirectory (its first entry), or none.
+std::string record_dir(const config::IdentificationSettings& s) {
+  if (!s.record_dir.empty()) return s.record_dir;
+  const char* sd = std::getenv("STATE_DIRECTORY");
+  if (sd == nullptr || *sd == '\0') return {};
+  const std::string dir = sd;
+  return dir.substr(0, dir.find(':'));
+}
+
+Identifier::Params identifier_params(const config::DaemonConfig& c) {
+  Identifier::Params p;
+  p.record_dir = record_dir(c.identification);
+  p.ts_s = 1.0 / c.rate_hz;
+  p.lambda_margin = c.identification.lambda_margin;
+  p.max_record_s = c.identification.max_record_s;
+  p.design = c.controller;
+  p.config_path = c.path;
+  return p;
+}
+
+}  // namespace
+
 Supervisor::Supervisor(const config::DaemonConfig& config, const RunOptions& options, Io io)
     : config_(config),
       options_(options),
@@ -26,7 +51,8 @@ Supervisor::Supervisor(const config::DaemonConfig& config, const RunOptions& opt
       gate_(config.controller),
       running_(&config),
       watchdog_(io.notifier.watchdog_interval()),
-      live_(config.rate_hz) {
+      live_(config.rate_hz),
+      identifier_(identifier_params(config)) {
   if (!options.trace_csv.empty()) trace_ = std::make_unique<TraceWriter>(options.trace_csv, options.trace_every);
   if (analysis::runs_retuner(config.controller)) {
     retuner_.emplace(config.retuner, config.controller);
@@ -56,6 +82,7 @@ void Supervisor::pass(Clock::time_point now, RtThread* rt) {
   on_cycles();
   on_retuner();
   on_snapshots();
+  on_identifier();
   on_canopen(now);
   on_control(now);
   on_bus();
@@ -97,6 +124,7 @@ void Supervisor::on_events() {
   while (const runtime::EventRecord* e = io_.telemetry.events.front()) {
     log_event(*e, ts_s_);
     live_.on_event(*e, ts_s_);
+    identifier_.on_event(*e);
     io_.telemetry.events.pop();
   }
 }
@@ -115,6 +143,7 @@ void Supervisor::on_cycles() {
     }
     if (trace_) trace_->write(*r);
     live_.on_record(*r);
+    identifier_.on_record(*r);
     if (control_) control_->publish(*r);
     io_.telemetry.cycles.pop();
   }
@@ -135,10 +164,13 @@ void Supervisor::on_retuner() {
 void Supervisor::on_snapshots() {
   while (const runtime::LoopSnapshot* snap = io_.telemetry.snapshots.front()) {
     live_.on_snapshot(*snap);
+    identifier_.on_snapshot(snap->experiment);
     if (canopen_) canopen_->on_snapshot(*snap, Clock::now() - started_);
     io_.telemetry.snapshots.pop();
   }
 }
+
+void Supervisor::on_identifier() { identifier_.poll(); }
 
 void Supervisor::on_control(Clock::time_point now) {
   if (control_) control_->service(now);

@@ -17,6 +17,9 @@
 ///   on_canopen()    the CANopen master (canopen.enabled, CanopenMaster): the nodes' boots, their
 ///                   steps and failures logged; on_snapshots() gives it the loop's loss-and-reset
 ///                   counts, and a node whose count grew is booted again
+///   on_identifier() the identification experiment (Identifier): fed by on_events(), on_cycles()
+///                   and on_snapshots(); fits a completed record on its worker thread and writes
+///                   the record and the model
 ///   on_control()    the control socket (ControlServer::service: accept, read, answer, write); its
 ///                   commands go to the RT loop through Io::commands; subscribers get the cycle
 ///                   records on_cycles() publishes
@@ -49,6 +52,7 @@
 #include "app/control_server.hpp"
 #include "app/daemon.hpp"
 #include "app/heartbeat_monitor.hpp"
+#include "app/identifier.hpp"
 #include "app/live_stats.hpp"
 #include "app/rt_thread.hpp"
 #include "app/sd_notify.hpp"
@@ -115,6 +119,7 @@ class Supervisor {
   void on_retuner();
   void on_snapshots();
   void on_canopen(Clock::time_point now);
+  void on_identifier();
   void on_control(Clock::time_point now);
   void on_bus();
   void on_heartbeat(Clock::time_point now, bool rt_running);
@@ -143,12 +148,16 @@ class Supervisor {
   const CanopenMaster* canopen_master() const noexcept { return canopen_.get(); }
   /// The control socket's server; null when control.enabled is false or its default directory is missing.
   const ControlServer* control_server() const noexcept { return control_.get(); }
+  /// The identification duty.
+  const Identifier& identifier() const noexcept { return identifier_; }
 
  private:
   void wait();
   void status_line();
   void open_control_socket();
   nlohmann::json queue_command(const ControlRequest& req, runtime::OperatorCommand::Kind kind, double value);
+  nlohmann::json queue(const ControlRequest& req, runtime::OperatorCommand c, const std::string& what);
+  nlohmann::json identify_command(const ControlRequest& req);
   nlohmann::json retuner_command(const ControlRequest& req);
 
   const config::DaemonConfig& config_;
@@ -167,6 +176,7 @@ class Supervisor {
   std::optional<analysis::RetuneEvent> last_decision_;  ///< the retuner's newest event but collect
   std::unique_ptr<ControlServer> control_;
   std::unique_ptr<CanopenMaster> canopen_;
+  Identifier identifier_;
   std::uint64_t next_command_serial_ = 1;
   Clock::time_point started_ = Clock::now();
   std::vector<pollfd> poll_fds_;

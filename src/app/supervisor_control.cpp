@@ -95,6 +95,9 @@ json Supervisor::handle(const ControlRequest& req) {
   if (cmd == "disable") return queue_command(req, Kind::Disable, 0.0);
   if (cmd == "reset-faults") return queue_command(req, Kind::ResetFaults, 0.0);
   if (cmd == "retuner") return retuner_command(req);
+  if (cmd == "identify") return identify_command(req);
+  if (cmd == "abort") return queue_command(req, Kind::Abort, 0.0);
+  if (cmd == "identification") return identifier_.result_json();
   if (cmd == "reload") {
     spdlog::info("control: reload from pid {} uid {} (client {})", req.peer.pid, req.peer.uid, req.client);
     const ReloadOutcome r = reload();
@@ -103,24 +106,30 @@ json Supervisor::handle(const ControlRequest& req) {
   }
   return error_reply("unknown_command", "no command '" + cmd +
                                             "' (status, set-reference, enable, disable, reset-faults, retuner, "
-                                            "reload, subscribe, unsubscribe)");
+                                            "identify, abort, identification, reload, subscribe, unsubscribe)");
 }
 
 json Supervisor::queue_command(const ControlRequest& req, runtime::OperatorCommand::Kind kind, double value) {
   runtime::OperatorCommand c;
   c.kind = kind;
   c.value = value;
-  c.serial = next_command_serial_;
   const std::string what = kind == runtime::OperatorCommand::Kind::SetReference
                                ? std::string(runtime::to_string(kind)) + " " + format_number(value)
                                : std::string(runtime::to_string(kind));
+  return queue(req, c, what);
+}
+
+json Supervisor::queue(const ControlRequest& req, runtime::OperatorCommand c, const std::string& what) {
+  c.serial = next_command_serial_;
   if (const auto why = runtime::check_command(c, config_.loop.reference)) {
     spdlog::warn("control: {} from pid {} uid {} refused: {}", what, req.peer.pid, req.peer.uid, runtime::to_string(*why));
-    const char* code = *why == runtime::CommandRefusal::WrongSource ? "wrong_source" : "out_of_range";
+    const char* code = *why == runtime::CommandRefusal::WrongSource ? "wrong_source"
+                       : *why == runtime::CommandRefusal::BadExperiment ? "bad_argument"
+                                                                        : "out_of_range";
     std::string message = runtime::to_string(*why);
     if (*why == runtime::CommandRefusal::WrongSource)
       message += " (reference.source is " + std::string(runtime::to_string(config_.loop.reference.source)) + ")";
-    else
+    else if (*why == runtime::CommandRefusal::OutOfRange)
       message += ": [" + format_number(config_.loop.reference.min) + ", " + format_number(config_.loop.reference.max) + "]";
     return error_reply(code, message);
   }
@@ -133,6 +142,71 @@ json Supervisor::queue_command(const ControlRequest& req, runtime::OperatorComma
   spdlog::info("control: {} from pid {} uid {} (client {}): queued as #{}", what, req.peer.pid, req.peer.uid, req.client,
                c.serial);
   return json{{"serial", c.serial}, {"queued", true}};
+}
+
+json Supervisor::identify_command(const ControlRequest& req) {
+  using Exp = control::IdentificationExperiment;
+  const json& m = req.msg;
+  const auto kind_it = m.find("kind");
+  const std::string kind = kind_it != m.end() && kind_it->is_string() ? kind_it->get<std::string>() : "";
+  if (kind != "step" && kind != "relay") return error_reply("bad_argument", "identify needs \"kind\": step or relay");
+  Identifier::Request r;
+  Exp::Params& e = r.experiment;
+  e.kind = kind == "step" ? Exp::Kind::Step : Exp::Kind::Relay;
+  // The members a kind takes; anything else is named and refused.
+  std::vector<std::pair<const char*, double*>> numbers = {
+      {"duration_s", &e.duration_s},           {"lead_s", &e.lead_s},     {"steady_window_s", &e.steady_window_s},
+      {"steady_band", &e.steady_band},         {"settle_timeout_s", &e.settle_timeout_s},
+      {"max_excursion", &e.max_excursion}};
+  std::vector<const char*> required = {"max_excursion"};
+  if (e.kind == Exp::Kind::Step) {
+    numbers.insert(numbers.end(), {{"step_u", &e.step_u}, {"pulse_s", &e.pulse_s}});
+    required.push_back("step_u");
+  } else {
+    numbers.insert(numbers.end(), {{"d_high", &e.d_high}, {"d_low", &e.d_low}, {"hysteresis", &e.hysteresis}});
+    required.insert(required.end(), {"d_high", "d_low", "hysteresis"});
+  }
+  for (const auto& [key, value] : m.items()) {
+    if (key == "cmd" || key == "id" || key == "kind") continue;
+    if (key == "model") {
+      const std::string s = value.is_string() ? value.get<std::string>() : "";
+      if (s == "fopdt") r.structure = analysis::ModelStructure::Fopdt;
+      else if (s == "ipdt") r.structure = analysis::ModelStructure::Ipdt;
+      else return error_reply("bad_argument", "identify: \"model\" must be fopdt or ipdt");
+      continue;
+    }
+    bool known = false;
+    for (const auto& [name, target] : numbers) {
+      if (key != name) continue;
+      if (!value.is_number()) return error_reply("bad_argument", "identify: \"" + key + "\" must be a number");
+      *target = value.get<double>();
+      known = true;
+    }
+    if (!known) return error_reply("bad_argument", "identify " + kind + ": no argument \"" + key + "\"");
+  }
+  for (const char* key : required)
+    if (!m.contains(key))
+      return error_reply("bad_argument", "identify " + kind + " needs \"" + key + "\" (no default is safe for every axis)");
+  // The controller's limits, as the loop will set them, so that check() judges what will run.
+  e.u_min = config_.controller.limits.u_min;
+  e.u_max = config_.controller.limits.u_max;
+  e.rate_max_per_s = config_.controller.limits.rate_max_per_s;
+  if (const auto why = identifier_.check(r)) {
+    spdlog::warn("control: identify {} from pid {} uid {} refused: {}", kind, req.peer.pid, req.peer.uid, *why);
+    const bool busy = identifier_.state() == Identifier::State::Queued ||
+                      identifier_.state() == Identifier::State::Running ||
+                      identifier_.state() == Identifier::State::Fitting;
+    return error_reply(busy ? "experiment_running" : "bad_argument", *why);
+  }
+  runtime::OperatorCommand c;
+  c.kind = runtime::OperatorCommand::Kind::Identify;
+  c.experiment = e;
+  json reply = queue(req, c, "identify " + kind);
+  if (reply.contains("serial")) {
+    r.serial = reply["serial"].get<std::uint64_t>();
+    identifier_.begin(r);
+  }
+  return reply;
 }
 
 json Supervisor::retuner_command(const ControlRequest& req) {
@@ -257,7 +331,8 @@ json Supervisor::status_json(Clock::time_point now) const {
               {"counters", counters},
               {"last_command", last_command},
               {"heartbeat_stalled", heartbeat_.stalled()},
-              {"clients", control_ ? control_->clients() : 0}};
+              {"clients", control_ ? control_->clients() : 0},
+              {"identification", identifier_.status_json()}};
   if (canopen_) {
     json co = canopen_->status_json(now - started_);
     if (live_.have_snapshot() && live_.snapshot().canopen) {

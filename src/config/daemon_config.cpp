@@ -21,7 +21,7 @@ namespace {
 
 const std::vector<std::string> kTopKeys = {"description", "loop", "realtime", "bus", "frames", "model",
                                            "reference", "controller", "valve", "safety", "telemetry",
-                                           "control", "canopen"};
+                                           "control", "canopen", "identification"};
 
 std::string canonical_text(const YAML::Node& n) {
   YAML::Emitter out;
@@ -407,6 +407,16 @@ DaemonConfig build(const YAML::Node& root_node, const Loader& ld) {
     if (auto v = Loader::child(*t, "event_ring")) c.telemetry.event_ring = parse_integer(ld, *v, 16, 1 << 20);
   }
   parse_canopen_wiring(ld, root, c, co);
+  if (auto k = Loader::child(root, "identification")) {
+    ld.expect_map(*k, {"record_dir", "lambda_margin", "max_record_s"});
+    IdentificationSettings& is = c.identification;
+    if (auto v = Loader::child(*k, "record_dir")) {
+      is.record_dir = ld.string(*v, "an absolute directory path");
+      if (is.record_dir.empty() || is.record_dir.front() != '/') ld.fail(*v, "not an absolute path", "an absolute directory path");
+    }
+    is.lambda_margin = ld.number_or(*k, "lambda_margin", Range{1.0, 100.0, false, false, ""}, is.lambda_margin);
+    is.max_record_s = ld.number_or(*k, "max_record_s", Range{1.0, 86400.0, false, false, "s"}, is.max_record_s);
+  }
   if (auto k = Loader::child(root, "control")) {
     ld.expect_map(*k, {"enabled", "socket", "group", "mode", "start_enabled", "max_clients", "max_request_bytes",
                        "max_output_bytes", "request_timeout_s", "idle_timeout_s"});

@@ -73,6 +73,15 @@ struct ControlSettings {
   double idle_timeout_s = 600.0;   ///< a client silent this long (not subscribed) is closed
 };
 
+/// Identification experiments run by pdrd (docs/commissioning.md; app/identifier.hpp).
+struct IdentificationSettings {
+  /// Where each experiment's record (CSV) and model (YAML) are written; empty: the unit's
+  /// StateDirectory ($STATE_DIRECTORY), and without it (pdrd started by hand) no files.
+  std::string record_dir;
+  double lambda_margin = 1.5;   ///< the λ proposed: certificate × this < 1 over the ±3σ box
+  double max_record_s = 600.0;  ///< an experiment longer than this (settling timeout + lead + duration) is refused
+};
+
 /// A validated pdrd.yaml.
 struct DaemonConfig {
   std::string path;                   ///< file it was loaded from
@@ -85,6 +94,7 @@ struct DaemonConfig {
   analysis::Retuner::Params retuner;  ///< controller.retuner; runs where analysis::runs_retuner(controller)
   TelemetrySettings telemetry;
   ControlSettings control;
+  IdentificationSettings identification;
   canopen::MasterSettings canopen;    ///< enabled false: raw mode
   /// Where the controller's design came from, for a refusal of the design as a whole
   /// (config::design_refused): the controller section's file:line, then every --set applied.

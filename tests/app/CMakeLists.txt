@@ -29,3 +29,8 @@ add_dependencies(pdrd_process_test pdrd)
 # minutes, in the Release stage of tools/test.sh only; the sanitizer stages run unit and threaded).
 pdr_add_test(supervisor_soak_test supervisor_soak_test.cpp LIBS pdr::app LABELS soak)
 target_include_directories(supervisor_soak_test PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/..)
+
+# identifier_test: identify through the supervisor on a real ControlLoop and the manipulator's model,
+# the fit, the files, and pdr-identify's reading of them (pdr::offline_sim).
+pdr_add_test(identifier_test identifier_test.cpp LIBS pdr::app pdr::offline_sim THREADED)
+target_include_directories(identifier_test PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/..)

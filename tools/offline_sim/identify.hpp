@@ -10,8 +10,7 @@
 #include <string>
 #include <vector>
 
-#include "analysis/model_fit.hpp"
-#include "analysis/relay_estimate.hpp"
+#include "analysis/identification.hpp"
 
 namespace pdr::sim {
 
@@ -30,33 +29,15 @@ struct RecordColumns {
   double to_s = 1e300;     ///< rows with t > to_s are left out
 };
 
-/// Equally spaced samples of u and y.
-struct IoRecord {
-  std::vector<double> t, u, y;
-  double ts_s = 0.0;
-  std::size_t filled = 0;  ///< grid points without a row (a cycle pdrd skipped): u held, y interpolated
-};
+using analysis::IoRecord;
+using analysis::IdentifyOptions;
+using analysis::Identification;
+using analysis::identify;
 
 /// Reads `path`. The sample time is the median spacing of t; a row off the grid by more than a
 /// quarter of it is an error, a missing grid point is filled (at most 1 % of them).
 /// @throws RecordError.
 IoRecord read_record(const std::string& path, const RecordColumns& columns);
-
-struct IdentifyOptions {
-  analysis::FitSettings fit{};
-  std::optional<analysis::RelaySettings> relay{};  ///< the record is a relay experiment: its relations start the fit
-};
-
-struct Identification {
-  analysis::ModelFit fit;
-  std::optional<analysis::RelayEstimate> relay;
-  /// The relations' K, T or L more than 10 % from the fit's: reported, the fit is kept.
-  bool relay_disagrees = false;
-  std::string report() const;
-};
-
-/// The fit of the record (a relay record: started from its relations, else from the integral method).
-Identification identify(const IoRecord& record, const IdentifyOptions& options);
 
 /// PNG: y and the fitted ŷ over t (top), u (bottom), the model and its fit in the title.
 /// @throws PlotError.

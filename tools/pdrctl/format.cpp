@@ -296,6 +296,71 @@ std::string format_duration(double s) {
   return buf;
 }
 
+std::string progress_bar(double fraction, int width) {
+  if (!std::isfinite(fraction)) fraction = 0.0;
+  fraction = std::clamp(fraction, 0.0, 1.0);
+  width = std::max(width, 1);
+  const int filled = static_cast<int>(std::lround(fraction * width));
+  return "[" + std::string(static_cast<std::size_t>(filled), '#') + std::string(static_cast<std::size_t>(width - filled), '-') + "]";
+}
+
+std::string identification_line(const json& id) {
+  const std::string state = string_or(id, "state", "-");
+  if (state == "idle" || !id.is_object()) return "";
+  std::string s = "identify   #" + count(id, "serial") + " " + string_or(id, "kind", "-") + " (" +
+                  string_or(id, "model", "-") + "): " + state;
+  if (state == "running" || state == "queued") {
+    s += ", " + string_or(id, "phase", "-") + " " + printf_text("%.1f", number_or_nan(id, "elapsed_s")) + " s, " +
+         printf_text("%.1f", number_or_nan(id, "remaining_s")) + " s left " +
+         progress_bar(number_or_nan(id, "progress"), 20) + " " +
+         printf_text("%.0f", 100.0 * number(id, "progress").value_or(0.0)) + " %";
+    if (const auto sw = number(id, "switches")) s += ", " + count(id, "switches") + " switches";
+  }
+  if (const auto u0 = number(id, "u0")) s += "; u0 " + format_number(*u0) + ", y0 " + num(id, "y0");
+  if (const json* r = member(id, "reason"); r != nullptr && r->is_string()) s += "; " + r->get<std::string>();
+  return s + "\n";
+}
+
+std::string identification_text(const json& id) {
+  std::string s = identification_line(id);
+  if (s.empty()) return "identify   none since pdrd started\n";
+  const json& m = object_or_empty(id, "model_fit");
+  if (m.empty()) return s;
+  const auto param = [&m](const char* key, const char* name, const char* unit) {
+    const json& p = object_or_empty(m, key);
+    if (p.empty()) return std::string();
+    return std::string("           ") + name + " = " + num(p, "value") + " ± " + num(p, "sigma") + unit + "\n";
+  };
+  s += "model      " + string_or(m, "kind", "-") + " from " + count(id, "samples") + " samples at Ts " + num(id, "ts_s") +
+       " s (" + count(id, "filled") + " filled)\n";
+  s += param("gain", "K", "") + param("time_constant_s", "T", " s") + param("dead_time_s", "L", " s");
+  const json& f = object_or_empty(id, "fit");
+  const auto white = boolean(f, "residuals_white");
+  s += "fit        " + string_or(f, "status", "-") + " after " + count(f, "iterations") + " iterations, NRMSE " +
+       printf_text("%.2f", number_or_nan(f, "nrmse_percent")) + " %, residual rms " + num(f, "residual_rms") +
+       ", Ljung-Box Q " + printf_text("%.1f", number_or_nan(f, "ljung_box_q")) +
+       (white.value_or(false) ? " (white)" : " (coloured: sigma too small)") + "\n";
+  if (const json* r = member(id, "relay"); r != nullptr && r->is_object()) {
+    s += "relay      " + string_or(*r, "status", "-") + ", " + count(*r, "cycles") + " cycles of " + num(*r, "period_s") +
+         " s: K " + num(*r, "gain") + ", T " + num(*r, "time_constant_s") + " s, L " + num(*r, "dead_time_s") + " s" +
+         (boolean(*r, "disagrees").value_or(false) ? " (DISAGREES with the fit by more than 10 %)" : "") + "\n";
+  }
+  const json& l = object_or_empty(id, "lambda");
+  if (!l.empty()) {
+    if (boolean(l, "found").value_or(false))
+      s += "lambda     " + num(l, "lambda_s") + " s: the smallest whose certificate covers ±3σ with margin " +
+           num(l, "margin") + " (worst |Δ H| " + num(l, "worst") + ")\n";
+    else
+      s += "lambda     none on the grid covers ±3σ with margin " + num(l, "margin") + ": repeat the experiment with more excitation\n";
+  }
+  if (const json* p = member(id, "record_path"); p != nullptr && p->is_string()) s += "record     " + p->get<std::string>() + "\n";
+  if (const json* p = member(id, "model_path"); p != nullptr && p->is_string()) s += "model file " + p->get<std::string>() + "\n";
+  if (const json* p = member(id, "offline_command"); p != nullptr && p->is_string())
+    s += "offline    " + p->get<std::string>() + "\n";
+  if (const json* y = member(id, "yaml"); y != nullptr && y->is_string()) s += y->get<std::string>() + "\n";
+  return s;
+}
+
 std::string retuner_text(const json& rt) {
   if (!rt.is_object()) return "retuner    none (it runs with a U2 path and controller.tau_s: auto)\n";
   std::string s = "retuner    " + string_or(rt, "state", "-") + ", f0 " + num(rt, "f0_hz") + " Hz, τ " +
@@ -376,6 +441,7 @@ std::string status_text(const json& st) {
     }
   }
   s += retuner_text(rt != nullptr ? *rt : json());
+  s += identification_line(object_or_empty(st, "identification"));
   // Latency.
   const json& lat = object_or_empty(st, "latency");
   const std::string win = number(lat, "window_s") ? "last " + num(lat, "window_s") + " s" : "last window";

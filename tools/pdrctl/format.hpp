@@ -25,9 +25,9 @@ inline constexpr std::array<std::string_view, 15> kFaultNames = {
     "EncoderStale",     "EncoderRejected", "TxOverflow", "LinkDown",   "BusOff",
     "RxOverflow",       "Overrun",         "ParamRejected", "InternalError", "SetpointStale",
     "SetpointRejected", "NodeLost",        "NodeReset",  "ValveFault", "NodeEmergency"};
-/// The record flag bits in bit order (runtime::kCycleFresh … kCycleDisabled, src/runtime/telemetry.hpp).
-inline constexpr std::array<std::string_view, 6> kFlagNames = {"fresh",     "safe",       "saturated",
-                                                               "switching", "controlled", "disabled"};
+/// The record flag bits in bit order (runtime::kCycleFresh … kCycleExperiment, src/runtime/telemetry.hpp).
+inline constexpr std::array<std::string_view, 7> kFlagNames = {"fresh",      "safe",     "saturated", "switching",
+                                                               "controlled", "disabled", "experiment"};
 /// The axis states pdrd reports (app::AxisState, src/app/live_stats.cpp).
 inline constexpr std::array<std::string_view, 5> kStateNames = {"starting", "waiting", "safe", "disabled",
                                                                 "controlling"};
@@ -57,6 +57,15 @@ std::string csv_row(const Record& r);
 std::string status_text(const nlohmann::json& status);
 /// The retuner part of a status (or of a `retuner` reply's "retuner" member): one or two lines.
 std::string retuner_text(const nlohmann::json& retuner);
+
+/// "[#######-----------]": `fraction` (clamped to [0, 1]) of `width` cells filled.
+std::string progress_bar(double fraction, int width);
+/// The identification part of a status (its "identification" member), one line: kind, state,
+/// phase, elapsed, remaining, a progress bar, the reason of a failure; "" when idle.
+std::string identification_line(const nlohmann::json& identification);
+/// An `identification` reply for people: the line above, then (done) the model with its σ, the
+/// fit's quality, the λ proposed with its certificate, the files, the offline command, the YAML.
+std::string identification_text(const nlohmann::json& identification);
 
 /// A status reply as Prometheus text exposition (format 0.0.4: `# HELP`, `# TYPE`, then the
 /// family's samples), for node_exporter's textfile collector. Unknown values are NaN.

@@ -72,6 +72,16 @@ constexpr std::string_view kUsage =
     "                             time, else until SIGINT/SIGTERM;\n"
     "                             FILE - is stdout; --json writes the record lines instead\n"
     "  metrics                    the status as Prometheus text (node_exporter's textfile collector)\n"
+    "  identify step|relay KEY=VALUE... [--wait] [--yaml FILE]\n"
+    "                             an identification experiment run by pdrd from the steady operating point\n"
+    "                             (docs/commissioning.md). step: step_u=DU (controller units) [pulse_s=S];\n"
+    "                             relay: d_high=DH d_low=DL hysteresis=E; both: max_excursion=Y (output\n"
+    "                             units, required) [duration_s lead_s steady_window_s steady_band\n"
+    "                             settle_timeout_s] [model=fopdt|ipdt]. --wait follows it with a progress bar\n"
+    "                             and prints the model (Ctrl-C aborts the experiment); --yaml writes its model: block\n"
+    "  identify result [--yaml FILE]\n"
+    "                             the last experiment: the model with σ, the fit, the λ proposed, the files\n"
+    "  abort                      end the running experiment (the safe command for a cycle, then the controller)\n"
     "\n"
     "options:\n"
     "  --socket PATH   pdrd's control socket (default: $PDR_SOCKET, else /run/pdr/pdrd.sock)\n"
@@ -96,6 +106,8 @@ struct Options {
   std::vector<std::string> args;
   std::optional<double> rate_hz, window_s, duration_s;
   bool help = false, version = false;
+  bool wait = false;      ///< identify: follow it to its end
+  std::string yaml_file;  ///< identify: write the model: block here
 };
 
 /// A finite number, the whole text. nullopt otherwise.
@@ -178,6 +190,12 @@ Options parse_cli(int argc, char** argv) {
     } else if (name == "--json") {
       flag();
       o.json = true;
+    } else if (name == "--wait") {
+      flag();
+      o.wait = true;
+    } else if (name == "--yaml") {
+      o.yaml_file = take();
+      if (o.yaml_file.empty()) throw UsageError("--yaml: the path is empty");
     } else if (name == "--socket") {
       o.socket = take();
       if (o.socket.empty()) throw UsageError("--socket: the path is empty");
@@ -196,7 +214,8 @@ Options parse_cli(int argc, char** argv) {
     if (o.args.size() != n) throw UsageError(o.command + ": " + what);
   };
   const std::string& c = o.command;
-  if (c == "status" || c == "enable" || c == "disable" || c == "reset-faults" || c == "reload" || c == "metrics") {
+  if (c == "status" || c == "enable" || c == "disable" || c == "reset-faults" || c == "reload" || c == "metrics" ||
+      c == "abort") {
     nargs(0, "takes no argument");
   } else if (c == "set-reference") {
     nargs(1, "needs one VALUE (a number)");
@@ -206,6 +225,28 @@ Options parse_cli(int argc, char** argv) {
     const std::string& a = o.args[0];
     if (a != "freeze" && a != "thaw" && a != "analyze-now" && a != "status")
       throw UsageError("retuner " + a + ": expected freeze, thaw, analyze-now or status");
+  } else if (c == "identify") {
+    if (o.args.empty()) throw UsageError("identify: needs step, relay or result");
+    const std::string& k = o.args[0];
+    if (k == "result") {
+      nargs(1, "result takes no argument");
+      if (o.wait) throw UsageError("identify result: --wait is for a new experiment");
+    } else if (k == "step" || k == "relay") {
+      for (std::size_t i = 1; i < o.args.size(); ++i) {
+        const std::string& a = o.args[i];
+        const auto eq = a.find('=');
+        if (eq == std::string::npos || eq == 0) throw UsageError("identify " + k + ": '" + a + "' is not KEY=VALUE");
+        const std::string key = a.substr(0, eq), value = a.substr(eq + 1);
+        if (key == "model") {
+          if (value != "fopdt" && value != "ipdt") throw UsageError("identify: model=" + value + ": fopdt or ipdt");
+        } else if (!parse_number(value)) {
+          throw UsageError("identify: " + a + ": VALUE must be a finite number");
+        }
+      }
+      if (!o.yaml_file.empty() && !o.wait) throw UsageError("identify " + k + ": --yaml needs --wait (or use identify result --yaml)");
+    } else {
+      throw UsageError("identify " + k + ": expected step, relay or result");
+    }
   } else if (c == "watch") {
     nargs(0, "takes no argument (options: --rate-hz N, --window-s S)");
     if (o.rate_hz && *o.rate_hz < 5.0)
@@ -224,6 +265,7 @@ Options parse_cli(int argc, char** argv) {
   if (o.rate_hz && c != "watch" && c != "record") throw UsageError(c + ": --rate-hz is for watch and record");
   if (o.window_s && c != "watch") throw UsageError(c + ": --window-s is for watch");
   if (o.duration_s && c != "record") throw UsageError(c + ": --duration-s is for record");
+  if ((o.wait || !o.yaml_file.empty()) && c != "identify") throw UsageError(c + ": --wait and --yaml are for identify");
   return o;
 }
 
@@ -416,8 +458,91 @@ int stream(const Options& o, const std::string& file, std::optional<double> requ
   return finish();
 }
 
+/// Writes the reply's model: block to o.yaml_file. Exit status: 0, or kExitUsage when it cannot.
+int write_yaml(const Options& o, const json& reply) {
+  const auto y = reply.find("yaml");
+  if (y == reply.end() || !y->is_string()) {
+    std::cerr << "pdrctl: identify: no model to write to " << o.yaml_file << "\n";
+    return kExitRefused;
+  }
+  std::FILE* f = std::fopen(o.yaml_file.c_str(), "w");
+  const std::string text = y->get<std::string>() + "\n";
+  if (f == nullptr || std::fwrite(text.data(), 1, text.size(), f) != text.size() || std::fclose(f) != 0) {
+    std::cerr << "pdrctl: identify: cannot write " << o.yaml_file << ": " << std::strerror(errno) << "\n";
+    return kExitUsage;
+  }
+  std::cout << "model: written to " << o.yaml_file << "\n";
+  return kExitOk;
+}
+
+/// identify step|relay: the request; with --wait, the experiment followed to its end (a progress
+/// line, rewritten in place on a terminal), its result printed; Ctrl-C sends abort.
+int identify(const Options& o) {
+  json args{{"kind", o.args[0]}};
+  for (std::size_t i = 1; i < o.args.size(); ++i) {
+    const auto eq = o.args[i].find('=');
+    const std::string key = o.args[i].substr(0, eq), value = o.args[i].substr(eq + 1);
+    if (key == "model") args[key] = value;
+    else args[key] = *parse_number(value);
+  }
+  auto deadline = Clock::now() + seconds(o.timeout_s);
+  Connection c(o.socket, deadline);
+  const Reply q = c.call("identify", args, deadline);
+  if (o.json && !o.wait) std::cout << q.line << "\n" << std::flush;
+  if (!q.ok) return refused("identify " + o.args[0], q);
+  if (!o.json) print_queued("identify " + o.args[0], q.body);
+  if (!o.wait) return kExitOk;
+  const std::uint64_t serial = q.body.value("serial", std::uint64_t{0});
+  const int sig_fd = catch_signals({SIGINT, SIGTERM});
+  const bool tty = ::isatty(STDOUT_FILENO) == 1 && !o.json;
+  std::string last_line;
+  for (;;) {
+    deadline = Clock::now() + seconds(o.timeout_s);
+    const Reply r = c.call("identification", json::object(), deadline);
+    if (!r.ok) return refused("identification", r);
+    const std::string state = r.body.value("state", std::string());
+    if (r.body.value("serial", std::uint64_t{0}) == serial && (state == "done" || state == "failed")) {
+      if (tty && !last_line.empty()) std::cout << "\n";
+      if (o.json) std::cout << r.line << "\n";
+      else std::cout << identification_text(r.body);
+      std::cout << std::flush;
+      if (state == "failed") {
+        std::cerr << "pdrctl: identify: no model: " << r.body.value("reason", std::string("-")) << "\n";
+        return kExitRefused;
+      }
+      return o.yaml_file.empty() ? kExitOk : write_yaml(o, r.body);
+    }
+    std::string line = identification_line(r.body);
+    if (!line.empty() && line.back() == '\n') line.pop_back();
+    if (!o.json && line != last_line) {
+      if (tty) std::cout << "\r\033[K" << line << std::flush;
+      else if (line.substr(0, 40) != last_line.substr(0, 40) || last_line.empty()) std::cout << line << "\n" << std::flush;
+      last_line = line;
+    }
+    pollfd fd{sig_fd, POLLIN, 0};
+    if (::poll(&fd, 1, 500) > 0 && (fd.revents & POLLIN) != 0) {
+      if (tty) std::cout << "\n";
+      std::cerr << "pdrctl: interrupted: aborting the experiment\n";
+      deadline = Clock::now() + seconds(o.timeout_s);
+      const Reply a = c.call("abort", json::object(), deadline);
+      if (!a.ok) return refused("abort", a);
+      return kExitRefused;
+    }
+  }
+}
+
 int run(const Options& o) {
   const std::string& c = o.command;
+  if (c == "identify" && o.args[0] == "result") {
+    int yaml_rc = kExitOk;
+    const int rc = one_shot(o, "identification", json::object(), "identify result", [&](const json& r) {
+      std::cout << identification_text(r);
+      if (!o.yaml_file.empty()) yaml_rc = write_yaml(o, r);
+    });
+    return rc != kExitOk ? rc : yaml_rc;
+  }
+  if (c == "identify") return identify(o);
+  if (c == "abort") return one_shot(o, c, json::object(), c, [&c](const json& r) { print_queued(c, r); });
   if (c == "status" || c == "metrics")
     return one_shot(o, "status", json::object(), c, [&c](const json& r) {
       std::cout << (c == "status" ? status_text(r) : metrics_text(r));

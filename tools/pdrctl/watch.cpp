@@ -189,8 +189,11 @@ std::vector<std::string> render_watch(const WatchView& v, int cols, int rows) {
   if (const json* c = member(st, "counters"); c != nullptr && c->is_object())
     h2 += "overruns " + num(*c, "overruns", 0);
   if (!v.status_error.empty()) h2 = "status: " + v.status_error + "  " + h2;
-  for (const std::string& line : {h0, h1, h2})
-    if (static_cast<int>(out.size()) < rows) out.push_back(fit(line, cols));
+  const json* ident = member(st, "identification");
+  std::string h3 = ident != nullptr ? identification_line(*ident) : std::string();
+  if (!h3.empty() && h3.back() == '\n') h3.pop_back();
+  for (const std::string& line : {h0, h1, h2, h3})
+    if (static_cast<int>(out.size()) < rows && !line.empty()) out.push_back(fit(line, cols));
 
   // The panels.
   const int left = rows - static_cast<int>(out.size());

@@ -1,0 +1,126 @@
+#pragma once
+/// @file
+/// Identifier: the supervisor's identification duty (docs/commissioning.md). It follows one
+/// experiment that the control socket's `identify` queued for the RT loop
+/// (control/identification_experiment.hpp), collects its record — the cycles flagged
+/// kCycleExperiment — and, once it completed, fits the model off the supervisor's thread:
+///
+///   1. request   `identify` → check() (the block's own checks, the model structure, the record's
+///                length against max_record_s, one experiment at a time) → begin() after the
+///                command was queued;
+///   2. follow    on_event(): the loop's ExperimentPhase / ExperimentEnded / CommandRefused for its
+///                serial; on_snapshot(): phase, elapsed, remaining, the operating point (u_0, y_0);
+///                on_record(): u and y of each driven cycle, in memory reserved at begin();
+///   3. fit       poll(), once the records up to the end have arrived: analysis::on_grid and
+///                analysis::identify (the procedure pdr-identify runs on a CSV), then
+///                analysis::choose_lambda for the running design — on a worker thread, so that the
+///                supervisor's pass keeps its 20 ms;
+///   4. result    poll(), when the worker is done: the record as CSV (t_s,u,y at full precision) and
+///                the model block as YAML in record_dir, and the pdr-identify command that gives the
+///                same result from that CSV; status_json() / result_json() for `pdrctl`.
+///
+/// An experiment that did not complete (aborted, a fault, refused by the loop) ends in Failed with
+/// the reason; nothing is fitted. Memory: one record at a time, at most max_record_s long.
+/// Non-RT (the supervisor's thread; the worker only reads what poll() handed it).
+
+#include <cstdint>
+#include <future>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "analysis/identification.hpp"
+#include "analysis/robust_tuning.hpp"
+#include "control/design.hpp"
+#include "control/identification_experiment.hpp"
+#include "runtime/telemetry.hpp"
+
+namespace pdr::app {
+
+class Identifier {
+ public:
+  struct Params {
+    std::string record_dir;        ///< where the CSV and YAML go; empty: no files
+    double ts_s = 1e-3;            ///< the loop's period
+    double lambda_margin = 1.5;    ///< analysis::LambdaSettings::margin
+    double max_record_s = 600.0;   ///< settle timeout + lead + duration at most
+    control::Design design{};      ///< the running controller: λ is proposed for it
+    std::string config_path;       ///< for the offline command's --tune
+  };
+
+  /// One `identify` request.
+  struct Request {
+    control::IdentificationExperiment::Params experiment{};
+    analysis::ModelStructure structure = analysis::ModelStructure::Fopdt;
+    std::uint64_t serial = 0;  ///< the command's
+  };
+
+  enum class State : std::uint8_t {
+    Idle,     ///< none since start
+    Queued,   ///< the command is on its way to the RT loop
+    Running,  ///< the loop runs it (phase in status)
+    Fitting,  ///< the worker fits the record
+    Done,     ///< a model (result_json)
+    Failed,   ///< no model: reason()
+  };
+
+  explicit Identifier(Params p);
+  ~Identifier();
+  Identifier(const Identifier&) = delete;
+  Identifier& operator=(const Identifier&) = delete;
+
+  /// Step 1: why `r` cannot run (a sentence), or nullopt.
+  std::optional<std::string> check(const Request& r) const;
+  /// Step 1: the command was queued; a previous result is dropped.
+  void begin(const Request& r);
+  /// Step 2.
+  void on_event(const runtime::EventRecord& e);
+  void on_snapshot(const runtime::ExperimentStatus& s);
+  void on_record(const runtime::CycleRecord& r);
+  /// Steps 3 and 4.
+  void poll();
+
+  State state() const noexcept { return state_; }
+  const std::string& reason() const noexcept { return reason_; }
+  /// The newest result (Done), else null.
+  const analysis::Identification* result() const noexcept { return result_ ? &result_->id : nullptr; }
+  /// `status`'s "identification" member: state, kind, phase, elapsed, remaining, progress (0..1).
+  nlohmann::json status_json() const;
+  /// `identification`'s reply: status_json() and, when Done, the model with its σ, the fit's
+  /// quality, the λ proposed with its certificate, the YAML block, the files and the offline command.
+  nlohmann::json result_json() const;
+
+ private:
+  struct Outcome {
+    std::vector<double> raw_t, raw_u, raw_y;  ///< the driven cycles as the loop reported them
+    analysis::IoRecord record;                ///< on the grid
+    analysis::Identification id;
+    analysis::LambdaChoice lambda;
+    std::string error;  ///< on_grid refused the record
+  };
+  void launch();
+  void finish(Outcome&& o);
+  std::string offline_command(const std::string& csv) const;
+
+  Params p_;
+  State state_ = State::Idle;
+  std::string reason_;
+  Request req_{};
+  runtime::ExperimentStatus status_{};
+  bool ended_ = false;
+  std::uint64_t end_cycle_ = 0;
+  std::uint64_t last_cycle_ = 0;
+  bool any_cycle_ = false;
+  std::size_t capacity_ = 0;
+  bool overflow_ = false;
+  std::vector<double> t_, u_, y_;
+  std::future<Outcome> worker_;
+  std::optional<Outcome> result_;
+  std::string csv_path_, yaml_path_;
+};
+
+const char* to_string(Identifier::State s) noexcept;
+
+}  // namespace pdr::app
