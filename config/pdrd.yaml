@@ -82,3 +82,11 @@ control:
   # socket: /run/pdr/pdrd.sock   # default: pdrd.sock in $RUNTIME_DIRECTORY; by hand: set it
   mode: 0660                     # group members may command the axis
   start_enabled: true            # false: the axis stays disabled until `pdrctl enable`
+
+# Identification experiments (`pdrctl identify`, docs/commissioning.md). Under the unit the record
+# and the model go to its StateDirectory, /var/lib/pdr; another record_dir needs ReadWritePaths= in
+# a drop-in (the unit has ProtectSystem=strict).
+identification:
+  # record_dir: /var/lib/pdr
+  lambda_margin: 1.5         # the λ proposed keeps the certificate × 1.5 < 1 over the model's ±3σ
+  max_record_s: 600          # settle timeout + lead + duration at most

@@ -6,6 +6,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <ctime>
 #include <fstream>
 #include <stdexcept>
 
@@ -61,6 +62,12 @@ std::optional<std::string> Identifier::check(const Request& r) const {
   if (e.kind == Exp::Kind::Relay && r.structure != analysis::ModelStructure::Fopdt)
     return "a relay experiment identifies a FOPDT (model: fopdt)";
   if (e.lead_s < kMinLead_s) return "lead_s must be >= " + exact(kMinLead_s) + " s";
+  if (e.steady_window_s < kMinSteadyPeriods * p_.ts_s)
+    return "steady_window_s must be >= " + std::to_string(kMinSteadyPeriods) + " loop periods (" +
+           exact(kMinSteadyPeriods * p_.ts_s) + " s)";
+  if ((e.lead_s + e.duration_s) / p_.ts_s > static_cast<double>(kMaxSamples))
+    return "lead_s + duration_s = " + exact(e.lead_s + e.duration_s) + " s is more than " +
+           std::to_string(kMaxSamples) + " samples at the loop's rate";
   const double total = e.settle_timeout_s + e.lead_s + e.duration_s;
   if (total > p_.max_record_s)
     return "settle_timeout_s + lead_s + duration_s = " + exact(total) +
@@ -76,9 +83,8 @@ void Identifier::begin(const Request& r) {
   ended_ = false;
   end_cycle_ = 0;
   overflow_ = false;
+  t_begin_ = -1.0;
   result_.reset();
-  csv_path_.clear();
-  yaml_path_.clear();
   // The driven cycles: lead + duration, and a margin for the rounding of both to the grid.
   capacity_ = static_cast<std::size_t>(std::ceil((r.experiment.lead_s + r.experiment.duration_s) / p_.ts_s)) + 16;
   t_.clear();
@@ -89,41 +95,71 @@ void Identifier::begin(const Request& r) {
   y_.reserve(capacity_);
 }
 
+void Identifier::fail(std::string why) {
+  state_ = State::Failed;
+  reason_ = std::move(why);
+  t_.clear();
+  u_.clear();
+  y_.clear();
+}
+
+void Identifier::ended(std::uint64_t end_cycle) {
+  if (ended_) return;
+  ended_ = true;
+  end_cycle_ = end_cycle;
+}
+
 void Identifier::on_event(const runtime::EventRecord& e) {
   if (state_ != State::Queued && state_ != State::Running) return;
-  const auto serial = static_cast<std::uint32_t>(req_.serial);
-  if (e.b != serial) return;
+  using Kind = runtime::OperatorCommand::Kind;
+  if (e.code == runtime::EventCode::CommandRefused && (e.a & 0xFF) == static_cast<std::uint32_t>(Kind::Abort) &&
+      static_cast<runtime::CommandRefusal>(e.a >> 8) == runtime::CommandRefusal::NoExperiment) {
+    // The loop has none running (its end's event was lost): ours is over.
+    return fail("the RT loop has no experiment running (an abort found none)");
+  }
+  if (e.b != static_cast<std::uint32_t>(req_.serial)) return;
   switch (e.code) {
     case runtime::EventCode::CommandRefused:
-      if ((e.a & 0xFF) != static_cast<std::uint32_t>(runtime::OperatorCommand::Kind::Identify)) return;
-      state_ = State::Failed;
-      reason_ = std::string("the RT loop refused it: ") + runtime::to_string(static_cast<runtime::CommandRefusal>(e.a >> 8));
-      return;
+      if ((e.a & 0xFF) != static_cast<std::uint32_t>(Kind::Identify)) return;
+      return fail(std::string("the RT loop refused it: ") +
+                  runtime::to_string(static_cast<runtime::CommandRefusal>(e.a >> 8)));
     case runtime::EventCode::ExperimentPhase: state_ = State::Running; return;
     case runtime::EventCode::ExperimentEnded: {
       const auto o = static_cast<Exp::Outcome>(e.a);
-      if (o == Exp::Outcome::Completed) {
-        ended_ = true;
-        end_cycle_ = e.cycle;
-      } else {
-        state_ = State::Failed;
-        reason_ = control::to_string(o);
-      }
+      if (o == Exp::Outcome::Completed) ended(e.cycle);  // its record is the last one with a cycle below e.cycle
+      else fail(control::to_string(o));
       return;
     }
     default: return;
   }
 }
 
-void Identifier::on_snapshot(const runtime::ExperimentStatus& s) {
-  if (s.serial != req_.serial || s.serial == 0) return;
-  status_ = s;
+void Identifier::on_snapshot(const runtime::LoopSnapshot& snap) {
+  if (state_ != State::Queued && state_ != State::Running) return;
+  if (t_begin_ < 0.0) t_begin_ = snap.t_s;
+  const runtime::ExperimentStatus& s = snap.experiment;
+  if (s.serial == req_.serial && s.serial != 0) {
+    status_ = s;
+    // The same transitions as the events give, from the loop's state (an event may have been dropped).
+    if (state_ == State::Queued) state_ = State::Running;
+    if (s.phase == static_cast<std::uint8_t>(Exp::Phase::Finished)) {
+      const auto o = static_cast<Exp::Outcome>(s.outcome);
+      if (o != Exp::Outcome::Completed) return fail(control::to_string(o));
+      ended(snap.cycle - 1);  // the snapshot follows the cycle snap.cycle − 1 (and its record)
+    }
+    return;
+  }
+  const Exp::Params& e = req_.experiment;
+  if (snap.t_s - t_begin_ > e.settle_timeout_s + e.lead_s + e.duration_s + kSlack_s)
+    fail("no end of the experiment seen by t = " + exact(snap.t_s) + " s (its command or its events were lost)");
 }
 
 void Identifier::on_record(const runtime::CycleRecord& r) {
   last_cycle_ = r.cycle;
   any_cycle_ = true;
-  if (state_ != State::Running || (r.flags & runtime::kCycleExperiment) == 0) return;
+  // Queued too: a pass reads the events before the records, so a driven record can come before the
+  // event that says the experiment started.
+  if ((state_ != State::Running && state_ != State::Queued) || (r.flags & runtime::kCycleExperiment) == 0) return;
   if (t_.size() >= capacity_) {
     overflow_ = true;
     return;
@@ -136,17 +172,27 @@ void Identifier::on_record(const runtime::CycleRecord& r) {
 void Identifier::poll() {
   if (state_ == State::Running && ended_ && any_cycle_ && last_cycle_ >= end_cycle_ &&
       status_.phase == static_cast<std::uint8_t>(Exp::Phase::Finished)) {
-    if (overflow_) {
-      state_ = State::Failed;
-      reason_ = "more driven cycles than the experiment can have: the record is not this experiment's";
-    } else {
-      launch();
-    }
+    if (overflow_) fail("more driven cycles than the experiment can have: the record is not this experiment's");
+    else launch();
   }
   if (state_ == State::Fitting && worker_.valid() &&
       worker_.wait_for(std::chrono::seconds(0)) == std::future_status::ready)
     finish(worker_.get());
 }
+
+namespace {
+
+/// "20261222T081500Z": the files of one session do not overwrite another's (the serial restarts).
+std::string utc_stamp() {
+  const std::time_t now = std::time(nullptr);
+  std::tm tm{};
+  gmtime_r(&now, &tm);
+  char b[32];
+  std::strftime(b, sizeof b, "%Y%m%dT%H%M%SZ", &tm);
+  return b;
+}
+
+}  // namespace
 
 void Identifier::launch() {
   analysis::IdentifyOptions opt;
@@ -155,27 +201,54 @@ void Identifier::launch() {
   if (e.kind == Exp::Kind::Relay)
     opt.relay = analysis::RelaySettings{.u0 = status_.u0, .d_high = e.d_high, .d_low = e.d_low,
                                         .hysteresis = e.hysteresis, .y_ref = status_.y0};
-  state_ = State::Fitting;
+  std::string base;
+  if (!p_.record_dir.empty())
+    base = p_.record_dir + "/identify-" + utc_stamp() + "-" + std::to_string(req_.serial) + "-" + control::to_string(e.kind);
+  const std::string title = "identification #" + std::to_string(req_.serial) + " (" + control::to_string(e.kind) + ")";
   spdlog::info("identification #{}: fitting {} samples", req_.serial, t_.size());
-  worker_ = std::async(std::launch::async, [t = std::move(t_), u = std::move(u_), y = std::move(y_), opt,
-                                            design = p_.design, margin = p_.lambda_margin]() mutable {
-    Outcome o;
-    try {
-      o.record = analysis::on_grid(t, u, y);
-      o.id = analysis::identify(o.record, opt);
-      if (o.id.ok()) {
-        analysis::LambdaSettings ls;
-        ls.margin = margin;
-        o.lambda = analysis::choose_lambda(design, o.id.fit, ls);
+  try {
+    worker_ = std::async(std::launch::async, [t = std::move(t_), u = std::move(u_), y = std::move(y_), opt,
+                                              design = p_.design, margin = p_.lambda_margin, base, title]() {
+      Outcome o;
+      try {
+        o.record = analysis::on_grid(t, u, y);
+        o.id = analysis::identify(o.record, opt);
+        if (o.id.ok()) {
+          analysis::LambdaSettings ls;
+          ls.margin = margin;
+          o.lambda = analysis::choose_lambda(design, o.id.fit, ls);
+        }
+      } catch (const std::exception& ex) {
+        o.error = ex.what();
+        return o;
       }
-    } catch (const std::exception& ex) {
-      o.error = ex.what();
-    }
-    o.raw_t = std::move(t);
-    o.raw_u = std::move(u);
-    o.raw_y = std::move(y);
-    return o;
-  });
+      if (base.empty() || !o.id.ok()) return o;
+      // The samples as the loop gave them (not the grid's fill): pdr-identify grids them the same way.
+      std::ofstream csv(base + ".csv");
+      csv << "t_s,u,y\n";
+      for (std::size_t i = 0; i < t.size(); ++i) csv << exact(t[i]) << ',' << exact(u[i]) << ',' << exact(y[i]) << '\n';
+      csv.close();
+      if (csv) o.csv_path = base + ".csv";
+      std::ofstream yaml(base + ".yaml");
+      yaml << "# " << title << ", " << analysis::to_string(o.id.fit.structure) << "\n";
+      const std::string report = o.id.report();
+      for (std::size_t at = 0, nl; at < report.size(); at = nl + 1) {
+        nl = report.find('\n', at);
+        if (nl == std::string::npos) nl = report.size();
+        yaml << "# " << report.substr(at, nl - at) << "\n";
+      }
+      yaml << o.id.fit.yaml() << "\n";
+      if (o.lambda.found) yaml << "# proposed: controller: {lambda: " << exact(o.lambda.lambda_s) << "}\n";
+      yaml.close();
+      if (yaml) o.yaml_path = base + ".yaml";
+      if (o.csv_path.empty() || o.yaml_path.empty()) o.write_error = "cannot write " + base + ".csv/.yaml";
+      return o;
+    });
+  } catch (const std::exception& ex) {  // no thread (TasksMax), no memory: no fit, the axis goes on
+    fail(std::string("the fit could not start: ") + ex.what());
+    return;
+  }
+  state_ = State::Fitting;
   t_.clear();
   u_.clear();
   y_.clear();
@@ -194,14 +267,12 @@ std::string Identifier::offline_command(const std::string& csv) const {
 
 void Identifier::finish(Outcome&& o) {
   if (!o.error.empty()) {
-    state_ = State::Failed;
-    reason_ = "the record: " + o.error;
+    fail("the record: " + o.error);
     spdlog::error("identification #{}: {}", req_.serial, reason_);
     return;
   }
   if (!o.id.ok()) {
-    state_ = State::Failed;
-    reason_ = std::string("no model: ") + analysis::to_string(o.id.fit.status);
+    fail(std::string("no model: ") + analysis::to_string(o.id.fit.status));
     spdlog::error("identification #{}: {}", req_.serial, reason_);
     return;
   }
@@ -211,35 +282,10 @@ void Identifier::finish(Outcome&& o) {
   spdlog::info("identification #{}: K = {:.6g} ± {:.2g}, T = {:.6g} ± {:.2g} s, L = {:.6g} ± {:.2g} s, NRMSE fit {:.2f} %{}",
                req_.serial, f.gain.value, f.gain.sigma, f.time_constant.value, f.time_constant.sigma, f.dead_time.value,
                f.dead_time.sigma, f.nrmse_percent, f.residuals_white() ? "" : " (residuals coloured)");
-  if (p_.record_dir.empty()) return;
-  const std::string base = p_.record_dir + "/identify-" + std::to_string(req_.serial) + "-" +
-                           control::to_string(req_.experiment.kind);
-  {
-    std::ofstream csv(base + ".csv");
-    csv << "t_s,u,y\n";
-    // The samples as the loop gave them (not the grid's fill): pdr-identify grids them the same way.
-    for (std::size_t i = 0; i < result_->raw_t.size(); ++i)
-      csv << exact(result_->raw_t[i]) << ',' << exact(result_->raw_u[i]) << ',' << exact(result_->raw_y[i]) << '\n';
-    if (csv) csv_path_ = base + ".csv";
-  }
-  {
-    std::ofstream yaml(base + ".yaml");
-    yaml << "# identification #" << req_.serial << " (" << control::to_string(req_.experiment.kind) << "), "
-         << analysis::to_string(f.structure) << "\n";
-    std::string report = result_->id.report();
-    for (std::size_t at = 0, nl; at < report.size(); at = nl + 1) {
-      nl = report.find('\n', at);
-      if (nl == std::string::npos) nl = report.size();
-      yaml << "# " << report.substr(at, nl - at) << "\n";
-    }
-    yaml << f.yaml() << "\n";
-    if (result_->lambda.found) yaml << "# proposed: controller: {lambda: " << exact(result_->lambda.lambda_s) << "}\n";
-    if (yaml) yaml_path_ = base + ".yaml";
-  }
-  if (csv_path_.empty() || yaml_path_.empty())
-    spdlog::warn("identification #{}: cannot write {}.csv/.yaml (identification.record_dir)", req_.serial, base);
-  else
-    spdlog::info("identification #{}: record {}, model {}", req_.serial, csv_path_, yaml_path_);
+  if (!result_->write_error.empty())
+    spdlog::warn("identification #{}: {} (identification.record_dir)", req_.serial, result_->write_error);
+  else if (!result_->csv_path.empty())
+    spdlog::info("identification #{}: record {}, model {}", req_.serial, result_->csv_path, result_->yaml_path);
 }
 
 json Identifier::status_json() const {
@@ -302,11 +348,12 @@ json Identifier::result_json() const {
                      {"report", l.report()}};
   j["yaml"] = f.yaml();
   j["report"] = result_->id.report();
-  if (!csv_path_.empty()) {
-    j["record_path"] = csv_path_;
-    j["offline_command"] = offline_command(csv_path_);
+  if (!result_->csv_path.empty()) {
+    j["record_path"] = result_->csv_path;
+    j["offline_command"] = offline_command(result_->csv_path);
   }
-  if (!yaml_path_.empty()) j["model_path"] = yaml_path_;
+  if (!result_->yaml_path.empty()) j["model_path"] = result_->yaml_path;
+  if (!result_->write_error.empty()) j["write_error"] = result_->write_error;
   return j;
 }
 

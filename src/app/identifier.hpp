@@ -9,15 +9,21 @@
 ///                length against max_record_s, one experiment at a time) → begin() after the
 ///                command was queued;
 ///   2. follow    on_event(): the loop's ExperimentPhase / ExperimentEnded / CommandRefused for its
-///                serial; on_snapshot(): phase, elapsed, remaining, the operating point (u_0, y_0);
+///                serial; on_snapshot(): phase, elapsed, remaining, the operating point (u_0, y_0) —
+///                and the same transitions again, so that an event the full ring dropped loses
+///                nothing; an experiment that shows no end by settle timeout + lead + duration +
+///                kSlack_s of loop time after begin() has been lost track of (Failed);
 ///                on_record(): u and y of each driven cycle, in memory reserved at begin();
 ///   3. fit       poll(), once the records up to the end have arrived: analysis::on_grid and
 ///                analysis::identify (the procedure pdr-identify runs on a CSV), then
 ///                analysis::choose_lambda for the running design — on a worker thread, so that the
 ///                supervisor's pass keeps its 20 ms;
-///   4. result    poll(), when the worker is done: the record as CSV (t_s,u,y at full precision) and
-///                the model block as YAML in record_dir, and the pdr-identify command that gives the
-///                same result from that CSV; status_json() / result_json() for `pdrctl`.
+///   4. result    the worker also writes the record as CSV (t_s,u,y at full precision) and the
+///                model block as YAML in record_dir (identify-YYYYmmddTHHMMSSZ-N-KIND.*: a restart
+///                does not overwrite an earlier session's), so that no file I/O runs on the
+///                supervisor's thread; poll() takes the result when the worker is done;
+///                status_json() / result_json() for `pdrctl`, with the pdr-identify command that
+///                gives the same result from that CSV.
 ///
 /// An experiment that did not complete (aborted, a fault, refused by the loop) ends in Failed with
 /// the reason; nothing is fitted. Memory: one record at a time, at most max_record_s long.
@@ -41,6 +47,14 @@ namespace pdr::app {
 
 class Identifier {
  public:
+  /// Loop time beyond the experiment's longest run after which an experiment without an end seen
+  /// is given up (the command or its events lost).
+  static constexpr double kSlack_s = 10.0;
+  /// The record's size limit in samples (lead + duration at the loop's rate): three doubles each,
+  /// locked in memory with the rest of pdrd (mlockall).
+  static constexpr std::size_t kMaxSamples = std::size_t{1} << 20;
+  /// The shortest steady window, in loop periods.
+  static constexpr int kMinSteadyPeriods = 10;
   struct Params {
     std::string record_dir;        ///< where the CSV and YAML go; empty: no files
     double ts_s = 1e-3;            ///< the loop's period
@@ -77,7 +91,7 @@ class Identifier {
   void begin(const Request& r);
   /// Step 2.
   void on_event(const runtime::EventRecord& e);
-  void on_snapshot(const runtime::ExperimentStatus& s);
+  void on_snapshot(const runtime::LoopSnapshot& s);
   void on_record(const runtime::CycleRecord& r);
   /// Steps 3 and 4.
   void poll();
@@ -94,14 +108,16 @@ class Identifier {
 
  private:
   struct Outcome {
-    std::vector<double> raw_t, raw_u, raw_y;  ///< the driven cycles as the loop reported them
-    analysis::IoRecord record;                ///< on the grid
+    analysis::IoRecord record;  ///< on the grid
     analysis::Identification id;
     analysis::LambdaChoice lambda;
-    std::string error;  ///< on_grid refused the record
+    std::string error;          ///< on_grid refused the record (or the fit threw)
+    std::string csv_path, yaml_path, write_error;
   };
   void launch();
   void finish(Outcome&& o);
+  void fail(std::string why);
+  void ended(std::uint64_t end_cycle);
   std::string offline_command(const std::string& csv) const;
 
   Params p_;
@@ -116,9 +132,9 @@ class Identifier {
   std::size_t capacity_ = 0;
   bool overflow_ = false;
   std::vector<double> t_, u_, y_;
+  double t_begin_ = -1.0;  ///< the loop time of the first snapshot after begin() (-1: none yet)
   std::future<Outcome> worker_;
   std::optional<Outcome> result_;
-  std::string csv_path_, yaml_path_;
 };
 
 const char* to_string(Identifier::State s) noexcept;

@@ -164,7 +164,7 @@ void Supervisor::on_retuner() {
 void Supervisor::on_snapshots() {
   while (const runtime::LoopSnapshot* snap = io_.telemetry.snapshots.front()) {
     live_.on_snapshot(*snap);
-    identifier_.on_snapshot(snap->experiment);
+    identifier_.on_snapshot(*snap);
     if (canopen_) canopen_->on_snapshot(*snap, Clock::now() - started_);
     io_.telemetry.snapshots.pop();
   }

@@ -6,6 +6,12 @@
 
 namespace pdr::control {
 
+namespace {
+/// Phase lengths are judged on t = ns · 1e-9, whose differences are off by rounding (t(16000) −
+/// t(15000) < 1 s at 4 ms): a phase ends when its length is reached within this, not a cycle late.
+constexpr double kTimeEps_s = 1e-9;
+}  // namespace
+
 const char* to_string(IdentificationExperiment::Kind k) noexcept {
   switch (k) {
     case IdentificationExperiment::Kind::Step: return "step";
@@ -73,6 +79,7 @@ void IdentificationExperiment::start(const Params& p, double t_s) noexcept {
   p_ = p;
   outcome_ = Outcome::None;
   lead_pending_ = false;
+  relay_.restart(RelayFeedback::Params{});  // no switches of the previous relay shown while this one settles
   t_ = t_s;
   enter(Phase::Settling);
   window_start_ = t_s;
@@ -122,7 +129,7 @@ IdentificationExperiment::Output IdentificationExperiment::settle(double y, doub
   sum_u_ += u;
   sum_y_ += y;
   ++n_;
-  if (t_ - window_start_ >= p_.steady_window_s) {
+  if (t_ - window_start_ >= p_.steady_window_s - kTimeEps_s) {
     u0_ = sum_u_ / static_cast<double>(n_);
     y0_ = sum_y_ / static_cast<double>(n_);
     const bool step = p_.kind == Kind::Step;
@@ -136,7 +143,7 @@ IdentificationExperiment::Output IdentificationExperiment::settle(double y, doub
     lead_pending_ = true;  // this cycle's u is the controller's: the lead's time starts at its first cycle
     return Output{false, false, 0.0};
   }
-  if (t_ - phase_start_ >= p_.settle_timeout_s) return finish(Outcome::NotSteady, false);
+  if (t_ - phase_start_ >= p_.settle_timeout_s - kTimeEps_s) return finish(Outcome::NotSteady, false);
   return Output{};
 }
 
@@ -146,12 +153,12 @@ IdentificationExperiment::Output IdentificationExperiment::excite(double y) noex
     phase_start_ = t_;
   }
   if (std::abs(y - y0_) > p_.max_excursion) return finish(Outcome::Excursion, true);
-  if (phase_ == Phase::Lead && t_ - phase_start_ >= p_.lead_s) enter(Phase::Exciting);
+  if (phase_ == Phase::Lead && t_ - phase_start_ >= p_.lead_s - kTimeEps_s) enter(Phase::Exciting);
   if (phase_ == Phase::Lead) return drive(u0_);
   const double into = t_ - phase_start_;
-  if (into >= p_.duration_s) return finish(Outcome::Completed, false);
+  if (into >= p_.duration_s - kTimeEps_s) return finish(Outcome::Completed, false);
   if (p_.kind == Kind::Relay) return drive(relay_.step(y));
-  const bool on = p_.pulse_s == 0.0 || into < p_.pulse_s;
+  const bool on = p_.pulse_s == 0.0 || into < p_.pulse_s - kTimeEps_s;
   return drive(on ? u0_ + p_.step_u : u0_);
 }
 

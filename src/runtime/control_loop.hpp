@@ -37,8 +37,9 @@
 ///      An identification experiment (identify, control/identification_experiment.hpp) watches the
 ///      controlled loop while it settles, then drives u itself (the controller on hold, r held at
 ///      y, the cycles flagged kCycleExperiment); the safe state or a disable ends it (Fault,
-///      Disabled), an abort or its excursion guard gives the safe command for one cycle; then the
-///      controller resumes bumplessly from r = y. A tuning waits in the mailbox while it runs.
+///      Disabled); once it drives, an abort or its excursion guard gives the safe command for one
+///      cycle; then the controller resumes bumplessly from r = y. A tuning waits in the mailbox
+///      for as long as it runs, settling included.
 ///   5. send the valve RPDO, then SYNC (the encoder answers it; the answer is read next cycle).
 ///   6. one CycleRecord to telemetry; the heartbeat advances.
 ///   With CANopen (settings.canopen, runtime/canopen_link.hpp): in 2 the nodes' heartbeats, EMCY,
@@ -158,7 +159,7 @@ struct OperatorCommand {
     NodeBooted,    ///< CANopen master: the boot script of node `value` (a CanopenNode) ran
     NodeBooting,   ///< CANopen master: node `value` is being booted (again)
     Identify,      ///< start the identification experiment `experiment` (docs/commissioning.md)
-    Abort,         ///< end the running experiment: the safe command for a cycle, then the controller
+    Abort,         ///< end the running experiment (once it drives: the safe command for a cycle), then the controller
   };
   Kind kind = Kind::Enable;
   double value = 0.0;         ///< SetReference: r*, plant-output units; NodeBooted/NodeBooting: CanopenNode

@@ -179,6 +179,55 @@ TEST(IdentifierTest, RequestsAreCheckedAndNamed) {
   for (int i = 0; i < 50; ++i) axis.cycle();
   EXPECT_EQ(axis.rig.supervisor->identifier().state(), Identifier::State::Failed);
   EXPECT_NE(axis.rig.supervisor->identifier().reason().find("operator"), std::string::npos);
+  // After a failure a new one may start; the loop refuses it while the axis is disabled, and the
+  // identification says so (not "queued" for ever).
+  axis.request({{"cmd", "disable"}});
+  for (int i = 0; i < 5; ++i) axis.cycle();
+  const json again = axis.request({{"cmd", "identify"}, {"kind", "step"}, {"step_u", 1.0}, {"max_excursion", 0.5}});
+  ASSERT_TRUE(again.contains("serial")) << again.dump();
+  for (int i = 0; i < 10; ++i) axis.cycle();
+  EXPECT_EQ(axis.rig.supervisor->identifier().state(), Identifier::State::Failed);
+  EXPECT_NE(axis.rig.supervisor->identifier().reason().find("refused"), std::string::npos)
+      << axis.rig.supervisor->identifier().reason();
+  refusal({{"kind", "step"}, {"step_u", 1.0}, {"max_excursion", 0.5}, {"steady_window_s", 0.01}}, "bad_argument",
+          "loop periods");
+}
+
+// The events the full ring dropped: the snapshots alone carry the experiment to its end.
+TEST(IdentifierTest, SnapshotsAloneCarryItWhenEventsAreLost) {
+  Identifier::Params p;
+  p.ts_s = kTs;
+  Identifier id(p);
+  Identifier::Request r;
+  r.experiment.step_u = 1.0;
+  r.experiment.lead_s = 1.0;
+  r.experiment.duration_s = 2.0;
+  r.serial = 7;
+  ASSERT_FALSE(id.check(r).has_value());
+  id.begin(r);
+  runtime::LoopSnapshot s;
+  s.t_s = 1.0;
+  s.cycle = 250;
+  s.experiment.serial = 7;
+  s.experiment.phase = static_cast<std::uint8_t>(control::IdentificationExperiment::Phase::Lead);
+  id.on_snapshot(s);
+  EXPECT_EQ(id.state(), Identifier::State::Running);
+  s.experiment.phase = static_cast<std::uint8_t>(control::IdentificationExperiment::Phase::Finished);
+  s.experiment.outcome = static_cast<std::uint8_t>(control::IdentificationExperiment::Outcome::Excursion);
+  id.on_snapshot(s);
+  EXPECT_EQ(id.state(), Identifier::State::Failed);
+  EXPECT_NE(id.reason().find("excursion"), std::string::npos) << id.reason();
+  // A command that never shows up in a snapshot: given up after its longest run and the slack.
+  r.serial = 8;
+  id.begin(r);
+  runtime::LoopSnapshot other;
+  other.t_s = 100.0;
+  id.on_snapshot(other);
+  EXPECT_EQ(id.state(), Identifier::State::Queued);
+  other.t_s = 100.0 + r.experiment.settle_timeout_s + 1.0 + 2.0 + Identifier::kSlack_s + 0.1;
+  id.on_snapshot(other);
+  EXPECT_EQ(id.state(), Identifier::State::Failed);
+  EXPECT_NE(id.reason().find("lost"), std::string::npos) << id.reason();
 }
 
 }  // namespace

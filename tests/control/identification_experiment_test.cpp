@@ -118,6 +118,7 @@ TEST(IdentificationExperimentTest, ExcitationBeyondTheLimitsIsRefusedBeforeAnyth
 struct Record {
   std::vector<double> u, y;
   int settling_cycles = 0;
+  bool ended_safe = false;  ///< the Output of the cycle that finished it had safe set
   Exp::Outcome outcome{};
 };
 Record run_fopdt(Exp& e, double K, double T, double L, double u0, double y_noise_band = 0.0) {
@@ -128,6 +129,7 @@ Record run_fopdt(Exp& e, double K, double T, double L, double u0, double y_noise
   for (int k = 0; e.running() && k < 100000; ++k) {
     const double y_meas = y + (k % 2 ? y_noise_band : 0.0);
     const Exp::Output out = e.step(t_of(k), y_meas, u0);
+    if (!e.running()) run.ended_safe = out.safe;
     const double u = out.drives ? out.u : u0;
     if (out.drives) {
       run.u.push_back(u);
@@ -225,6 +227,7 @@ TEST(IdentificationExperimentTest, ExcursionAbortsWithTheSafeCommand) {
   e.start(p, 0.0);
   const Record run = run_fopdt(e, 0.31, 0.87, 0.83, 2.0);
   EXPECT_EQ(run.outcome, Exp::Outcome::Excursion);
+  EXPECT_TRUE(run.ended_safe) << "the cycle that ends it gets the safe command";
   ASSERT_FALSE(run.y.empty());
   for (double y : run.y) EXPECT_LE(std::abs(y - 0.62), 0.2 + 1e-12);
 }

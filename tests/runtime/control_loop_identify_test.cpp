@@ -235,6 +235,28 @@ TEST(ControlLoopIdentifyTest, DisableEndsItAndIdentifyIsRefusedWhileNotControlli
   EXPECT_EQ(refused[0].a >> 8, static_cast<std::uint32_t>(CommandRefusal::NotControlling));
 }
 
+// A disable while the experiment drives the valve: the safe command in that very cycle, the
+// experiment ended as Disabled, and the controller on hold (not the experiment) after an enable.
+TEST(ControlLoopIdentifyTest, DisableWhileExcitingGivesTheSafeCommandAtOnce) {
+  Rig rig;
+  rig.settle(15.0);
+  rig.command(OperatorCommand::Kind::Identify);
+  while (rig.loop->experiment().phase() != Exp::Phase::Exciting) rig.cycle();
+  rig.settle(0.5);
+  const std::size_t from = rig.records.size();
+  rig.command(OperatorCommand::Kind::Disable);
+  EXPECT_EQ(rig.loop->experiment().outcome(), Exp::Outcome::Disabled);
+  ASSERT_GT(rig.records.size(), from);
+  const CycleRecord& r = rig.records[from];
+  EXPECT_NE(r.flags & kCycleDisabled, 0u);
+  EXPECT_EQ(r.flags & kCycleExperiment, 0u);
+  EXPECT_NEAR(r.spool_percent, kSafeSpool, 1e-12);
+  rig.command(OperatorCommand::Kind::Enable);
+  rig.settle(0.01);
+  EXPECT_NE(rig.records.back().flags & kCycleControlled, 0u);
+  EXPECT_EQ(rig.records.back().flags & kCycleExperiment, 0u);
+}
+
 TEST(ControlLoopIdentifyTest, SecondIdentifyAndBadParametersAreRefused) {
   Rig rig;
   rig.settle(15.0);

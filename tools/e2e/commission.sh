@@ -31,7 +31,21 @@ start_plant "$build" "$iface" "$rate" "$prefix.identify" || exit 1
   --trace "$prefix.identify.trace.csv" >"$prefix.identify.pdrd.log" 2>&1 &
 daemon=$!
 for _ in $(seq 200); do [[ -S $prefix.sock ]] && break; sleep 0.1; done
-"${pdrctl[@]}" set-reference 0.8 >"$prefix.identify.pdrctl.log" 2>&1
+# Controlling before anything is asked of it (the encoder online, recovery_cycles fresh frames).
+controlling=0
+for _ in $(seq 300); do
+  if "${pdrctl[@]}" --json status 2>/dev/null | grep -q '"state":"controlling"'; then controlling=1; break; fi
+  sleep 0.1
+done
+fail_identify() {
+  echo "commission.sh: $1 ($prefix.identify.pdrctl.log, $prefix.identify.pdrd.log)" >&2
+  kill -TERM "$daemon" 2>/dev/null
+  wait "$daemon"
+  stop_plant
+  exit 1
+}
+((controlling)) || fail_identify "pdrd did not reach the state controlling within 30 s"
+"${pdrctl[@]}" set-reference 0.8 >"$prefix.identify.pdrctl.log" 2>&1 || fail_identify "set-reference failed"
 # 2. The step test: Δu 3 (Δy ≈ 0.93 rad/s, several times the gear disturbance's ripple), 30 s
 # (seven periods of it), from an operating point steady within the ripple's band.
 "${pdrctl[@]}" --timeout-s 10 identify step step_u=3 max_excursion=1.6 lead_s=3 duration_s=30 \

@@ -305,8 +305,9 @@ std::string progress_bar(double fraction, int width) {
 }
 
 std::string identification_line(const json& id) {
-  const std::string state = string_or(id, "state", "-");
-  if (state == "idle" || !id.is_object()) return "";
+  const json* st = member(id, "state");
+  if (st == nullptr || !st->is_string() || st->get<std::string>() == "idle") return "";  // idle, or an older pdrd
+  const std::string state = st->get<std::string>();
   std::string s = "identify   #" + count(id, "serial") + " " + string_or(id, "kind", "-") + " (" +
                   string_or(id, "model", "-") + "): " + state;
   if (state == "running" || state == "queued") {
@@ -323,7 +324,7 @@ std::string identification_line(const json& id) {
 
 std::string identification_text(const json& id) {
   std::string s = identification_line(id);
-  if (s.empty()) return "identify   none since pdrd started\n";
+  if (s.empty()) return "identify   none since pdrd started\n";  // (or a pdrd without identification)
   const json& m = object_or_empty(id, "model_fit");
   if (m.empty()) return s;
   const auto param = [&m](const char* key, const char* name, const char* unit) {

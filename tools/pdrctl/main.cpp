@@ -12,6 +12,7 @@
 #include <signal.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cerrno>
 #include <chrono>
 #include <cmath>
@@ -237,6 +238,17 @@ Options parse_cli(int argc, char** argv) {
         const auto eq = a.find('=');
         if (eq == std::string::npos || eq == 0) throw UsageError("identify " + k + ": '" + a + "' is not KEY=VALUE");
         const std::string key = a.substr(0, eq), value = a.substr(eq + 1);
+        static const std::vector<std::string> kCommon = {"max_excursion", "duration_s", "lead_s", "steady_window_s",
+                                                         "steady_band", "settle_timeout_s", "model"};
+        static const std::vector<std::string> kStep = {"step_u", "pulse_s"};
+        static const std::vector<std::string> kRelay = {"d_high", "d_low", "hysteresis"};
+        const auto in = [&key](const std::vector<std::string>& v) { return std::find(v.begin(), v.end(), key) != v.end(); };
+        if (!in(kCommon) && !in(k == "step" ? kStep : kRelay)) {
+          std::string allowed;
+          for (const auto* v : {&kCommon, k == "step" ? &kStep : &kRelay})
+            for (const std::string& n : *v) allowed += (allowed.empty() ? "" : ", ") + n;
+          throw UsageError("identify " + k + ": no KEY '" + key + "' (" + allowed + ")");
+        }
         if (key == "model") {
           if (value != "fopdt" && value != "ipdt") throw UsageError("identify: model=" + value + ": fopdt or ipdt");
         } else if (!parse_number(value)) {
@@ -501,7 +513,13 @@ int identify(const Options& o) {
     const Reply r = c.call("identification", json::object(), deadline);
     if (!r.ok) return refused("identification", r);
     const std::string state = r.body.value("state", std::string());
-    if (r.body.value("serial", std::uint64_t{0}) == serial && (state == "done" || state == "failed")) {
+    if (r.body.value("serial", std::uint64_t{0}) != serial && state != "idle") {
+      if (tty && !last_line.empty()) std::cout << "\n";
+      std::cerr << "pdrctl: identify: another identification (#" << r.body.value("serial", std::uint64_t{0})
+                << ") replaced #" << serial << "; `pdrctl identify result` shows it\n";
+      return kExitRefused;
+    }
+    if (state == "done" || state == "failed") {
       if (tty && !last_line.empty()) std::cout << "\n";
       if (o.json) std::cout << r.line << "\n";
       else std::cout << identification_text(r.body);
@@ -534,12 +552,13 @@ int identify(const Options& o) {
 int run(const Options& o) {
   const std::string& c = o.command;
   if (c == "identify" && o.args[0] == "result") {
-    int yaml_rc = kExitOk;
-    const int rc = one_shot(o, "identification", json::object(), "identify result", [&](const json& r) {
-      std::cout << identification_text(r);
-      if (!o.yaml_file.empty()) yaml_rc = write_yaml(o, r);
-    });
-    return rc != kExitOk ? rc : yaml_rc;
+    const auto deadline = Clock::now() + seconds(o.timeout_s);
+    Connection conn(o.socket, deadline);
+    const Reply r = conn.call("identification", json::object(), deadline);
+    if (o.json) std::cout << r.line << "\n" << std::flush;
+    if (!r.ok) return refused("identify result", r);
+    if (!o.json) std::cout << identification_text(r.body) << std::flush;
+    return o.yaml_file.empty() ? kExitOk : write_yaml(o, r.body);
   }
   if (c == "identify") return identify(o);
   if (c == "abort") return one_shot(o, c, json::object(), c, [&c](const json& r) { print_queued(c, r); });

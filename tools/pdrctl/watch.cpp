@@ -196,6 +196,7 @@ std::vector<std::string> render_watch(const WatchView& v, int cols, int rows) {
     if (static_cast<int>(out.size()) < rows && !line.empty()) out.push_back(fit(line, cols));
 
   // The panels.
+  const std::size_t header_lines = out.size();
   const int left = rows - static_cast<int>(out.size());
   int top = 0, bottom = 0;  // panel heights, their title lines not counted
   if (left - 2 >= 8) {
@@ -205,7 +206,7 @@ std::vector<std::string> render_watch(const WatchView& v, int cols, int rows) {
     top = left - 1;
   }
   if (top == 0) {
-    while (static_cast<int>(out.size()) < rows) out.push_back(out.size() == 3 ? fit("(terminal too small for the plots)", cols) : "");
+    while (static_cast<int>(out.size()) < rows) out.push_back(out.size() == header_lines ? fit("(terminal too small for the plots)", cols) : "");
     return out;
   }
   const double t1 = last != nullptr ? last->t_s : 0.0;
