@@ -10,9 +10,11 @@
 
 #include <chrono>
 #include <cmath>
+#include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <string>
+#include <thread>
 
 #include "can/encoder_codec.hpp"
 #include "can/valve_codec.hpp"
@@ -72,14 +74,23 @@ struct Axis {
     return rig.supervisor->handle(r);
   }
   /// Cycles until the identification is done or failed (or `max_s` of loop time).
+  /// The fit runs on the Identifier's worker in wall time: while it fits, the loop goes on (a
+  /// cycle, then 1 ms of wall time), for at most 120 s of wall time (a sanitizer build is slow).
   Identifier::State run_until_finished(double max_s) {
-    for (int i = 0; i < static_cast<int>(max_s / kTs); ++i) {
+    const auto wall_limit = std::chrono::steady_clock::now() + 120s;
+    for (int i = 0; i < static_cast<int>(max_s / kTs) || fitting(); ++i) {
       cycle();
       const auto st = rig.supervisor->identifier().state();
       if (st == Identifier::State::Done || st == Identifier::State::Failed) return st;
+      if (st == Identifier::State::Fitting) {
+        rig.supervisor->pass(Supervisor::Clock::now(), nullptr);
+        std::this_thread::sleep_for(1ms);
+      }
+      if (std::chrono::steady_clock::now() > wall_limit) break;
     }
     return rig.supervisor->identifier().state();
   }
+  bool fitting() const { return rig.supervisor->identifier().state() == Identifier::State::Fitting; }
 
   test::SupervisorRig rig;
   control::PlantModel plant;
@@ -97,7 +108,11 @@ TEST(IdentifierTest, StepThroughPdrdGivesTheModelWithinTheBoundsAndTheSameAsPdrI
                                {"duration_s", 15.0}, {"lead_s", 3.0}, {"steady_band", 0.04}});
   ASSERT_TRUE(q.contains("serial")) << q.dump();
   ASSERT_EQ(axis.run_until_finished(60.0), Identifier::State::Done) << axis.rig.supervisor->identifier().reason();
+  ASSERT_NE(axis.rig.supervisor->identifier().result(), nullptr);
   const analysis::ModelFit& f = axis.rig.supervisor->identifier().result()->fit;
+  std::printf("step through pdrd: K %+.3f %%, T %+.3f %%, L %+.2f ms (σ K %.3f %%, T %.3f %%, L %.2f ms), NRMSE %.2f %%\n",
+              100 * (f.gain.value / kK - 1), 100 * (f.time_constant.value / kT - 1), 1e3 * (f.dead_time.value - kL),
+              100 * f.gain.sigma / kK, 100 * f.time_constant.sigma / kT, 1e3 * f.dead_time.sigma, f.nrmse_percent);
   // Issue 12's bounds at 1 % noise: K and T within 2 %, L within 1 % or one sample.
   EXPECT_NEAR(f.gain.value, kK, 0.02 * kK);
   EXPECT_NEAR(f.time_constant.value, kT, 0.02 * kT);
@@ -133,9 +148,15 @@ TEST(IdentifierTest, RelayThroughPdrdGivesTAndLWithinTwoPercent) {
                                {"lead_s", 2.0}, {"steady_band", 0.04}});
   ASSERT_TRUE(q.contains("serial")) << q.dump();
   ASSERT_EQ(axis.run_until_finished(80.0), Identifier::State::Done) << axis.rig.supervisor->identifier().reason();
-  const analysis::Identification& id = *axis.rig.supervisor->identifier().result();
+  const analysis::Identification* found = axis.rig.supervisor->identifier().result();
+  ASSERT_NE(found, nullptr);
+  const analysis::Identification& id = *found;
   ASSERT_TRUE(id.relay.has_value());
   EXPECT_EQ(id.relay->status, analysis::RelayStatus::Ok);
+  std::printf("relay through pdrd: %d cycles of %.3f s; relations T %+.3f %%, L %+.3f %%; fit K %+.3f %%, T %+.3f %%, L %+.3f %%\n",
+              id.relay->cycles, id.relay->period_s, 100 * (id.relay->time_constant_s / kT - 1),
+              100 * (id.relay->dead_time_s / kL - 1), 100 * (id.fit.gain.value / kK - 1),
+              100 * (id.fit.time_constant.value / kT - 1), 100 * (id.fit.dead_time.value / kL - 1));
   EXPECT_NEAR(id.fit.time_constant.value, kT, 0.02 * kT);
   EXPECT_NEAR(id.fit.dead_time.value, kL, 0.02 * kL);
   EXPECT_NEAR(id.fit.gain.value, kK, 0.02 * kK);

@@ -68,6 +68,23 @@ TEST(DaemonConfigTest, RateSetsTheControllerSampleTime) {
   EXPECT_FALSE(pdr::analysis::runs_retuner(c.controller));
 }
 
+// The identification section: its defaults, and each key's refusal naming it.
+TEST(DaemonConfigTest, IdentificationSectionDefaultsAndRefusals) {
+  const DaemonConfig d = parse_daemon_config(kMinimal, "t.yaml");
+  EXPECT_EQ(d.identification.record_dir, "");
+  EXPECT_EQ(d.identification.lambda_margin, 1.5);
+  EXPECT_EQ(d.identification.max_record_s, 600.0);
+  const DaemonConfig c = parse_daemon_config(
+      kMinimal + "identification: {record_dir: /var/lib/pdr, lambda_margin: 2, max_record_s: 120}\n", "t.yaml");
+  EXPECT_EQ(c.identification.record_dir, "/var/lib/pdr");
+  EXPECT_EQ(c.identification.lambda_margin, 2.0);
+  EXPECT_EQ(c.identification.max_record_s, 120.0);
+  EXPECT_EQ(error_of(kMinimal + "identification: {record_dir: records}\n").key(), "identification.record_dir");
+  EXPECT_EQ(error_of(kMinimal + "identification: {lambda_margin: 0.9}\n").key(), "identification.lambda_margin");
+  EXPECT_EQ(error_of(kMinimal + "identification: {max_record_s: 0}\n").key(), "identification.max_record_s");
+  EXPECT_EQ(error_of(kMinimal + "identification: {record: /x}\n").key(), "identification.record");
+}
+
 TEST(DaemonConfigTest, ErrorsNameKeyValueAllowedRangeAndLine) {
   {
     const ConfigError e = error_of(kMinimal, {"safety.encoder_timeout_ms=0.5"});

@@ -65,7 +65,11 @@ struct Rig {
 
   void cycle(bool answer = true) {
     bus.clear_sent();
-    loop->run_cycle(std::chrono::nanoseconds(k * 1'000'000), 0ns);
+    {
+      test::AllocationCounter count;  // only run_cycle() is counted, not the rig's plant and vectors
+      loop->run_cycle(std::chrono::nanoseconds(k * 1'000'000), 0ns);
+      allocations += count.allocations() + count.deallocations();
+    }
     ++k;
     for (const auto& f : bus.sent()) {
       const can::ValveCommand v = can::decode_valve(f.frame, loop->settings().frames.valve);
@@ -116,6 +120,7 @@ struct Rig {
   std::uint64_t serial = 0;
   std::vector<CycleRecord> records;
   std::vector<EventRecord> events;
+  std::size_t allocations = 0;  ///< in run_cycle(), since construction
 };
 
 TEST(ControlLoopIdentifyTest, StepRunsFromTheSteadyPointAndControlResumesBumplessly) {
@@ -300,30 +305,12 @@ TEST(ControlLoopIdentifyTest, ARelayExperimentAllocatesNothing) {
   p.d_low = 0.6;
   p.hysteresis = 0.01;
   p.duration_s = 15.0;
+  const std::size_t before = rig.allocations;
   rig.command(OperatorCommand::Kind::Identify, p);
-  std::size_t allocations = 0;
-  for (int i = 0; i < 20000 && rig.loop->experiment().running(); ++i) {
-    rig.bus.clear_sent();
-    {
-      test::AllocationCounter count;
-      rig.loop->run_cycle(std::chrono::nanoseconds(rig.k * 1'000'000), 0ns);
-      allocations += count.allocations() + count.deallocations();
-    }
-    ++rig.k;
-    for (const auto& f : rig.bus.sent()) {
-      const can::ValveCommand v = can::decode_valve(f.frame, rig.loop->settings().frames.valve);
-      if (v.status == can::CodecStatus::Ok) rig.spool = v.spool_percent;
-    }
-    rig.plant.update(rig.spool / 10.0);
-    can_frame f{};
-    ASSERT_EQ(can::encode_encoder(0, rig.plant.output(), rig.loop->settings().frames.encoder, f), can::CodecStatus::Ok);
-    ASSERT_TRUE(rig.bus.push_frame(f));
-    while (rig.telemetry.cycles.front()) rig.telemetry.cycles.pop();
-    while (rig.telemetry.events.front()) rig.telemetry.events.pop();
-  }
+  for (int i = 0; i < 20000 && rig.loop->experiment().running(); ++i) rig.cycle();
   EXPECT_EQ(rig.loop->experiment().outcome(), Exp::Outcome::Completed);
   EXPECT_GE(rig.loop->experiment().switches(), 6u);
-  EXPECT_EQ(allocations, 0u);
+  EXPECT_EQ(rig.allocations - before, 0u);
 }
 
 }  // namespace
