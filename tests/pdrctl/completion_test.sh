@@ -29,7 +29,7 @@ expect() {
   fi
 }
 
-expect "pdrctl " "disable enable metrics record reload reset-faults retuner set-reference status watch"
+expect "pdrctl " "abort disable enable identify metrics record reload reset-faults retuner set-reference status watch"
 expect "pdrctl re" "record reload reset-faults retuner"
 expect "pdrctl --" "--help --json --socket --timeout-s --version"
 expect "pdrctl --socket /x.sock ret" "retuner"
@@ -41,5 +41,10 @@ expect "pdrctl record --d" "--duration-s"
 expect "pdrctl record $tmp/tr" "$tmp/trace.csv"
 expect "pdrctl --socket $tmp/oth" "$tmp/other.txt"
 expect "pdrctl --json status --" "--help --json --socket --timeout-s --version"
+expect "pdrctl identify " "relay result step"
+expect "pdrctl identify step st" "steady_band= steady_window_s= step_u="
+expect "pdrctl identify relay d_" "d_high= d_low="
+expect "pdrctl identify step --w" "--wait"
+expect "pdrctl identify step --yaml $tmp/oth" "$tmp/other.txt"
 echo "completion test: $fails failure(s)"
 [[ $fails -eq 0 ]]
