@@ -25,16 +25,17 @@ f0=0.23
 start_plant "$build" "$iface" "$rate" "$prefix.identify" || exit 1
 "${pdrd[@]}" --set bus.interface="$iface" \
   --set 'model={kind: fopdt, gain: 0.25, time_constant_s: 1.2, dead_time_s: 1.0}' \
-  --set 'controller={kind: astrom, lambda: 2.0, output_limits: [-10, 10]}' \
+  --set 'controller={kind: astrom, lambda: 2.0, tau_s: 3.5, output_limits: [-10, 10]}' \
   --set 'reference={source: socket, rate_limit_per_s: 0.5, min: -1.2, max: 1.2}' \
   --set "control={socket: $prefix.sock}" --set "identification={record_dir: $(dirname "$prefix")}" \
   --trace "$prefix.identify.trace.csv" >"$prefix.identify.pdrd.log" 2>&1 &
 daemon=$!
-for _ in $(seq 200); do [[ -S $prefix.sock ]] && break; sleep 0.1; done
+for _ in $(seq 200); do [[ -S $prefix.sock ]] && break; kill -0 "$daemon" 2>/dev/null || break; sleep 0.1; done
 # Controlling before anything is asked of it (the encoder online, recovery_cycles fresh frames).
 controlling=0
 for _ in $(seq 300); do
   if "${pdrctl[@]}" --json status 2>/dev/null | grep -q '"state":"controlling"'; then controlling=1; break; fi
+  kill -0 "$daemon" 2>/dev/null || break  # pdrd exited (a refused config): its log says why
   sleep 0.1
 done
 fail_identify() {
@@ -44,7 +45,7 @@ fail_identify() {
   stop_plant
   exit 1
 }
-((controlling)) || fail_identify "pdrd did not reach the state controlling within 30 s"
+((controlling)) || fail_identify "pdrd did not reach the state controlling within 30 s (or exited)"
 "${pdrctl[@]}" set-reference 0.8 >"$prefix.identify.pdrctl.log" 2>&1 || fail_identify "set-reference failed"
 # 2. The step test: Δu 3 (Δy ≈ 0.93 rad/s, several times the gear disturbance's ripple), 30 s
 # (seven periods of it), from an operating point steady within the ripple's band.
