@@ -47,10 +47,15 @@ fail_identify() {
 }
 ((controlling)) || fail_identify "pdrd did not reach the state controlling within 30 s (or exited)"
 "${pdrctl[@]}" set-reference 0.8 >"$prefix.identify.pdrctl.log" 2>&1 || fail_identify "set-reference failed"
+# The engineer waits for the axis to arrive (the ramp at 0.5 rad/s², then about 5 λ of the slow
+# first controller) before asking for the experiment: its steady check only sees a window of y, and
+# a slow approach can pass it (the operating point then is not the one the axis settles at).
+sleep 25
 # 2. The step test: Δu 3 (Δy ≈ 0.93 rad/s, several times the gear disturbance's ripple), 30 s
-# (seven periods of it), from an operating point steady within the ripple's band.
+# (seven periods of it), from an operating point steady within the ripple's band (its peak to peak
+# under the first controller is about 0.4 rad/s).
 "${pdrctl[@]}" --timeout-s 10 identify step step_u=3 max_excursion=1.6 lead_s=3 duration_s=30 \
-  steady_band=0.6 steady_window_s=4 settle_timeout_s=60 --wait --yaml "$prefix.model.yaml" \
+  steady_band=0.5 steady_window_s=4 settle_timeout_s=60 --wait --yaml "$prefix.model.yaml" \
   >>"$prefix.identify.pdrctl.log" 2>&1
 rc=$?
 "${pdrctl[@]}" --json identify result >"$prefix.identify.json" 2>>"$prefix.identify.pdrctl.log"
