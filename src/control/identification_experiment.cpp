@@ -118,18 +118,35 @@ IdentificationExperiment::Output IdentificationExperiment::step(double t_s, doub
 
 IdentificationExperiment::Output IdentificationExperiment::settle(double y, double u) noexcept {
   // The window restarts at the sample that leaves the band [min y, max y] of width steady_band.
-  if (n_ == 0 || std::max(y_hi_, y) - std::min(y_lo_, y) > p_.steady_band) {
+  const auto restart = [this, y] {
     window_start_ = t_;
     y_lo_ = y_hi_ = y;
-    sum_u_ = sum_y_ = 0.0;
+    sum_u_ = sum_y_ = sum_t_ = sum_tt_ = sum_ty_ = 0.0;
     n_ = 0;
-  }
+  };
+  if (n_ == 0 || std::max(y_hi_, y) - std::min(y_lo_, y) > p_.steady_band) restart();
+  const double tw = t_ - window_start_;
   y_lo_ = std::min(y_lo_, y);
   y_hi_ = std::max(y_hi_, y);
   sum_u_ += u;
   sum_y_ += y;
+  sum_t_ += tw;
+  sum_tt_ += tw * tw;
+  sum_ty_ += tw * y;
   ++n_;
-  if (t_ - window_start_ >= p_.steady_window_s - kTimeEps_s) {
+  if (tw >= p_.steady_window_s - kTimeEps_s) {
+    // The trend: the least-squares slope of y over the window, times its length.
+    const auto n = static_cast<double>(n_);
+    const double den = n * sum_tt_ - sum_t_ * sum_t_;
+    const double slope = den > 0.0 ? (n * sum_ty_ - sum_t_ * sum_y_) / den : 0.0;
+    if (std::abs(slope) * tw > 0.5 * p_.steady_band) {
+      restart();  // drifting: a new window from here (until the timeout)
+      sum_u_ = u;
+      sum_y_ = y;
+      n_ = 1;
+      if (t_ - phase_start_ >= p_.settle_timeout_s - kTimeEps_s) return finish(Outcome::NotSteady, false);
+      return Output{};
+    }
     u0_ = sum_u_ / static_cast<double>(n_);
     y0_ = sum_y_ / static_cast<double>(n_);
     const bool step = p_.kind == Kind::Step;

@@ -7,7 +7,9 @@
 ///
 /// Phases, in this order (each judged on the loop's time t, so an overrun's skipped cycles count):
 ///   1. Settling — the controller still runs; the block watches y and u. The operating point is
-///      steady when y stays within a band of width steady_band for steady_window_s: then
+///      steady when y stays within a band of width steady_band for steady_window_s and its trend
+///      over that window (the least-squares slope times its length) is below half the band — a slow
+///      approach that happens to stay within the band is not steady: then
 ///        u_0 = mean u,  y_0 = mean y   over that window,
 ///      and the excitation's commands must lie within the controller's limits [u_min, u_max]
 ///      (u_0 + Δu for a step; u_0 + d_high and u_0 − d_low for the relay), else OutOfLimits.
@@ -129,6 +131,7 @@ class IdentificationExperiment {
   double window_start_ = 0.0;
   double y_lo_ = 0.0, y_hi_ = 0.0;
   double sum_u_ = 0.0, sum_y_ = 0.0;
+  double sum_t_ = 0.0, sum_tt_ = 0.0, sum_ty_ = 0.0;  ///< t from window_start_, for the trend
   std::uint64_t n_ = 0;
   double u0_ = 0.0, y0_ = 0.0;
   double u_last_ = 0.0;        ///< the last command, for the rate limit

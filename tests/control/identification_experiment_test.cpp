@@ -97,6 +97,20 @@ TEST(IdentificationExperimentTest, DriftingOutputIsNotSteadyAndNothingMoves) {
   EXPECT_NEAR(t_of(k - 1), 5.0, kTs);  // at settle_timeout_s
 }
 
+// A slow approach inside the band is not steady: y rises 0.015 per second (three quarters of the
+// 0.02 band over the 1 s window, more than half of it), alternating ±0.002 around the ramp.
+TEST(IdentificationExperimentTest, ASlowApproachWithinTheBandIsNotSteady) {
+  Exp e;
+  e.start(step_params(), 0.0);
+  for (int k = 0; e.running(); ++k) e.step(t_of(k), 0.5 + 0.015 * std::fmod(t_of(k), 1.2) + (k % 2 ? 0.002 : -0.002), 1.0);
+  EXPECT_EQ(e.outcome(), Exp::Outcome::NotSteady);
+  // The same noise without the ramp is steady at once.
+  e.start(step_params(), 0.0);
+  for (int k = 0; e.phase() == Exp::Phase::Settling; ++k) e.step(t_of(k), 0.5 + (k % 2 ? 0.002 : -0.002), 1.0);
+  EXPECT_EQ(e.phase(), Exp::Phase::Lead);
+  EXPECT_NEAR(e.y0(), 0.5, 1e-5);
+}
+
 TEST(IdentificationExperimentTest, ExcitationBeyondTheLimitsIsRefusedBeforeAnythingMoves) {
   Exp::Params p = step_params();
   p.u_max = 3.0;  // u0 2 + Δu 1.5 > 3
