@@ -140,28 +140,31 @@ IdentificationExperiment::Output IdentificationExperiment::settle(double y, doub
     const double den = n * sum_tt_ - sum_t_ * sum_t_;
     const double slope = den > 0.0 ? (n * sum_ty_ - sum_t_ * sum_y_) / den : 0.0;
     if (std::abs(slope) * tw > 0.5 * p_.steady_band) {
-      restart();  // drifting: a new window from here (until the timeout)
+      restart();  // drifting: a new window from this sample (until the timeout below)
       sum_u_ = u;
       sum_y_ = y;
       n_ = 1;
-      if (t_ - phase_start_ >= p_.settle_timeout_s - kTimeEps_s) return finish(Outcome::NotSteady, false);
-      return Output{};
+    } else {
+      return steady(u);
     }
-    u0_ = sum_u_ / static_cast<double>(n_);
-    y0_ = sum_y_ / static_cast<double>(n_);
-    const bool step = p_.kind == Kind::Step;
-    const double hi = step ? u0_ + std::max(p_.step_u, 0.0) : u0_ + p_.d_high;
-    const double lo = step ? u0_ + std::min(p_.step_u, 0.0) : u0_ - p_.d_low;
-    if (hi > p_.u_max || lo < p_.u_min) return finish(Outcome::OutOfLimits, false);
-    relay_.restart(RelayFeedback::Params{u0_, p_.d_high, p_.d_low, p_.hysteresis, y0_});
-    u_last_ = u;  // the controller's last command, in this cycle: the lead moves from there
-    t_last_ = t_;
-    enter(Phase::Lead);
-    lead_pending_ = true;  // this cycle's u is the controller's: the lead's time starts at its first cycle
-    return Output{false, false, 0.0};
   }
   if (t_ - phase_start_ >= p_.settle_timeout_s - kTimeEps_s) return finish(Outcome::NotSteady, false);
   return Output{};
+}
+
+IdentificationExperiment::Output IdentificationExperiment::steady(double u) noexcept {
+  u0_ = sum_u_ / static_cast<double>(n_);
+  y0_ = sum_y_ / static_cast<double>(n_);
+  const bool step = p_.kind == Kind::Step;
+  const double hi = step ? u0_ + std::max(p_.step_u, 0.0) : u0_ + p_.d_high;
+  const double lo = step ? u0_ + std::min(p_.step_u, 0.0) : u0_ - p_.d_low;
+  if (hi > p_.u_max || lo < p_.u_min) return finish(Outcome::OutOfLimits, false);
+  relay_.restart(RelayFeedback::Params{u0_, p_.d_high, p_.d_low, p_.hysteresis, y0_});
+  u_last_ = u;  // the controller's last command, in this cycle: the lead moves from there
+  t_last_ = t_;
+  enter(Phase::Lead);
+  lead_pending_ = true;  // this cycle's u is the controller's: the lead's time starts at its first cycle
+  return Output{false, false, 0.0};
 }
 
 IdentificationExperiment::Output IdentificationExperiment::excite(double y) noexcept {

@@ -119,6 +119,8 @@ class IdentificationExperiment {
   void enter(Phase ph) noexcept;
   Output finish(Outcome why, bool safe) noexcept;
   Output settle(double y, double u_controller) noexcept;
+  /// The window is steady: u_0, y_0 from it, the limits checked, the lead next. `u` is this cycle's.
+  Output steady(double u) noexcept;
   Output excite(double y) noexcept;
   Output drive(double u) noexcept;
 
