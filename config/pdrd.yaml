@@ -90,3 +90,5 @@ identification:
   # record_dir: /var/lib/pdr
   lambda_margin: 1.5         # the λ proposed keeps the certificate × 1.5 < 1 over the model's ±3σ
   max_record_s: 600          # settle timeout + lead + duration at most
+  warmup_s: 10               # the loop's own cycles before the experiment kept in the record: the
+                             # fit starts its model there (longer than the axis' dead time L)

@@ -86,7 +86,10 @@ Identification identify(const IoRecord& rec, const IdentifyOptions& opt) {
   FitSettings fs = opt.fit;
   if (opt.relay) {
     fs.operating_u = opt.relay->u0;  // the record may begin on one of the relay's sides
-    id.relay = estimate_relay(rec.u, rec.y, rec.ts_s, *opt.relay);
+    // The relations from the experiment's part (after a warm-up of the loop's own record).
+    const auto from = std::min(rec.u.size(), static_cast<std::size_t>(std::max(0.0, std::round(fs.fit_from_s / rec.ts_s))));
+    id.relay = estimate_relay(std::span<const double>(rec.u).subspan(from), std::span<const double>(rec.y).subspan(from),
+                              rec.ts_s, *opt.relay);
     if (id.relay->status == RelayStatus::Ok)
       fs.initial = InitialModel{id.relay->gain, id.relay->time_constant_s, id.relay->dead_time_s};
   }
@@ -110,7 +113,8 @@ std::string Identification::report() const {
   if (fit.status == FitStatus::Converged || fit.status == FitStatus::MaxIterations)
     s += fit.yaml() + "\n";
   if (!fit.residuals_white())
-    s += "warning: the residuals are coloured: σ is too small, and --tune's box with it\n";
+    s += "warning: the residuals are coloured: the model misses dynamics or a disturbance (σ allows for their "
+         "correlation; look at the plot, and repeat the experiment with a larger excitation if the fit is poor)\n";
   return s;
 }
 

@@ -21,10 +21,28 @@
 ///     path adds — the encoder's answer read a cycle later, a synchronous RPDO — ends up in L, where
 ///     the controller needs it). The Jacobian by central differences; unlike the equation-error
 ///     form of step 2, noise on y does not bias the result (it only widens σ).
-///  4. uncertainty and quality — σ_θ = √diag(s² (JᵀJ)⁻¹), s² = RSS/(N − p) (valid for white
-///     residuals); NRMSE fit = 100 (1 − ‖y − ŷ‖/‖y − ȳ‖) %; the residuals' autocorrelation r(k) at
+///  4. uncertainty and quality — σ_θ = √diag(s² (JᵀJ)⁻¹), s² = RSS/(N − p) for white residuals,
+///     and the sandwich (JᵀJ)⁻¹ (Σ_|l|≤M w_l Σ_k e_k e_{k+l} J_k J_{k+l}ᵀ) (JᵀJ)⁻¹ with Bartlett
+///     weights w_l = 1 − |l|/(M + 1) (Newey–West) for coloured ones, M twice the lag at which the
+///     residuals' autocorrelation first falls into its white band; the larger of the two is
+///     reported. NRMSE fit = 100 (1 − ‖y − ŷ‖/‖y − ȳ‖) %; the residuals' autocorrelation r(k) at
 ///     lags 1..20 and the Ljung–Box statistic Q = N (N + 2) Σ r(k)²/(N − k), against χ²(20)'s 95 %
-///     quantile 31.41 (above it the residuals are coloured: unmodelled dynamics, and σ too small).
+///     quantile 31.41 (above it the residuals are coloured: unmodelled dynamics or disturbances).
+///
+/// Two additions for records of a running machine (docs/commissioning.md):
+///  - periodic disturbance lines — y = ŷ(θ) + Σ_i a_i cos 2π f_i t + b_i sin 2π f_i t: the gear's
+///    harmonics (or any line) fitted with the model, f_i refined by the same Levenberg–Marquardt
+///    (a line entering at the valve reaches y as a sinusoid of its frequency: only its amplitude and
+///    phase differ, and both are free). Given (FitSettings::lines_hz), or found in the residual of
+///    a first fit without them (find_lines(): peaks of its periodogram that white noise would
+///    not give) and the fit repeated with them. Without them the
+///    output-error fit is biased by a disturbance that is neither white nor independent of a short
+///    record (T +35 %, L −38 % on the emulator's gear).
+///  - a warm-up (FitSettings::fit_from_s) — the record's first part drives the model with the
+///    recorded u (the closed loop's, before the experiment) but its residuals are not counted; the
+///    FOPDT gets its free response c e^{-(t − t_w)/T} from there. Then the experiment need not
+///    start from a state the model knows: whatever the loop did before, y from t_w on is the
+///    recorded input's response plus that one exponential, provided the warm-up is longer than L.
 ///
 /// Experiment design matters as much as the fit: an integrating plant's operating point u_b is seen
 /// only while y is still, so the record needs a still stretch before the step of at least L and
@@ -70,6 +88,21 @@ struct FitSettings {
   /// The command of the operating point, if the record does not start with it (a relay record
   /// begins on one of its sides); else u(0).
   std::optional<double> operating_u{};
+  /// Disturbance lines fitted with the model (their starting frequencies, Hz; see the file comment).
+  std::vector<double> lines_hz{};
+  /// Search the residual of a first fit for further lines (at most max_lines in all).
+  bool find_lines = false;
+  int max_lines = 6;
+  /// The warm-up: residuals count from this time on (s from the record's start; see the file comment).
+  double fit_from_s = 0.0;
+};
+
+/// A periodic line fitted with the model.
+struct FittedLine {
+  double frequency_hz = 0.0;
+  double frequency_sigma_hz = 0.0;
+  double amplitude = 0.0;  ///< in y (√(a² + b²))
+  bool found = false;      ///< found in the residual (not given)
 };
 
 /// Why fit_model() stopped.
@@ -104,7 +137,13 @@ struct ModelFit {
   std::vector<double> autocorrelation;  ///< residuals' r(k)/r(0), k = 1..20
   double autocorrelation_band = 0.0;    ///< 1.96/√N: a single white r(k)'s 95 % band
   double ljung_box_q = 0.0;             ///< Q over those 20 lags
-  std::vector<double> y_fit;            ///< ŷ(k)
+  std::vector<double> y_fit;            ///< ŷ(k), lines and free response included, over the whole record
+  std::vector<FittedLine> lines;        ///< the disturbance lines fitted with the model
+  double fit_from_s = 0.0;              ///< the warm-up (FitSettings::fit_from_s, within the record)
+  double free_response = 0.0;           ///< c of c e^{-(t − t_w)/T} (FOPDT with a warm-up)
+  /// The largest ratio of the coloured-residual σ to the white one over K, T, L (1: white).
+  double sigma_factor = 1.0;
+  int sigma_lags = 0;                   ///< M of that sandwich
 
   /// Q below χ²(20)'s 95 % quantile: the residuals look white (σ is then meaningful).
   bool residuals_white() const;
@@ -119,6 +158,16 @@ struct ModelFit {
 /// Steps 1–4 of the file comment on a record sampled every ts_s: u(k) the command of cycle k, y(k)
 /// the measurement read in cycle k.
 ModelFit fit_model(std::span<const double> u, std::span<const double> y, double ts_s, const FitSettings& settings);
+
+/// Periodic lines in a residual e sampled every ts_s: at most max_lines frequencies in [f_lo, f_hi]
+/// whose peaks in e's zero-padded Hann periodogram stand above the median of their neighbourhood
+/// (±25 resolution widths df = 1/(N ts), the peak's own ±3 df and the other lines' left out) by
+/// kLineFloorMargin · ln(M / kLineFalseAlarm) / ln 2, M = (f_hi − f_lo)/df the independent bins
+/// searched (white noise then shows a line in about one record in a thousand); strongest first,
+/// each found line fitted by least squares and removed before the next.
+std::vector<double> find_lines(std::span<const double> e, double ts_s, double f_lo, double f_hi, int max_lines);
+inline constexpr double kLineFalseAlarm = 1e-3;
+inline constexpr double kLineFloorMargin = 1.5;
 
 /// ŷ of a model for an input record (step 3's simulation), from the operating point (y0, u0).
 std::vector<double> simulate_model(ModelStructure structure, double gain, double time_constant_s, double dead_time_s,

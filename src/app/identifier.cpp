@@ -47,6 +47,8 @@ const char* to_string(Identifier::State s) noexcept {
 Identifier::Identifier(Params p) : p_(std::move(p)) {
   if (!(p_.ts_s > 0.0)) throw std::invalid_argument("identifier: ts_s must be > 0");
   if (!(p_.max_record_s > 0.0)) throw std::invalid_argument("identifier: max_record_s must be > 0");
+  if (!(p_.warmup_s >= 0.0) || p_.warmup_s / p_.ts_s > static_cast<double>(kMaxSamples))
+    throw std::invalid_argument("identifier: warmup_s must be >= 0 and at most kMaxSamples periods");
 }
 
 Identifier::~Identifier() {
@@ -87,12 +89,19 @@ void Identifier::begin(const Request& r) {
   result_.reset();
   // The driven cycles: lead + duration, and a margin for the rounding of both to the grid.
   capacity_ = static_cast<std::size_t>(std::ceil((r.experiment.lead_s + r.experiment.duration_s) / p_.ts_s)) + 16;
+  pre_capacity_ = static_cast<std::size_t>(std::ceil(p_.warmup_s / p_.ts_s));
+  pre_head_ = 0;
+  warmup_s_ = 0.0;
+  for (auto* v : {&pre_t_, &pre_u_, &pre_y_}) {
+    v->clear();
+    v->reserve(pre_capacity_);
+  }
   t_.clear();
   u_.clear();
   y_.clear();
-  t_.reserve(capacity_);
-  u_.reserve(capacity_);
-  y_.reserve(capacity_);
+  t_.reserve(capacity_ + pre_capacity_);
+  u_.reserve(capacity_ + pre_capacity_);
+  y_.reserve(capacity_ + pre_capacity_);
 }
 
 void Identifier::fail(std::string why) {
@@ -159,8 +168,31 @@ void Identifier::on_record(const runtime::CycleRecord& r) {
   any_cycle_ = true;
   // Queued too: a pass reads the events before the records, so a driven record can come before the
   // event that says the experiment started.
-  if ((state_ != State::Running && state_ != State::Queued) || (r.flags & runtime::kCycleExperiment) == 0) return;
-  if (t_.size() >= capacity_) {
+  if (state_ != State::Running && state_ != State::Queued) return;
+  if ((r.flags & runtime::kCycleExperiment) == 0) {
+    if (!t_.empty() || pre_capacity_ == 0) return;  // after the experiment began: not its record
+    if (pre_t_.size() < pre_capacity_) {
+      pre_t_.push_back(r.t_s);
+      pre_u_.push_back(r.u);
+      pre_y_.push_back(r.y);
+    } else {
+      pre_t_[pre_head_] = r.t_s;
+      pre_u_[pre_head_] = r.u;
+      pre_y_[pre_head_] = r.y;
+      pre_head_ = (pre_head_ + 1) % pre_capacity_;
+    }
+    return;
+  }
+  if (t_.empty()) {  // the first driven cycle: the warm-up goes first, oldest first
+    for (std::size_t i = 0; i < pre_t_.size(); ++i) {
+      const std::size_t at = (pre_head_ + i) % pre_t_.size();
+      t_.push_back(pre_t_[at]);
+      u_.push_back(pre_u_[at]);
+      y_.push_back(pre_y_[at]);
+    }
+    warmup_s_ = pre_t_.empty() ? 0.0 : r.t_s - t_.front();
+  }
+  if (t_.size() >= capacity_ + pre_t_.size()) {
     overflow_ = true;
     return;
   }
@@ -195,12 +227,8 @@ std::string utc_stamp() {
 }  // namespace
 
 void Identifier::launch() {
-  analysis::IdentifyOptions opt;
-  opt.fit.structure = req_.structure;
+  const analysis::IdentifyOptions opt = options();
   const Exp::Params& e = req_.experiment;
-  if (e.kind == Exp::Kind::Relay)
-    opt.relay = analysis::RelaySettings{.u0 = status_.u0, .d_high = e.d_high, .d_low = e.d_low,
-                                        .hysteresis = e.hysteresis, .y_ref = status_.y0};
   std::string base;
   if (!p_.record_dir.empty())
     base = p_.record_dir + "/identify-" + utc_stamp() + "-" + std::to_string(req_.serial) + "-" + control::to_string(e.kind);
@@ -254,13 +282,31 @@ void Identifier::launch() {
   y_.clear();
 }
 
-std::string Identifier::offline_command(const std::string& csv) const {
-  std::string c = "pdr-identify " + csv;
-  if (req_.structure == analysis::ModelStructure::Ipdt) c += " --structure ipdt";
+analysis::IdentifyOptions Identifier::options() const {
+  analysis::IdentifyOptions opt;
+  opt.fit.structure = req_.structure;
+  opt.fit.find_lines = true;  // pdr-identify's --lines auto
+  opt.fit.fit_from_s = warmup_s_;
   const Exp::Params& e = req_.experiment;
   if (e.kind == Exp::Kind::Relay)
-    c += " --relay " + exact(status_.u0) + "," + exact(e.d_high) + "," + exact(e.d_low) + "," + exact(e.hysteresis) + "," +
-         exact(status_.y0);
+    opt.relay = analysis::RelaySettings{.u0 = status_.u0, .d_high = e.d_high, .d_low = e.d_low,
+                                        .hysteresis = e.hysteresis, .y_ref = status_.y0};
+  else
+    opt.fit.operating_u = status_.u0;  // the steady window's mean, not the first sample's
+  return opt;
+}
+
+std::string Identifier::offline_command(const std::string& csv) const {
+  // Every option that options() sets, so that pdr-identify runs the same fit.
+  const analysis::IdentifyOptions opt = options();
+  std::string c = "pdr-identify " + csv;
+  if (req_.structure == analysis::ModelStructure::Ipdt) c += " --structure ipdt";
+  if (opt.fit.fit_from_s > 0.0) c += " --warmup " + exact(opt.fit.fit_from_s);
+  if (opt.relay)
+    c += " --relay " + exact(opt.relay->u0) + "," + exact(opt.relay->d_high) + "," + exact(opt.relay->d_low) + "," +
+         exact(opt.relay->hysteresis) + "," + exact(opt.relay->y_ref);
+  else if (opt.fit.operating_u)
+    c += " --u0 " + exact(*opt.fit.operating_u);
   if (!p_.config_path.empty()) c += " --tune " + p_.config_path + " --margin " + exact(p_.lambda_margin);
   return c;
 }

@@ -13,9 +13,13 @@
 ///                and the same transitions again, so that an event the full ring dropped loses
 ///                nothing; an experiment that shows no end by settle timeout + lead + duration +
 ///                kSlack_s of loop time after begin() has been lost track of (Failed);
-///                on_record(): u and y of each driven cycle, in memory reserved at begin();
+///                on_record(): u and y of each driven cycle, in memory reserved at begin(), and
+///                before them the last warmup_s of the loop's own cycles (a ring): the fit's
+///                warm-up (analysis::FitSettings::fit_from_s), so that the model starts from what
+///                the loop really sent, not from a rest the axis was never at;
 ///   3. fit       poll(), once the records up to the end have arrived: analysis::on_grid and
-///                analysis::identify (the procedure pdr-identify runs on a CSV), then
+///                analysis::identify with the disturbance lines searched for (the procedure
+///                pdr-identify runs on a CSV, with the same options), then
 ///                analysis::choose_lambda for the running design — on a worker thread, so that the
 ///                supervisor's pass keeps its 20 ms;
 ///   4. result    the worker also writes the record as CSV (t_s,u,y at full precision) and the
@@ -60,6 +64,7 @@ class Identifier {
     double ts_s = 1e-3;            ///< the loop's period
     double lambda_margin = 1.5;    ///< analysis::LambdaSettings::margin
     double max_record_s = 600.0;   ///< settle timeout + lead + duration at most
+    double warmup_s = 10.0;        ///< the loop's cycles before the experiment in the record (> L)
     control::Design design{};      ///< the running controller: λ is proposed for it
     std::string config_path;       ///< for the offline command's --tune
   };
@@ -118,6 +123,8 @@ class Identifier {
   void finish(Outcome&& o);
   void fail(std::string why);
   void ended(std::uint64_t end_cycle);
+  /// The fit's options for the record collected (pdr-identify's, spelled by offline_command()).
+  analysis::IdentifyOptions options() const;
   std::string offline_command(const std::string& csv) const;
 
   Params p_;
@@ -132,6 +139,10 @@ class Identifier {
   std::size_t capacity_ = 0;
   bool overflow_ = false;
   std::vector<double> t_, u_, y_;
+  /// The warm-up ring: the newest cycles before the first driven one, oldest at pre_head_ once full.
+  std::vector<double> pre_t_, pre_u_, pre_y_;
+  std::size_t pre_capacity_ = 0, pre_head_ = 0;
+  double warmup_s_ = 0.0;  ///< the warm-up the record got (its first driven cycle's time − its first)
   double t_begin_ = -1.0;  ///< the loop time of the first snapshot after begin() (-1: none yet)
   std::future<Outcome> worker_;
   std::optional<Outcome> result_;

@@ -36,6 +36,7 @@ Identifier::Params identifier_params(const config::DaemonConfig& c) {
   p.ts_s = 1.0 / c.rate_hz;
   p.lambda_margin = c.identification.lambda_margin;
   p.max_record_s = c.identification.max_record_s;
+  p.warmup_s = c.identification.warmup_s;
   p.design = c.controller;
   p.config_path = c.path;
   return p;

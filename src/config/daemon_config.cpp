@@ -408,7 +408,7 @@ DaemonConfig build(const YAML::Node& root_node, const Loader& ld) {
   }
   parse_canopen_wiring(ld, root, c, co);
   if (auto k = Loader::child(root, "identification")) {
-    ld.expect_map(*k, {"record_dir", "lambda_margin", "max_record_s"});
+    ld.expect_map(*k, {"record_dir", "lambda_margin", "max_record_s", "warmup_s"});
     IdentificationSettings& is = c.identification;
     if (auto v = Loader::child(*k, "record_dir")) {
       is.record_dir = ld.string(*v, "an absolute directory path");
@@ -416,6 +416,7 @@ DaemonConfig build(const YAML::Node& root_node, const Loader& ld) {
     }
     is.lambda_margin = ld.number_or(*k, "lambda_margin", Range{1.0, 100.0, false, false, ""}, is.lambda_margin);
     is.max_record_s = ld.number_or(*k, "max_record_s", Range{1.0, 86400.0, false, false, "s"}, is.max_record_s);
+    is.warmup_s = ld.number_or(*k, "warmup_s", Range{0.0, 600.0, false, false, "s"}, is.warmup_s);
   }
   if (auto k = Loader::child(root, "control")) {
     ld.expect_map(*k, {"enabled", "socket", "group", "mode", "start_enabled", "max_clients", "max_request_bytes",

@@ -28,7 +28,7 @@
 ///               request_timeout_s: 5, idle_timeout_s: 600}
 ///   canopen:   {enabled: true, node_id: 1, heartbeat_producer_ms: 50, nodes: {encoder: {...}, valve: {...}}}
 ///              (config/detail/canopen_section.hpp, docs/canopen.md); absent: raw mode
-///   identification: {record_dir: /var/lib/pdr, lambda_margin: 1.5, max_record_s: 600}  (docs/commissioning.md)
+///   identification: {record_dir: /var/lib/pdr, lambda_margin: 1.5, max_record_s: 600, warmup_s: 10}  (docs/commissioning.md)
 ///
 /// On SIGHUP the daemon reloads the file; only the tuning (controller.tau_s and controller.q, with a
 /// fixed tau_s) may change while running — restart_required() lists any other key that changed.
@@ -81,6 +81,7 @@ struct IdentificationSettings {
   std::string record_dir;
   double lambda_margin = 1.5;   ///< the λ proposed: certificate × this < 1 over the ±3σ box
   double max_record_s = 600.0;  ///< an experiment longer than this (settling timeout + lead + duration) is refused
+  double warmup_s = 10.0;       ///< the loop's cycles before the experiment that the record keeps (the fit's warm-up; > L)
 };
 
 /// A validated pdrd.yaml.

@@ -7,13 +7,16 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
+#include <numbers>
 #include <cstdio>
 #include <random>
 #include <vector>
 
 #include "config/daemon_config.hpp"
 #include "control/plant_model.hpp"
+#include "analysis/synthetic.hpp"
 
 namespace pdr::analysis {
 namespace {
@@ -103,10 +106,13 @@ Spread spread(const std::vector<double>& v) {
 void accuracy_over_seeds(const Truth& tr, double du, double t_step, double duration, double ts, double noise,
                          double kt_bound, double l_bound_rel, int seeds, const char* name, double pulse_s = 0.0) {
   std::vector<double> ek, et, el, sk, st, sl;
+  int with_lines = 0;
   for (int seed = 1; seed <= seeds; ++seed) {
     const Record r = step_record(tr, du, t_step, duration, ts, noise, static_cast<std::uint64_t>(seed), 1e-4, pulse_s);
-    const ModelFit f = fit_model(r.u, r.y, r.ts, {.structure = tr.s, .max_dead_time_s = 2.0 * tr.l});
+    // As pdrd fits: lines searched for (white noise has none to find).
+    const ModelFit f = fit_model(r.u, r.y, r.ts, {.structure = tr.s, .max_dead_time_s = 2.0 * tr.l, .find_lines = true});
     ASSERT_TRUE(f.status == FitStatus::Converged) << name << " seed " << seed << "\n" << f.report();
+    with_lines += f.lines.empty() ? 0 : 1;
     ek.push_back(rel(f.gain.value, tr.k));
     sk.push_back(f.gain.sigma / tr.k);
     if (tr.s == ModelStructure::Fopdt) {
@@ -131,7 +137,10 @@ void accuracy_over_seeds(const Truth& tr, double du, double t_step, double durat
     EXPECT_LT(t.sd, 2.0 * ts2.mean) << name << ": T's spread beyond twice its σ";
     EXPECT_GT(t.sd, 0.5 * ts2.mean) << name << ": T's σ more than twice its spread";
   }
-  std::printf(", L %+.4f s ± %.4f s (worst %.4f s, σ %.4f s)\n", l.mean, l.sd, l.worst, ls.mean);
+  std::printf(", L %+.4f s ± %.4f s (worst %.4f s, σ %.4f s); a line found in %d records\n", l.mean, l.sd, l.worst,
+              ls.mean, with_lines);
+  // A false line has a chance of about 1e-6 per independent bin: a few hundred bins per record.
+  EXPECT_LE(with_lines, 1) << name << ": lines found in white noise";
   EXPECT_LT(k.sd, 2.0 * ks.mean) << name << ": K's spread beyond twice its σ";
   EXPECT_GT(k.sd, 0.5 * ks.mean) << name << ": K's σ more than twice its spread";
 }
@@ -149,6 +158,144 @@ TEST(ModelFitTest, ExampleAsIntegratingPlantIsWithinTheSameBounds) {
   // one dead time, then 24 s of y at rest at the new level. Noise relative to the rise K du L.
   accuracy_over_seeds(kExampleA, 0.1, 20.0, 60.0, 0.05, 0.01, 0.02, 0.01, 20, "IPDT pulse, 1 % noise", 8.0);
   accuracy_over_seeds(kExampleA, 0.1, 20.0, 60.0, 0.05, 0.05, 0.05, 0.02, 20, "IPDT pulse, 5 % noise", 8.0);
+}
+
+/// The emulator's axis in a running loop (config/plant/manipulator.yaml's disturbance at the valve:
+/// 0.5, 0.25, 0.15 at 0.23, 0.46, 0.69 Hz, phases shifted by `phase`, and its random part, an AR(1)
+/// low-pass of 0.3 Hz and rms `noise_rms`): 25 s under a PI controller (SIMC, λ 2 s) at r = 0.8,
+/// then the experiment as pdrd runs it — the lead at u0 (the mean of u over the last 4 s) for 3 s
+/// and a step of 3 for 30 s. The encoder adds white noise of 1e-3 rms and rounds to 1e-4. The
+/// record begins `warmup_s` before the lead, as the identifier's does.
+struct LoopRecord {
+  std::vector<double> u, y;
+  double u0 = 0.0;
+};
+LoopRecord loop_record(std::uint64_t seed, double noise_rms, double warmup_s, double phase) {
+  constexpr double ts = 4e-3, r = 0.8, kc = 0.8681 / (0.3103 * (2.0 + 0.8342)), ti = 0.8681;
+  control::ModelSpec m;
+  m.kind = control::ModelSpec::Kind::Fopdt;
+  m.gain = kManipulator.k;
+  m.time_constant_s = kManipulator.t;
+  control::PlantModel plant(control::PlantModel::zoh(m.rational(), kManipulator.l, ts));
+  test::Noise random_part(seed, noise_rms, 1.0 / ts, 0.3), encoder(seed + 1000, 1e-3, 1.0 / ts);
+  const auto gear = [&](double t) {
+    return 0.5 * std::sin(2 * std::numbers::pi * 0.23 * t + phase) +
+           0.25 * std::sin(2 * std::numbers::pi * 0.46 * t + 0.5 + 2 * phase) +
+           0.15 * std::sin(2 * std::numbers::pi * 0.69 * t + 1.2 + 3 * phase);
+  };
+  const int closed = static_cast<int>(25.0 / ts), lead = static_cast<int>(3.0 / ts), step = static_cast<int>(30.0 / ts);
+  const int from = closed - static_cast<int>(std::lround(warmup_s / ts));
+  LoopRecord rec;
+  double integral = 0.0, u_sum = 0.0;
+  for (int k = 0; k < closed + lead + step; ++k) {
+    const double t = k * ts;
+    const double y = std::round((plant.output() + encoder.next()) / 1e-4) * 1e-4;
+    double u;
+    if (k < closed) {
+      integral += (r - y) * ts / ti;
+      u = r / kManipulator.k + kc * (r - y + integral);
+      if (k >= closed - static_cast<int>(4.0 / ts)) u_sum += u;
+      if (k == closed - 1) rec.u0 = u_sum / (4.0 / ts);
+    } else {
+      u = k < closed + lead ? rec.u0 : rec.u0 + 3.0;
+    }
+    if (k >= from) {
+      rec.u.push_back(u);
+      rec.y.push_back(y);
+    }
+    plant.update(u + gear(t) + random_part.next());
+  }
+  return rec;
+}
+
+TEST(ModelFitTest, TheGearDisturbanceIsFittedWithTheModelFromTheLoopsOwnRecord) {
+  // Without the random part: with the lines and the warm-up the structure is exact.
+  const LoopRecord rec = loop_record(1, 0.0, 10.0, 0.0);
+  FitSettings fs{.operating_u = rec.u0, .find_lines = true, .fit_from_s = 10.0};
+  const ModelFit f = fit_model(rec.u, rec.y, 4e-3, fs);
+  ASSERT_EQ(f.status, FitStatus::Converged) << f.report();
+  std::printf("lines + warm-up: K %+.3f %%, T %+.3f %%, L %+.2f ms\n%s", 100 * rel(f.gain.value, kManipulator.k),
+              100 * rel(f.time_constant.value, kManipulator.t), 1e3 * (f.dead_time.value - kManipulator.l),
+              f.report().c_str());
+  EXPECT_NEAR(f.gain.value, kManipulator.k, 0.003 * kManipulator.k);
+  EXPECT_NEAR(f.time_constant.value, kManipulator.t, 0.005 * kManipulator.t);
+  EXPECT_NEAR(f.dead_time.value, kManipulator.l, 0.004);  // one sample
+  ASSERT_EQ(f.lines.size(), 3u) << f.report();
+  for (double line : {0.23, 0.46, 0.69}) {
+    EXPECT_TRUE(std::any_of(f.lines.begin(), f.lines.end(), [&](const FittedLine& l) {
+      return std::abs(l.frequency_hz - line) < 1e-3 && l.found;
+    })) << line << " Hz not found\n" << f.report();
+  }
+  // The same record without the lines: biased by the disturbance, as the emulator's first run was.
+  fs.find_lines = false;
+  const ModelFit plain = fit_model(rec.u, rec.y, 4e-3, fs);
+  const double plain_worst =
+      std::max({std::abs(rel(plain.gain.value, kManipulator.k)), std::abs(rel(plain.time_constant.value, kManipulator.t)),
+                std::abs(rel(plain.dead_time.value, kManipulator.l))});
+  std::printf("without lines: K %+.2f %%, T %+.2f %%, L %+.2f %%\n", 100 * rel(plain.gain.value, kManipulator.k),
+              100 * rel(plain.time_constant.value, kManipulator.t), 100 * rel(plain.dead_time.value, kManipulator.l));
+  EXPECT_GT(plain_worst, 0.05) << plain.report();
+  // With the lines but without the loop's record before the experiment (it starts at the lead, as
+  // if the axis had rested at u0): the switch from the loop's u to u0 is not in the model.
+  const LoopRecord bare = loop_record(1, 0.0, 0.0, 0.0);
+  const ModelFit nowarm = fit_model(bare.u, bare.y, 4e-3, {.operating_u = bare.u0, .find_lines = true});
+  std::printf("lines, no warm-up: K %+.3f %%, T %+.3f %%, L %+.2f ms\n", 100 * rel(nowarm.gain.value, kManipulator.k),
+              100 * rel(nowarm.time_constant.value, kManipulator.t), 1e3 * (nowarm.dead_time.value - kManipulator.l));
+}
+
+TEST(ModelFitTest, UnderTheGearsRandomPartTheLinesStillHelpAndSigmaWidens) {
+  // The emulator's random part (0.1 rms below 0.3 Hz at the valve) overlaps the step response's
+  // band: no fit removes it, and it is not white. What must hold: the lines are still found and
+  // the fit with them is better than without; the σ reported allows for the correlation (it is
+  // above the white σ). What does not (measured, docs/commissioning.md): σ covering the spread —
+  // about a third of the errors lie beyond 3σ, because the nuisance parameters take up part of
+  // the few degrees of freedom such a noise has in 33 s.
+  std::vector<double> ek, et, el;
+  double with_t = 0.0, with_l = 0.0, plain_t = 0.0, plain_l = 0.0;
+  int within3 = 0, within6 = 0, cases = 0;
+  constexpr int kSeeds = 8;
+  for (std::uint64_t seed = 1; seed <= kSeeds; ++seed) {
+    const LoopRecord rec = loop_record(seed, 0.1, 10.0, 0.7 * static_cast<double>(seed));
+    FitSettings fs{.operating_u = rec.u0, .find_lines = true, .fit_from_s = 10.0};
+    const ModelFit f = fit_model(rec.u, rec.y, 4e-3, fs);
+    ASSERT_EQ(f.status, FitStatus::Converged) << f.report();
+    EXPECT_FALSE(f.residuals_white()) << f.report();
+    EXPECT_GT(f.sigma_factor, 1.5) << f.report();
+    EXPECT_TRUE(std::any_of(f.lines.begin(), f.lines.end(),
+                            [](const FittedLine& l) { return std::abs(l.frequency_hz - 0.23) < 2e-3; }))
+        << "seed " << seed << ": the fundamental not found\n" << f.report();
+    fs.find_lines = false;
+    const ModelFit plain = fit_model(rec.u, rec.y, 4e-3, fs);
+    ek.push_back(rel(f.gain.value, kManipulator.k));
+    et.push_back(rel(f.time_constant.value, kManipulator.t));
+    el.push_back(f.dead_time.value - kManipulator.l);
+    with_t += std::abs(et.back()) / kSeeds;
+    with_l += std::abs(el.back()) / kSeeds;
+    plain_t += std::abs(rel(plain.time_constant.value, kManipulator.t)) / kSeeds;
+    plain_l += std::abs(plain.dead_time.value - kManipulator.l) / kSeeds;
+    std::printf("seed %d: K %+.2f %% (σ %.2f %%), T %+.2f %% (σ %.2f %%), L %+.1f ms (σ %.1f ms), σ ×%.1f over %d lags, "
+                "%zu lines; without lines T %+.2f %%, L %+.1f ms\n",
+                static_cast<int>(seed), 100 * ek.back(), 100 * f.gain.sigma / kManipulator.k, 100 * et.back(),
+                100 * f.time_constant.sigma / kManipulator.t, 1e3 * el.back(), 1e3 * f.dead_time.sigma,
+                f.sigma_factor, f.sigma_lags, f.lines.size(), 100 * rel(plain.time_constant.value, kManipulator.t),
+                1e3 * (plain.dead_time.value - kManipulator.l));
+    for (const auto& [err, sigma] : {std::pair{ek.back() * kManipulator.k, f.gain.sigma},
+                                     std::pair{et.back() * kManipulator.t, f.time_constant.sigma},
+                                     std::pair{el.back(), f.dead_time.sigma}}) {
+      ++cases;
+      within3 += std::abs(err) <= 3.0 * sigma ? 1 : 0;
+      within6 += std::abs(err) <= 6.0 * sigma ? 1 : 0;
+    }
+  }
+  const Spread k = spread(ek), t = spread(et), l = spread(el);
+  std::printf("%d seeds: K %+.2f %% ± %.2f %%, T %+.2f %% ± %.2f %%, L %+.1f ms ± %.1f ms; |T| %.2f %%, |L| %.1f ms "
+              "(without lines %.2f %%, %.1f ms); %d of %d errors within 3σ, %d within 6σ\n",
+              kSeeds, 100 * k.mean, 100 * k.sd, 100 * t.mean, 100 * t.sd, 1e3 * l.mean, 1e3 * l.sd, 100 * with_t,
+              1e3 * with_l, 100 * plain_t, 1e3 * plain_l, within3, cases, within6);
+  EXPECT_LT(with_t, plain_t);
+  EXPECT_LT(with_l, plain_l);
+  EXPECT_EQ(within6, cases);
+  EXPECT_GE(3 * within3, 2 * cases);
 }
 
 TEST(ModelFitTest, TheYamlIsAModelTheDaemonsConfigReads) {

@@ -13,6 +13,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <sstream>
 #include <string>
 #include <thread>
 
@@ -100,6 +101,19 @@ struct Axis {
   double spool = 0.0;
 };
 
+/// What pdr-identify does with the command the `identification` reply printed (its words split at
+/// spaces: the test's paths have none).
+analysis::Identification run_offline_command(const std::string& command, const std::string& csv) {
+  std::vector<std::string> words;
+  std::istringstream in(command);
+  for (std::string w; in >> w;) words.push_back(w);
+  EXPECT_GE(words.size(), 2u);
+  EXPECT_EQ(words.at(0), "pdr-identify");
+  EXPECT_EQ(words.at(1), csv);
+  const sim::IdentifyCommand c = sim::parse_identify_command({words.begin() + 1, words.end()});
+  return sim::identify(sim::read_record(c.record_path, c.columns), c.options);
+}
+
 TEST(IdentifierTest, StepThroughPdrdGivesTheModelWithinTheBoundsAndTheSameAsPdrIdentify) {
   test::TempDir dir("identifier_step");
   Axis axis(dir.path().string(), 0.01 * kK * 1.0);  // noise rms 1 % of the step response K Δu
@@ -127,9 +141,7 @@ TEST(IdentifierTest, StepThroughPdrdGivesTheModelWithinTheBoundsAndTheSameAsPdrI
   ASSERT_TRUE(res.contains("record_path")) << res.dump();
   ASSERT_TRUE(std::filesystem::exists(res["model_path"].get<std::string>()));
   const std::string csv = res["record_path"].get<std::string>();
-  EXPECT_EQ(res["offline_command"].get<std::string>().rfind("pdr-identify " + csv, 0), 0u);
-  const sim::IoRecord rec = sim::read_record(csv, {});
-  const analysis::Identification offline = sim::identify(rec, {});
+  const analysis::Identification offline = run_offline_command(res["offline_command"].get<std::string>(), csv);
   EXPECT_EQ(offline.fit.gain.value, f.gain.value);
   EXPECT_EQ(offline.fit.time_constant.value, f.time_constant.value);
   EXPECT_EQ(offline.fit.dead_time.value, f.dead_time.value);
@@ -163,6 +175,11 @@ TEST(IdentifierTest, RelayThroughPdrdGivesTAndLWithinTwoPercent) {
   // The offline command carries the relay's settings: the same fit from the CSV.
   const json res = axis.request({{"cmd", "identification"}});
   EXPECT_NE(res["offline_command"].get<std::string>().find("--relay "), std::string::npos);
+  const analysis::Identification offline =
+      run_offline_command(res["offline_command"].get<std::string>(), res["record_path"].get<std::string>());
+  EXPECT_EQ(offline.fit.gain.value, id.fit.gain.value);
+  EXPECT_EQ(offline.fit.time_constant.value, id.fit.time_constant.value);
+  EXPECT_EQ(offline.fit.dead_time.value, id.fit.dead_time.value);
   const json st = axis.request({{"cmd", "status"}});
   EXPECT_EQ(st["identification"]["state"], "done");
   EXPECT_EQ(st["identification"]["progress"], 1.0);

@@ -74,8 +74,11 @@ TEST(DaemonConfigTest, IdentificationSectionDefaultsAndRefusals) {
   EXPECT_EQ(d.identification.record_dir, "");
   EXPECT_EQ(d.identification.lambda_margin, 1.5);
   EXPECT_EQ(d.identification.max_record_s, 600.0);
+  EXPECT_EQ(d.identification.warmup_s, 10.0);
   const DaemonConfig c = parse_daemon_config(
-      kMinimal + "identification: {record_dir: /var/lib/pdr, lambda_margin: 2, max_record_s: 120}\n", "t.yaml");
+      kMinimal + "identification: {record_dir: /var/lib/pdr, lambda_margin: 2, max_record_s: 120, warmup_s: 0}\n",
+      "t.yaml");
+  EXPECT_EQ(c.identification.warmup_s, 0.0);
   EXPECT_EQ(c.identification.record_dir, "/var/lib/pdr");
   EXPECT_EQ(c.identification.lambda_margin, 2.0);
   EXPECT_EQ(c.identification.max_record_s, 120.0);
@@ -83,6 +86,8 @@ TEST(DaemonConfigTest, IdentificationSectionDefaultsAndRefusals) {
   EXPECT_EQ(error_of(kMinimal + "identification: {lambda_margin: 0.9}\n").key(), "identification.lambda_margin");
   EXPECT_EQ(error_of(kMinimal + "identification: {max_record_s: 0}\n").key(), "identification.max_record_s");
   EXPECT_EQ(error_of(kMinimal + "identification: {record: /x}\n").key(), "identification.record");
+  EXPECT_EQ(error_of(kMinimal + "identification: {warmup_s: -1}\n").key(), "identification.warmup_s");
+  EXPECT_EQ(error_of(kMinimal + "identification: {warmup_s: 601}\n").key(), "identification.warmup_s");
 }
 
 TEST(DaemonConfigTest, ErrorsNameKeyValueAllowedRangeAndLine) {

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
+#include <cstdlib>
 #include <fstream>
 #include <sstream>
 
@@ -97,6 +98,105 @@ void write_identification_plot(const std::string& png, const std::string& title,
   body += std::string("set ylabel 'u'\nset xlabel 't (s)'\nplot ") + kPlotData +
           " using 1:4 with lines lw 1.0 lc rgb '#000000' title 'u'\nunset multiplot\n";
   run_gnuplot(png, body, text);
+}
+
+const char* const kIdentifyUsage =
+    "usage: pdr-identify RECORD.csv [--time COL] [--input COL] [--output COL] [--from S] [--to S]\n"
+    "                    [--structure fopdt|ipdt] [--max-dead-time S] [--lines auto|none|F1,F2,...]\n"
+    "                    [--warmup S] [--u0 U] [--relay U0,D_HIGH,D_LOW,HYSTERESIS,Y_REF] [--plot FILE.png] [--yaml FILE]\n"
+    "                    [--tune PDRD.yaml [--margin M]]\n"
+    "  RECORD.csv     a CSV with a header: pdrd --trace, pdrctl record, or any (t_s, u, y by default)\n"
+    "  --time/--input/--output  the columns of t (s), the command u and the measured y\n"
+    "  --from/--to    the stretch of the record to fit (s); it must start at rest\n"
+    "  --structure    fopdt (default) or ipdt (an integrating axis)\n"
+    "  --lines        periodic disturbance lines fitted with the model: auto (default: found in the residual\n"
+    "                 of a first fit), none, or their frequencies in Hz (refined by the fit; more are found)\n"
+    "  --warmup       the first S s of the record drive the model but are not fitted (pdrd's records begin\n"
+    "                 with the loop's own cycles before the experiment)\n"
+    "  --u0           the command of the operating point (default: u at the end of the warm-up)\n"
+    "  --relay        the record is a relay experiment with these settings: its limit-cycle relations\n"
+    "                 start the fit and are its cross-check\n"
+    "  --plot         a PNG of y, the fitted response and u (needs gnuplot-nox)\n"
+    "  --yaml         write the model: block to FILE\n"
+    "  --tune         the controller of PDRD.yaml with the identified model: the smallest λ whose loop stays\n"
+    "                 stable over the model's ±3σ uncertainty with the margin M (default 1.5)\n";
+
+
+IdentifyCommand parse_identify_command(const std::vector<std::string>& args) {
+  IdentifyCommand c;
+  c.options.fit.find_lines = true;  // --lines auto, as pdrd's own fit
+  const auto usage = [](const std::string& what) { throw UsageError(what); };
+  const auto number = [&](const std::string& option, const std::string& v) {
+    char* end = nullptr;
+    const double x = std::strtod(v.c_str(), &end);
+    if (end == v.c_str() || *end != '\0' || !std::isfinite(x)) usage(option + " " + v + ": not a finite number");
+    return x;
+  };
+  for (std::size_t i = 0; i < args.size(); ++i) {
+    const std::string& a = args[i];
+    const auto value = [&]() -> std::string {
+      if (i + 1 >= args.size()) usage(a + " needs a value");
+      return args[++i];
+    };
+    if (a == "--help" || a == "-h") {
+      c.help = true;
+      return c;
+    }
+    if (a == "--time") c.columns.time = value();
+    else if (a == "--input") c.columns.input = value();
+    else if (a == "--output") c.columns.output = value();
+    else if (a == "--from") c.columns.from_s = number(a, value());
+    else if (a == "--to") c.columns.to_s = number(a, value());
+    else if (a == "--max-dead-time") {
+      c.options.fit.max_dead_time_s = number(a, value());
+      if (!(c.options.fit.max_dead_time_s > 0.0)) usage("--max-dead-time must be > 0");
+    } else if (a == "--structure") {
+      const std::string s = value();
+      if (s == "fopdt") c.options.fit.structure = analysis::ModelStructure::Fopdt;
+      else if (s == "ipdt") c.options.fit.structure = analysis::ModelStructure::Ipdt;
+      else usage("--structure " + s + ": fopdt or ipdt");
+    } else if (a == "--relay") {
+      std::stringstream ss(value());
+      std::string cell;
+      std::vector<double> v;
+      while (std::getline(ss, cell, ',')) v.push_back(number("--relay", cell));
+      if (v.size() != 5) usage("--relay needs U0,D_HIGH,D_LOW,HYSTERESIS,Y_REF (5 numbers)");
+      if (!(v[1] > 0.0) || !(v[2] > 0.0) || !(v[3] >= 0.0)) usage("--relay: D_HIGH, D_LOW > 0 and HYSTERESIS >= 0");
+      c.options.relay = analysis::RelaySettings{.u0 = v[0], .d_high = v[1], .d_low = v[2], .hysteresis = v[3], .y_ref = v[4]};
+    } else if (a == "--lines") {
+      const std::string v = value();
+      c.options.fit.lines_hz.clear();
+      c.options.fit.find_lines = v == "auto";
+      if (v != "auto" && v != "none") {
+        std::stringstream ss(v);
+        std::string cell;
+        while (std::getline(ss, cell, ',')) {
+          const double f = number("--lines", cell);
+          if (!(f > 0.0)) usage("--lines " + cell + ": a frequency must be > 0 Hz");
+          c.options.fit.lines_hz.push_back(f);
+        }
+        if (c.options.fit.lines_hz.empty()) usage("--lines: auto, none or frequencies in Hz");
+        c.options.fit.find_lines = true;
+      }
+    } else if (a == "--warmup") {
+      c.options.fit.fit_from_s = number(a, value());
+      if (!(c.options.fit.fit_from_s >= 0.0)) usage("--warmup must be >= 0");
+    } else if (a == "--u0") c.options.fit.operating_u = number(a, value());
+    else if (a == "--tune") c.tune = value();
+    else if (a == "--margin") {
+      c.lambda.margin = number(a, value());
+      if (!(c.lambda.margin >= 1.0)) usage("--margin must be >= 1");
+    } else if (a == "--plot") c.plot = value();
+    else if (a == "--yaml") c.yaml = value();
+    else if (!a.empty() && a[0] == '-') usage("unknown option " + a);
+    else if (c.record_path.empty()) c.record_path = a;
+    else usage("one record only (" + a + ")");
+  }
+  if (c.record_path.empty()) usage("no record given");
+  if (c.options.relay && c.options.fit.operating_u) usage("--u0 and --relay: the relay's U0 is the operating point");
+  if (c.options.relay && c.options.fit.structure != analysis::ModelStructure::Fopdt)
+    usage("--relay identifies a FOPDT (--structure fopdt)");
+  return c;
 }
 
 }  // namespace pdr::sim

@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "analysis/identification.hpp"
+#include "analysis/robust_tuning.hpp"
 
 namespace pdr::sim {
 
@@ -38,6 +39,25 @@ using analysis::identify;
 /// quarter of it is an error, a missing grid point is filled (at most 1 % of them).
 /// @throws RecordError.
 IoRecord read_record(const std::string& path, const RecordColumns& columns);
+
+/// A command line pdr-identify refuses; the message says what was wrong.
+class UsageError : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
+/// pdr-identify's command line, parsed (identify_main.cpp prints kIdentifyUsage).
+struct IdentifyCommand {
+  std::string record_path, plot, yaml, tune;
+  RecordColumns columns;
+  IdentifyOptions options;  ///< --lines auto unless told otherwise: the fit pdrd runs
+  analysis::LambdaSettings lambda;
+  bool help = false;
+};
+extern const char* const kIdentifyUsage;
+/// The arguments after the program's name (pdrd's `identification` reply spells its offline
+/// command in them). @throws UsageError.
+IdentifyCommand parse_identify_command(const std::vector<std::string>& args);
 
 /// PNG: y and the fitted ŷ over t (top), u (bottom), the model and its fit in the title.
 /// @throws PlotError.

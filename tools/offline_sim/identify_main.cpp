@@ -2,8 +2,8 @@
 // test, or a relay experiment — by output-error least squares (docs/commissioning.md).
 //
 //   pdr-identify RECORD.csv [--time COL] [--input COL] [--output COL] [--from S] [--to S]
-//                [--structure fopdt|ipdt] [--max-dead-time S]
-//                [--relay U0,D_HIGH,D_LOW,HYSTERESIS,Y_REF] [--plot FILE.png] [--yaml FILE]
+//                [--structure fopdt|ipdt] [--max-dead-time S] [--lines auto|none|F1,F2,...]
+//                [--warmup S] [--u0 U] [--relay U0,D_HIGH,D_LOW,HYSTERESIS,Y_REF] [--plot FILE.png] [--yaml FILE]
 //                [--tune PDRD.yaml [--margin M]]
 //
 // Prints each parameter with its standard deviation, the fit (NRMSE), the residuals' whiteness and
@@ -22,88 +22,25 @@
 #include "offline_sim/identify.hpp"
 #include "offline_sim/plot.hpp"
 
-namespace {
-
-constexpr const char* kUsage =
-    "usage: pdr-identify RECORD.csv [--time COL] [--input COL] [--output COL] [--from S] [--to S]\n"
-    "                    [--structure fopdt|ipdt] [--max-dead-time S]\n"
-    "                    [--relay U0,D_HIGH,D_LOW,HYSTERESIS,Y_REF] [--plot FILE.png] [--yaml FILE]\n"
-    "                    [--tune PDRD.yaml [--margin M]]\n"
-    "  RECORD.csv     a CSV with a header: pdrd --trace, pdrctl record, or any (t_s, u, y by default)\n"
-    "  --time/--input/--output  the columns of t (s), the command u and the measured y\n"
-    "  --from/--to    the stretch of the record to fit (s); it must start at rest\n"
-    "  --structure    fopdt (default) or ipdt (an integrating axis)\n"
-    "  --relay        the record is a relay experiment with these settings: its limit-cycle relations\n"
-    "                 start the fit and are its cross-check\n"
-    "  --plot         a PNG of y, the fitted response and u (needs gnuplot-nox)\n"
-    "  --yaml         write the model: block to FILE\n"
-    "  --tune         the controller of PDRD.yaml with the identified model: the smallest λ whose loop stays\n"
-    "                 stable over the model's ±3σ uncertainty with the margin M (default 1.5)\n";
-
-[[noreturn]] void usage_error(const std::string& what) {
-  std::cerr << "pdr-identify: " << what << "\n" << kUsage;
-  std::exit(2);
-}
-
-double number(const std::string& option, const std::string& v) {
-  char* end = nullptr;
-  const double x = std::strtod(v.c_str(), &end);
-  if (end == v.c_str() || *end != '\0' || !std::isfinite(x)) usage_error(option + " " + v + ": not a finite number");
-  return x;
-}
-
-}  // namespace
-
 int main(int argc, char** argv) {
-  std::string record_path, plot, yaml, tune;
-  pdr::analysis::LambdaSettings lambda;
-  pdr::sim::RecordColumns cols;
-  pdr::sim::IdentifyOptions opt;
-  const std::vector<std::string> args(argv + 1, argv + argc);
-  for (std::size_t i = 0; i < args.size(); ++i) {
-    const std::string& a = args[i];
-    const auto value = [&]() -> std::string {
-      if (i + 1 >= args.size()) usage_error(a + " needs a value");
-      return args[++i];
-    };
-    if (a == "--help" || a == "-h") {
-      std::cout << kUsage;
-      return 0;
-    }
-    if (a == "--time") cols.time = value();
-    else if (a == "--input") cols.input = value();
-    else if (a == "--output") cols.output = value();
-    else if (a == "--from") cols.from_s = number(a, value());
-    else if (a == "--to") cols.to_s = number(a, value());
-    else if (a == "--max-dead-time") {
-      opt.fit.max_dead_time_s = number(a, value());
-      if (!(opt.fit.max_dead_time_s > 0.0)) usage_error("--max-dead-time must be > 0");
-    } else if (a == "--structure") {
-      const std::string s = value();
-      if (s == "fopdt") opt.fit.structure = pdr::analysis::ModelStructure::Fopdt;
-      else if (s == "ipdt") opt.fit.structure = pdr::analysis::ModelStructure::Ipdt;
-      else usage_error("--structure " + s + ": fopdt or ipdt");
-    } else if (a == "--relay") {
-      std::stringstream ss(value());
-      std::string cell;
-      std::vector<double> v;
-      while (std::getline(ss, cell, ',')) v.push_back(number("--relay", cell));
-      if (v.size() != 5) usage_error("--relay needs U0,D_HIGH,D_LOW,HYSTERESIS,Y_REF (5 numbers)");
-      if (!(v[1] > 0.0) || !(v[2] > 0.0) || !(v[3] >= 0.0)) usage_error("--relay: D_HIGH, D_LOW > 0 and HYSTERESIS >= 0");
-      opt.relay = pdr::analysis::RelaySettings{.u0 = v[0], .d_high = v[1], .d_low = v[2], .hysteresis = v[3], .y_ref = v[4]};
-    } else if (a == "--tune") tune = value();
-    else if (a == "--margin") {
-      lambda.margin = number(a, value());
-      if (!(lambda.margin >= 1.0)) usage_error("--margin must be >= 1");
-    } else if (a == "--plot") plot = value();
-    else if (a == "--yaml") yaml = value();
-    else if (!a.empty() && a[0] == '-') usage_error("unknown option " + a);
-    else if (record_path.empty()) record_path = a;
-    else usage_error("one record only (" + a + ")");
+  pdr::sim::IdentifyCommand cmd;
+  try {
+    cmd = pdr::sim::parse_identify_command(std::vector<std::string>(argv + 1, argv + argc));
+  } catch (const pdr::sim::UsageError& e) {
+    std::cerr << "pdr-identify: " << e.what() << "\n" << pdr::sim::kIdentifyUsage;
+    return 2;
   }
-  if (record_path.empty()) usage_error("no record given");
-  if (opt.relay && opt.fit.structure != pdr::analysis::ModelStructure::Fopdt)
-    usage_error("--relay identifies a FOPDT (--structure fopdt)");
+  if (cmd.help) {
+    std::cout << pdr::sim::kIdentifyUsage;
+    return 0;
+  }
+  const std::string& record_path = cmd.record_path;
+  const std::string& plot = cmd.plot;
+  const std::string& yaml = cmd.yaml;
+  const std::string& tune = cmd.tune;
+  const pdr::sim::RecordColumns& cols = cmd.columns;
+  const pdr::sim::IdentifyOptions& opt = cmd.options;
+  const pdr::analysis::LambdaSettings& lambda = cmd.lambda;
   if (!plot.empty()) {
     try {
       pdr::sim::require_gnuplot();
