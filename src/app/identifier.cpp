@@ -379,7 +379,14 @@ json Identifier::result_json() const {
                   {"nrmse_percent", f.nrmse_percent},
                   {"residual_rms", f.residual_rms},
                   {"ljung_box_q", f.ljung_box_q},
-                  {"residuals_white", f.residuals_white()}};
+                  {"residuals_white", f.residuals_white()},
+                  {"sigma_factor", f.sigma_factor},
+                  {"warmup_s", f.fit_from_s}};
+  json lines = json::array();
+  for (const analysis::FittedLine& l : f.lines)
+    lines.push_back(json{{"frequency_hz", l.frequency_hz}, {"frequency_sigma_hz", l.frequency_sigma_hz},
+                         {"amplitude", l.amplitude}, {"found", l.found}});
+  j["lines"] = lines;
   if (const auto& r = result_->id.relay) {
     j["relay"] = json{{"status", analysis::to_string(r->status)}, {"cycles", r->cycles},     {"period_s", r->period_s},
                       {"gain", r->gain},                          {"time_constant_s", r->time_constant_s},

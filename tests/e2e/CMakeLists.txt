@@ -16,7 +16,10 @@ set_tests_properties(e2e.vcan_manipulator PROPERTIES LABELS vcan TIMEOUT 5400 RE
 add_test(NAME e2e.vcan_canopen COMMAND ${PROJECT_SOURCE_DIR}/tests/e2e/check_canopen.sh ${PROJECT_BINARY_DIR} 250)
 set_tests_properties(e2e.vcan_canopen PROPERTIES LABELS vcan TIMEOUT 3600 RESOURCE_LOCK vcan0
                      FAIL_REGULAR_EXPRESSION "FAIL:")
-# Commissioning end to end (issue 12), tests/e2e/check_commission.sh, is not registered yet: it runs
-# every step, but the step test's model is biased by the emulator's gear disturbance and the ripple
-# criterion fails (docs/commissioning.md, "Not yet passing"). Run it by hand:
-#   tests/e2e/check_commission.sh BUILD 250 90
+# Commissioning end to end (issue 12): identify the emulated axis through pdrd, check the config
+# with the model, run the proposed controller with it beside the true model (tools/e2e/commission.sh),
+# judged by tests/e2e/check_commission.sh. About 2.5 min of wall time in the qemu guest.
+add_test(NAME e2e.vcan_commission
+         COMMAND ${PROJECT_SOURCE_DIR}/tests/e2e/check_commission.sh ${PROJECT_BINARY_DIR} ${PDR_E2E_RATE_HZ} ${PDR_E2E_DURATION_S})
+set_tests_properties(e2e.vcan_commission PROPERTIES LABELS vcan TIMEOUT 3600 RESOURCE_LOCK "vcan0;vcan1"
+                     FAIL_REGULAR_EXPRESSION "FAIL:")

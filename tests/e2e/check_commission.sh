@@ -6,12 +6,13 @@
 # every time is guest time). Judged here:
 #   1. the identification completed and its model is near the plant's: K, T within 15 %, L within
 #      10 % — a sanity bound, not the accuracy of issue 12's table (tests/app/identifier_test.cpp,
-#      tests/analysis/model_fit_test.cpp): the gear disturbance, about a tenth of the step's
-#      response and periodic, not white, is in this record and biases an output-error fit (measured:
-#      K −2.3 %, T +9.3 %, L +4.8 %; docs/commissioning.md);
+#      tests/analysis/model_fit_test.cpp): the gear disturbance's lines are fitted with the model,
+#      but its random part (0.1 rms below 0.3 Hz at the valve) overlaps the step response's band
+#      and no fit removes it (measured on the loop's record in model_fit_test: T ± 6.5 %, L ± 29 ms
+#      over seeds; docs/commissioning.md);
 #   2. both runs were the discrete loop they are judged as (tools/e2e/judge_run.sh);
 #   3. the steady ripple (rms of y − r from 40 s) with the identified model is within 10 % of the
-#      ripple with the true model.
+#      ripple with the true model, and so is pdr-sim's prediction of it (c_manipulator.yaml).
 #   tests/e2e/check_commission.sh BUILD [RATE_HZ] [DURATION_S]
 set -u
 build=$(cd "$1" && pwd) || { echo "FAIL: no build directory '$1'"; exit 1; }
@@ -59,6 +60,11 @@ a, na = ripple(prefix + ".identified.trace.csv")
 b, nb = ripple(prefix + ".true.trace.csv")
 print(f"steady ripple rms from 40 s: identified model {a:.5f} rad/s ({na} cycles), true model {b:.5f} rad/s ({nb} cycles), ratio {a / b:.4f}")
 check(abs(a / b - 1.0) <= 0.10, f"the identified model's ripple within 10 % of the true model's ({100 * (a / b - 1):+.2f} %)")
+# pdr-sim's prediction from the same model (its own realization of the disturbance, from t = 60 s).
+pa = json.load(open(prefix + ".sim.identified.json"))["ripple_rms"]
+pb = json.load(open(prefix + ".sim.true.json"))["ripple_rms"]
+print(f"pdr-sim predicted: identified model {pa:.5f} rad/s, true model {pb:.5f} rad/s, ratio {pa / pb:.4f}")
+check(abs(pa / pb - 1.0) <= 0.10, f"pdr-sim's prediction with the identified model within 10 % of the true model's ({100 * (pa / pb - 1):+.2f} %)")
 sys.exit(0 if ok else 1)
 PY
 for run in identified true; do

@@ -4,13 +4,14 @@
 #      holds the axis at r* = 0.8 rad/s, set through the control socket;
 #   2. `pdrctl identify step … --wait --yaml` runs the step test through pdrd's own CAN path and
 #      writes the model block; pdrd stops;
-#   3. `pdrd --check` of the config with the identified model in it;
+#   3. `pdrd --check` of the config with the identified model in it, and pdr-sim's prediction of
+#      the ripple with it against the true plant;
 #   4. the proposed controller with the identified model and, beside it on a second interface, the
 #      same controller with the true model (config/examples/pdrd_vcan.yaml's), each DURATION_S.
 # τ = 1/f0 − L for both (f0 = 0.23 Hz, the gear's, which the engineer knows from the drive train or
 # from `pdrctl retuner`); λ 0.5 s for both, so that the runs differ in the model only.
 #   tools/e2e/commission.sh BUILD IFACE IFACE2 RATE_HZ DURATION_S OUT_PREFIX
-# Writes OUT_PREFIX.{identify.*,model.yaml,check.log,identified.*,true.*}; exits 0 when every step
+# Writes OUT_PREFIX.{identify.*,model.yaml,check.log,sim.*,identified.*,true.*}; exits 0 when every step
 # ran (the judge, tests/e2e/check_commission.sh, compares the runs).
 set -u
 build=$1 iface=$2 iface2=$3 rate=$4 duration=$5 prefix=$6
@@ -80,6 +81,14 @@ if ! "${pdrd[@]}" --set "model=$model" --set controller.tau_s="$tau_identified" 
   echo "commission.sh: pdrd --check refused the identified model ($prefix.check.log)" >&2
   exit 1
 fi
+# 3b. What to expect, before the machine runs it: pdr-sim, the identified model against the true
+# plant (the scenario's, the emulator's), beside the true model.
+scenario=$root/config/scenarios/c_manipulator.yaml
+"$build/tools/offline_sim/pdr-sim" "$scenario" --controller proposed --set sample_rate_hz="$rate" --set "model=$model" \
+  --set controller.tau_s="$tau_identified" --json "$prefix.sim.identified.json" >"$prefix.sim.log" 2>&1 &&
+  "$build/tools/offline_sim/pdr-sim" "$scenario" --controller proposed --set sample_rate_hz="$rate" \
+    --set controller.tau_s="$tau_true" --json "$prefix.sim.true.json" >>"$prefix.sim.log" 2>&1 ||
+  { echo "commission.sh: pdr-sim could not run the identified model ($prefix.sim.log)" >&2; exit 1; }
 # 4. The proposed controller with the identified model, and with the true one.
 "$root/tools/e2e/pair.sh" "$build" "$iface" proposed "$duration" "$rate" "$prefix.identified" \
   --set "model=$model" --set controller.tau_s="$tau_identified" &

@@ -340,7 +340,18 @@ std::string identification_text(const json& id) {
   s += "fit        " + string_or(f, "status", "-") + " after " + count(f, "iterations") + " iterations, NRMSE " +
        printf_text("%.2f", number_or_nan(f, "nrmse_percent")) + " %, residual rms " + num(f, "residual_rms") +
        ", Ljung-Box Q " + printf_text("%.1f", number_or_nan(f, "ljung_box_q")) +
-       (white.value_or(false) ? " (white)" : " (coloured: sigma too small)") + "\n";
+       (white.value_or(false) ? std::string(" (white)")
+                              : " (coloured: sigma " + printf_text("%.1f", number_or_nan(f, "sigma_factor")) +
+                                    "x the white value)") +
+       "\n";
+  if (const auto w = number(f, "warmup_s"); w && *w > 0.0)
+    s += "warm-up    " + num(f, "warmup_s") + " s of the loop's own cycles before the experiment\n";
+  if (const json* ls = member(id, "lines"); ls != nullptr && ls->is_array()) {
+    for (const json& l : *ls)
+      if (l.is_object())
+        s += "line       " + num(l, "frequency_hz") + " ± " + num(l, "frequency_sigma_hz") + " Hz, amplitude " +
+             num(l, "amplitude") + " (a periodic disturbance fitted with the model)\n";
+  }
   if (const json* r = member(id, "relay"); r != nullptr && r->is_object()) {
     s += "relay      " + string_or(*r, "status", "-") + ", " + count(*r, "cycles") + " cycles of " + num(*r, "period_s") +
          " s: K " + num(*r, "gain") + ", T " + num(*r, "time_constant_s") + " s, L " + num(*r, "dead_time_s") + " s" +
