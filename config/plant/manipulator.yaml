@@ -28,6 +28,7 @@ disturbance:
 encoder:
   counts_per_rev: 1048576     # 20-bit absolute encoder
   velocity_quantum_rad_s: 0   # the frame's 1e-4 rad/s only
+  noise_rms_rad_s: 0          # white noise on the reported speed (the gear's random part is in disturbance)
 
 bus: {transport: socketcan, interface: vcan0}
 # frames: omitted: the default layout (SYNC 0x080, encoder TPDO1 0x190, valve RPDO1 0x220)

@@ -68,13 +68,15 @@ PlantValveSettings parse_valve(const Loader& ld, const Field& root, double min_t
 PlantEncoderSettings parse_encoder(const Loader& ld, const std::optional<Field>& f, const can::EncoderLayout& layout) {
   PlantEncoderSettings e;
   if (!f) return e;
-  ld.expect_map(*f, {"counts_per_rev", "velocity_quantum_rad_s"});
+  ld.expect_map(*f, {"counts_per_rev", "velocity_quantum_rad_s", "noise_rms_rad_s", "noise_seed"});
   if (auto c = Loader::child(*f, "counts_per_rev")) e.counts_per_rev = parse_integer(ld, *c, 1, 4294967296ULL);
   // A quantum finer than the frame's scale changes nothing, and 1e-308 made y/quantum overflow: every
   // encoder frame was dropped as unencodable. Up to the reference's 1e9.
   if (auto q = Loader::child(*f, "velocity_quantum_rad_s"))
     e.velocity_quantum_rad_s = zero_or(ld, *q, std::abs(layout.velocity.scale), kMaxSignal,
                                        "rad/s, from frames.encoder.velocity.scale; 0 = that scale only");
+  e.noise_rms_rad_s = ld.number_or(*f, "noise_rms_rad_s", Range{0.0, kMaxSignal, false, false, "rad/s"}, e.noise_rms_rad_s);
+  if (auto c = Loader::child(*f, "noise_seed")) e.noise_seed = parse_integer(ld, *c, 0, std::uint64_t{1} << 63);
   return e;
 }
 

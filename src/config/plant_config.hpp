@@ -35,6 +35,8 @@
 ///   encoder:                               optional
 ///     counts_per_rev: 1048576              [1, 4294967296]
 ///     velocity_quantum_rad_s: 0            0 = the frame's velocity scale only, or [that scale, 1e9]
+///     noise_rms_rad_s: 0                   white measurement noise on the reported speed, [0, 1e9]
+///     noise_seed: 1                        its generator's seed, [0, 2^63]
 ///   bus: {transport: socketcan, interface: vcan0}          required (see parse_bus: sndbuf_bytes, ...)
 ///        {transport: udp, udp: {local: "127.0.0.1:20001", peer: "127.0.0.1:20000"}}
 ///   frames: {sync, encoder, valve}         optional; the daemon's schema (default CANopen-style layout)
@@ -75,6 +77,8 @@ struct PlantValveSettings {
 struct PlantEncoderSettings {
   std::uint64_t counts_per_rev = 1048576;  ///< position counts per revolution (2π rad)
   double velocity_quantum_rad_s = 0.0;     ///< extra velocity quantization; 0 = the frame's scale only
+  double noise_rms_rad_s = 0.0;            ///< white noise on the reported speed (before the quantization)
+  std::uint64_t noise_seed = 1;            ///< its generator's seed (a run is the same every time)
 };
 
 /// The periodic disturbance's amplitude proportional to the speed (a gear's eccentricity).

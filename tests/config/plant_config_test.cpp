@@ -184,6 +184,8 @@ TEST(PlantConfigTest, RejectsOutOfRangeValuesNamingKeyValueRangeAndLine) {
   // A quantum of 1e-308 rad/s made y/quantum overflow: every encoder frame was dropped as unencodable.
   expect_error(error_of(kValid, {"encoder.velocity_quantum_rad_s=1e-308"}), "encoder.velocity_quantum_rad_s",
                "1e-308", "0, or [0.0001, 1e+09]", "--set encoder.velocity_quantum_rad_s=1e-308");
+  expect_error(error_of(kValid, {"encoder.noise_rms_rad_s=-0.1"}), "encoder.noise_rms_rad_s", "-0.1", "[0, 1e+09]",
+               "--set encoder.noise_rms_rad_s=-0.1");
   expect_error(error_of(kValid, {"disturbance.speed_proportional.reference_speed_rad_s=1e-308"}),
                "disturbance.speed_proportional.reference_speed_rad_s", "1e-308", "[1e-09, 1e+09]",
                "--set disturbance.speed_proportional.reference_speed_rad_s=1e-308");

@@ -152,6 +152,43 @@ TEST(PlantEmulatorTest, VelocityQuantumRoundsTheReportedVelocity) {
   bus.clear_sent();
 }
 
+TEST(PlantEmulatorTest, EncoderNoiseIsWhiteOfItsRmsSeededAndOnTheReportOnly) {
+  // The reported speed − the true one: mean 0, rms as configured (within 3 % over 20000 draws, about
+  // 6 standard errors of an rms), uncorrelated from step to step; the plant itself unchanged; the
+  // same seed the same draws.
+  const auto run = [](std::uint64_t seed, std::vector<double>& err, std::vector<double>& truth) {
+    can::FakeBus bus = make_bus();
+    PlantEmulator emu(make_config({"encoder.noise_rms_rad_s=0.01", "encoder.noise_seed=" + std::to_string(seed)}), bus);
+    for (int k = 0; k < 20000; ++k) {
+      ASSERT_TRUE(bus.push_frame(valve_frame(30.0)));
+      ASSERT_TRUE(bus.push_frame(sync_frame()));
+      emu.step_tick();
+      const can::EncoderReading r = can::decode_encoder(bus.sent().back().frame, can::EncoderLayout{});
+      ASSERT_EQ(r.status, can::CodecStatus::Ok);
+      ASSERT_EQ(r.velocity_rad_s, emu.last_sample().y_reported_rad_s);
+      err.push_back(r.velocity_rad_s - emu.last_sample().y_true_rad_s);
+      truth.push_back(emu.last_sample().y_true_rad_s);
+      bus.clear_sent();
+    }
+  };
+  std::vector<double> e1, t1, e2, t2, e3, t3;
+  run(7, e1, t1);
+  run(7, e2, t2);
+  run(8, e3, t3);
+  EXPECT_EQ(e1, e2);
+  EXPECT_NE(e1, e3);
+  EXPECT_EQ(t1, t3) << "the noise is on the report, not in the plant";
+  double mean = 0.0, var = 0.0, lag1 = 0.0;
+  for (double x : e1) mean += x / static_cast<double>(e1.size());
+  for (std::size_t k = 0; k < e1.size(); ++k) {
+    var += (e1[k] - mean) * (e1[k] - mean) / static_cast<double>(e1.size());
+    if (k > 0) lag1 += (e1[k] - mean) * (e1[k - 1] - mean) / static_cast<double>(e1.size());
+  }
+  EXPECT_NEAR(mean, 0.0, 4.0 * 0.01 / std::sqrt(20000.0));
+  EXPECT_NEAR(std::sqrt(var), 0.01, 0.03 * 0.01);
+  EXPECT_LT(std::abs(lag1 / var), 4.0 / std::sqrt(20000.0));
+}
+
 TEST(PlantEmulatorTest, PositionWrapsAsAnInt32) {
   // At 2^32 counts/rev the int32 field spans one revolution: a fast plant (gain 100, T = 10 ms, no
   // dead time) at 50 rad/s wraps it about eight times a second.

@@ -77,6 +77,7 @@ PlantEmulator::PlantEmulator(const config::PlantConfig& settings, can::Bus& bus,
       velocity_(control::PlantModel::zoh(settings.plant.rational(), settings.plant.dead_time_s, ts_s_)),
       angle_(control::PlantModel::zoh(integrated(settings.plant.rational()), settings.plant.dead_time_s, ts_s_)),
       disturbance_(disturbance_params(settings)),
+      noise_rng_(settings.encoder.noise_seed),
       // A timeout that is a whole number of steps up to rounding is that number, not one more.
       timeout_steps_(std::max<std::int64_t>(
           1, static_cast<std::int64_t>(std::ceil(settings.valve.command_timeout_ms * 1e-3 / ts_s_ - 1e-9)))),
@@ -121,7 +122,7 @@ void PlantEmulator::canopen_frame(const can_frame& frame) noexcept {
     for (std::int64_t i = 0; i < steps_per_sync_; ++i) advance();  // timing: sync
     const std::uint64_t before = co_encoder_->slave().counters().tpdos;
     (void)co_encoder_->slave().on_frame(frame, t_s(), bus_,
-                                        [&] { co_encoder_->update(angle_counts(), velocity_.output()); });
+                                        [&] { co_encoder_->update(angle_counts(), velocity_.output() + measurement_noise_); });
     if (co_encoder_->slave().counters().tpdos != before) ++counters_.syncs_answered;
     const CanopenSlave::Event ev = co_valve_->slave().on_frame(frame, t_s(), bus_, [&] { co_valve_->step(); });
     if (ev == CanopenSlave::Event::RpdoApplied) co_valve_->on_control_word();
@@ -261,12 +262,13 @@ void PlantEmulator::advance() noexcept {
     d = p.periodic * (std::abs(y) / config_.speed_proportional.reference_speed_rad_s) + p.steps + p.noise;
   }
 
-  last_ = PlantSample{static_cast<double>(k) * ts_s_, u, spool, d, y, quantize_velocity(y),
+  last_ = PlantSample{static_cast<double>(k) * ts_s_, u, spool, d, y, quantize_velocity(y + measurement_noise_),
                       wrap_counts(angle_.output()), now != ValveState::Following};
   if (sink_) sink_->record(last_);
 
   velocity_.update(u + d);
   angle_.update(u + d);
+  if (config_.encoder.noise_rms_rad_s > 0.0) measurement_noise_ = config_.encoder.noise_rms_rad_s * noise_normal_(noise_rng_);
   ++counters_.plant_steps;
 }
 

@@ -27,8 +27,9 @@
 ///               A frame on the SYNC id with another DLC is rejected and counted, not answered.
 ///   other ids   ignored and counted.
 /// Encoder TPDO: position = round(θ · counts_per_rev / 2π), wrapped into the position field's width
-/// as an integer of that width would wrap; velocity = y rounded to velocity_quantum_rad_s (if set),
-/// then to the frame's scale. A value the layout cannot carry is not sent and is counted as an
+/// as an integer of that width would wrap; velocity = y + n (n white, encoder.noise_rms_rad_s, one
+/// draw per plant step from a seeded generator) rounded to velocity_quantum_rad_s (if set), then to
+/// the frame's scale. A value the layout cannot carry is not sent and is counted as an
 /// encoder range fault (never clamped).
 ///
 /// With `canopen.enabled` the encoder and the valve are CANopen slaves instead (canopen_profiles.hpp):
@@ -43,6 +44,7 @@
 #include <string>
 
 #include <optional>
+#include <random>
 
 #include "can/bus.hpp"
 #include "config/plant_config.hpp"
@@ -130,7 +132,7 @@ class PlantEmulator {
   /// θ(k), rad (not wrapped). RT-safe: wait-free.
   double angle_rad() const noexcept { return angle_.output(); }
   /// y(k) as the encoder reports it (quantized). RT-safe: wait-free.
-  double y_reported_rad_s() const noexcept { return quantize_velocity(velocity_.output()); }
+  double y_reported_rad_s() const noexcept { return quantize_velocity(velocity_.output() + measurement_noise_); }
   /// θ(k) in counts as the encoder reports it (wrapped). RT-safe: wait-free.
   std::int64_t position_counts() const noexcept { return wrap_counts(angle_.output()); }
   /// θ(k) in counts, not wrapped (the CANopen encoder wraps it at its own range). RT-safe: wait-free.
@@ -172,6 +174,9 @@ class PlantEmulator {
   control::PlantModel velocity_;  // G(s) e^{-Ls}
   control::PlantModel angle_;     // G(s)/s e^{-Ls}
   plant::Disturbance disturbance_;
+  std::mt19937_64 noise_rng_;
+  std::normal_distribution<double> noise_normal_{0.0, 1.0};
+  double measurement_noise_ = 0.0;  ///< n of the present state y (drawn when it was reached)
   std::int64_t timeout_steps_;
   std::int64_t steps_per_sync_;
   double counts_per_rad_;
