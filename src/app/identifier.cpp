@@ -3,12 +3,14 @@
 #include <spdlog/spdlog.h>
 
 #include <algorithm>
+#include <cctype>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <ctime>
 #include <fstream>
 #include <stdexcept>
+#include <string_view>
 
 #include "runtime/control_loop.hpp"
 
@@ -26,6 +28,17 @@ std::string exact(double v) {
   char b[32];
   std::snprintf(b, sizeof b, "%.17g", v);
   return b;
+}
+
+/// `w` as one word of a POSIX shell command: as it is when it needs no quoting, else in single quotes.
+std::string shell_word(const std::string& w) {
+  const bool plain = !w.empty() && std::all_of(w.begin(), w.end(), [](char c) {
+    return std::isalnum(static_cast<unsigned char>(c)) || std::string_view("_-./=:,+@%").find(c) != std::string_view::npos;
+  });
+  if (plain) return w;
+  std::string q = "'";
+  for (char c : w) q += c == '\'' ? std::string("'\\''") : std::string(1, c);
+  return q + "'";
 }
 
 json estimated(const analysis::Estimated& e) { return json{{"value", e.value}, {"sigma", e.sigma}}; }
@@ -53,6 +66,15 @@ Identifier::Identifier(Params p) : p_(std::move(p)) {
 
 Identifier::~Identifier() {
   if (worker_.valid()) worker_.wait();  // the worker reads nothing of ours, but its result is ours to drop
+}
+
+void Identifier::retuned(const control::U2Path::Tuning& t) {
+  if (!t.compensation) return;  // the periodic loop switched off: λ stays proposed for the structure with it
+  p_.design.tau_s = t.tau_s;
+  p_.design.sigma_s = t.sigma_s;
+  p_.design.q_a = t.q_a;
+  p_.design.q_b = t.q_b;
+  retuned_ = true;
 }
 
 std::optional<std::string> Identifier::check(const Request& r) const {
@@ -299,7 +321,7 @@ analysis::IdentifyOptions Identifier::options() const {
 std::string Identifier::offline_command(const std::string& csv) const {
   // Every option that options() sets, so that pdr-identify runs the same fit.
   const analysis::IdentifyOptions opt = options();
-  std::string c = "pdr-identify " + csv;
+  std::string c = "pdr-identify " + shell_word(csv);
   if (req_.structure == analysis::ModelStructure::Ipdt) c += " --structure ipdt";
   if (opt.fit.fit_from_s > 0.0) c += " --warmup " + exact(opt.fit.fit_from_s);
   if (opt.relay)
@@ -307,7 +329,14 @@ std::string Identifier::offline_command(const std::string& csv) const {
          exact(opt.relay->hysteresis) + "," + exact(opt.relay->y_ref);
   else if (opt.fit.operating_u)
     c += " --u0 " + exact(*opt.fit.operating_u);
-  if (!p_.config_path.empty()) c += " --tune " + p_.config_path + " --margin " + exact(p_.lambda_margin);
+  if (!p_.config_path.empty()) {
+    c += " --tune " + shell_word(p_.config_path) + " --margin " + exact(p_.lambda_margin);
+    for (const std::string& o : p_.config_overrides) c += " --set " + shell_word(o);
+    if (retuned_)  // the design λ was proposed for, not the file's
+      c += " --set controller.tau_s=" + exact(p_.design.tau_s) + " --set " +
+           shell_word("controller.q={a: " + exact(p_.design.q_a) + ", b: " + exact(p_.design.q_b) +
+                      ", sigma_s: " + exact(p_.design.sigma_s) + "}");
+  }
   return c;
 }
 

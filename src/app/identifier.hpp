@@ -44,6 +44,7 @@
 #include "analysis/identification.hpp"
 #include "analysis/robust_tuning.hpp"
 #include "control/design.hpp"
+#include "control/u2_path.hpp"
 #include "control/identification_experiment.hpp"
 #include "runtime/telemetry.hpp"
 
@@ -67,6 +68,7 @@ class Identifier {
     double warmup_s = 10.0;        ///< the loop's cycles before the experiment in the record (> L)
     control::Design design{};      ///< the running controller: λ is proposed for it
     std::string config_path;       ///< for the offline command's --tune
+    std::vector<std::string> config_overrides;  ///< pdrd's --set, repeated in that command
   };
 
   /// One `identify` request.
@@ -90,6 +92,9 @@ class Identifier {
   Identifier(const Identifier&) = delete;
   Identifier& operator=(const Identifier&) = delete;
 
+  /// The running controller took a new tuning (the retuner, a reload): the λ is proposed for it.
+  /// (A tuning with the compensation off changes nothing: λ is proposed for the structure with it.)
+  void retuned(const control::U2Path::Tuning& t);
   /// Step 1: why `r` cannot run (a sentence), or nullopt.
   std::optional<std::string> check(const Request& r) const;
   /// Step 1: the command was queued; a previous result is dropped.
@@ -111,7 +116,6 @@ class Identifier {
   /// quality, the λ proposed with its certificate, the YAML block, the files and the offline command.
   nlohmann::json result_json() const;
 
- private:
   struct Outcome {
     analysis::IoRecord record;  ///< on the grid
     analysis::Identification id;
@@ -123,11 +127,17 @@ class Identifier {
   void finish(Outcome&& o);
   void fail(std::string why);
   void ended(std::uint64_t end_cycle);
-  /// The fit's options for the record collected (pdr-identify's, spelled by offline_command()).
-  analysis::IdentifyOptions options() const;
+  /// The pdr-identify command that fits `csv` as pdrd did, proposes λ for the running design
+  /// (pdrd's --set overrides and a tuning changed since the start included); words with spaces or
+  /// shell characters in single quotes.
   std::string offline_command(const std::string& csv) const;
 
+ private:
+  /// The fit's options for the record collected (pdr-identify's, spelled by offline_command()).
+  analysis::IdentifyOptions options() const;
+
   Params p_;
+  bool retuned_ = false;  ///< p_.design's tuning is the running one's, not the file's
   State state_ = State::Idle;
   std::string reason_;
   Request req_{};

@@ -30,7 +30,7 @@ std::string record_dir(const config::IdentificationSettings& s) {
   return dir.substr(0, dir.find(':'));
 }
 
-Identifier::Params identifier_params(const config::DaemonConfig& c) {
+Identifier::Params identifier_params(const config::DaemonConfig& c, const RunOptions& o) {
   Identifier::Params p;
   p.record_dir = record_dir(c.identification);
   p.ts_s = 1.0 / c.rate_hz;
@@ -39,6 +39,7 @@ Identifier::Params identifier_params(const config::DaemonConfig& c) {
   p.warmup_s = c.identification.warmup_s;
   p.design = c.controller;
   p.config_path = c.path;
+  p.config_overrides = o.overrides;
   return p;
 }
 
@@ -53,7 +54,7 @@ Supervisor::Supervisor(const config::DaemonConfig& config, const RunOptions& opt
       running_(&config),
       watchdog_(io.notifier.watchdog_interval()),
       live_(config.rate_hz),
-      identifier_(identifier_params(config)) {
+      identifier_(identifier_params(config, options)) {
   if (!options.trace_csv.empty()) trace_ = std::make_unique<TraceWriter>(options.trace_csv, options.trace_every);
   if (analysis::runs_retuner(config.controller)) {
     retuner_.emplace(config.retuner, config.controller);
@@ -225,6 +226,7 @@ void Supervisor::publish(const Tuning& t, const char* origin) {
   req->tuning = t;
   req->serial = v.serial;
   io_.tunings.publish(std::move(req));
+  identifier_.retuned(t);
   ++summary_.tunings_published;
   spdlog::info("{} tuning #{} published: compensation {}, tau = {:.4f} s, sigma = {:.4f} s", origin, v.serial,
                t.compensation ? "on" : "off", t.tau_s, t.sigma_s);

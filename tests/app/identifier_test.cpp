@@ -101,12 +101,35 @@ struct Axis {
   double spool = 0.0;
 };
 
-/// What pdr-identify does with the command the `identification` reply printed (its words split at
-/// spaces: the test's paths have none).
-analysis::Identification run_offline_command(const std::string& command, const std::string& csv) {
+/// A POSIX shell's words of `command` (blanks separate words, single quotes quote, '\\'' is a quote).
+std::vector<std::string> shell_words(const std::string& command) {
   std::vector<std::string> words;
-  std::istringstream in(command);
-  for (std::string w; in >> w;) words.push_back(w);
+  std::string w;
+  bool in_word = false, quoted = false;
+  for (char c : command) {
+    if (quoted) {
+      if (c == '\'') quoted = false;
+      else w += c;
+    } else if (c == '\'') {
+      quoted = in_word = true;
+    } else if (c == '\\') {
+      in_word = true;  // only '\\'' occurs: the quote follows
+    } else if (c == ' ') {
+      if (in_word) words.push_back(w);
+      w.clear();
+      in_word = false;
+    } else {
+      w += c;
+      in_word = true;
+    }
+  }
+  if (in_word) words.push_back(w);
+  return words;
+}
+
+/// What pdr-identify does with the command the `identification` reply printed.
+analysis::Identification run_offline_command(const std::string& command, const std::string& csv) {
+  const std::vector<std::string> words = shell_words(command);
   EXPECT_GE(words.size(), 2u);
   EXPECT_EQ(words.at(0), "pdr-identify");
   EXPECT_EQ(words.at(1), csv);
@@ -183,6 +206,35 @@ TEST(IdentifierTest, RelayThroughPdrdGivesTAndLWithinTwoPercent) {
   const json st = axis.request({{"cmd", "status"}});
   EXPECT_EQ(st["identification"]["state"], "done");
   EXPECT_EQ(st["identification"]["progress"], 1.0);
+}
+
+TEST(IdentifierTest, TheOfflineCommandCarriesPdrdsOverridesAndTheRunningTuning) {
+  Identifier::Params p;
+  p.ts_s = kTs;
+  p.config_path = "/etc/pdr/axis 1.yaml";
+  p.config_overrides = {"model={kind: fopdt, gain: 0.3, time_constant_s: 0.9, dead_time_s: 0.8}", "loop.rate_hz=250",
+                        "reference.min=-1"};
+  Identifier id(p);
+  const auto parsed = [&] {
+    const std::vector<std::string> words = shell_words(id.offline_command("/var/lib/pdr/r.csv"));
+    return sim::parse_identify_command({words.begin() + 1, words.end()});
+  };
+  sim::IdentifyCommand c = parsed();
+  EXPECT_EQ(c.record_path, "/var/lib/pdr/r.csv");
+  EXPECT_EQ(c.tune, p.config_path);
+  EXPECT_EQ(c.tune_overrides, p.config_overrides);
+  // A retune since the start: λ was proposed for the τ, σ and Q the loop runs with.
+  id.retuned({.compensation = true, .tau_s = 3.1, .sigma_s = 1.95, .q_a = 0.2, .q_b = 0.6});  // σ = (L + τ)/2
+  c = parsed();
+  ASSERT_EQ(c.tune_overrides.size(), p.config_overrides.size() + 2) << id.offline_command("r.csv");
+  EXPECT_EQ(c.tune_overrides[3], "controller.tau_s=3.1000000000000001");
+  EXPECT_EQ(c.tune_overrides[4], "controller.q={a: 0.20000000000000001, b: 0.59999999999999998, sigma_s: 1.95}");
+  // The overrides are what pdrd's loader takes (the same keys, the same values).
+  const config::DaemonConfig d = config::parse_daemon_config(yaml("/tmp"), "t.yaml", c.tune_overrides);
+  EXPECT_EQ(d.controller.tau_s, 3.1);
+  EXPECT_EQ(d.controller.q_a, 0.2);
+  EXPECT_EQ(d.controller.sigma_s, 1.95);
+  EXPECT_EQ(d.controller.model.gain, 0.3);
 }
 
 TEST(IdentifierTest, RequestsAreCheckedAndNamed) {

@@ -104,7 +104,7 @@ const char* const kIdentifyUsage =
     "usage: pdr-identify RECORD.csv [--time COL] [--input COL] [--output COL] [--from S] [--to S]\n"
     "                    [--structure fopdt|ipdt] [--max-dead-time S] [--lines auto|none|F1,F2,...]\n"
     "                    [--warmup S] [--u0 U] [--relay U0,D_HIGH,D_LOW,HYSTERESIS,Y_REF] [--plot FILE.png] [--yaml FILE]\n"
-    "                    [--tune PDRD.yaml [--margin M]]\n"
+    "                    [--tune PDRD.yaml [--margin M] [--set KEY=VALUE]...]\n"
     "  RECORD.csv     a CSV with a header: pdrd --trace, pdrctl record, or any (t_s, u, y by default)\n"
     "  --time/--input/--output  the columns of t (s), the command u and the measured y\n"
     "  --from/--to    the stretch of the record to fit (s); it must start at rest\n"
@@ -119,7 +119,8 @@ const char* const kIdentifyUsage =
     "  --plot         a PNG of y, the fitted response and u (needs gnuplot-nox)\n"
     "  --yaml         write the model: block to FILE\n"
     "  --tune         the controller of PDRD.yaml with the identified model: the smallest λ whose loop stays\n"
-    "                 stable over the model's ±3σ uncertainty with the margin M (default 1.5)\n";
+    "                 stable over the model's ±3σ uncertainty with the margin M (default 1.5); --set overrides\n"
+    "                 a key of PDRD.yaml as pdrd's own --set does\n";
 
 
 IdentifyCommand parse_identify_command(const std::vector<std::string>& args) {
@@ -183,6 +184,7 @@ IdentifyCommand parse_identify_command(const std::vector<std::string>& args) {
       if (!(c.options.fit.fit_from_s >= 0.0)) usage("--warmup must be >= 0");
     } else if (a == "--u0") c.options.fit.operating_u = number(a, value());
     else if (a == "--tune") c.tune = value();
+    else if (a == "--set") c.tune_overrides.push_back(value());
     else if (a == "--margin") {
       c.lambda.margin = number(a, value());
       if (!(c.lambda.margin >= 1.0)) usage("--margin must be >= 1");
@@ -193,6 +195,7 @@ IdentifyCommand parse_identify_command(const std::vector<std::string>& args) {
     else usage("one record only (" + a + ")");
   }
   if (c.record_path.empty()) usage("no record given");
+  if (!c.tune_overrides.empty() && c.tune.empty()) usage("--set applies to --tune's PDRD.yaml: give --tune");
   if (c.options.relay && c.options.fit.operating_u) usage("--u0 and --relay: the relay's U0 is the operating point");
   if (c.options.relay && c.options.fit.structure != analysis::ModelStructure::Fopdt)
     usage("--relay identifies a FOPDT (--structure fopdt)");

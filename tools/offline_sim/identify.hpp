@@ -49,6 +49,7 @@ class UsageError : public std::runtime_error {
 /// pdr-identify's command line, parsed (identify_main.cpp prints kIdentifyUsage).
 struct IdentifyCommand {
   std::string record_path, plot, yaml, tune;
+  std::vector<std::string> tune_overrides;  ///< --set KEY=VALUE on --tune's config
   RecordColumns columns;
   IdentifyOptions options;  ///< --lines auto unless told otherwise: the fit pdrd runs
   analysis::LambdaSettings lambda;

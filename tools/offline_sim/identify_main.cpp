@@ -4,7 +4,7 @@
 //   pdr-identify RECORD.csv [--time COL] [--input COL] [--output COL] [--from S] [--to S]
 //                [--structure fopdt|ipdt] [--max-dead-time S] [--lines auto|none|F1,F2,...]
 //                [--warmup S] [--u0 U] [--relay U0,D_HIGH,D_LOW,HYSTERESIS,Y_REF] [--plot FILE.png] [--yaml FILE]
-//                [--tune PDRD.yaml [--margin M]]
+//                [--tune PDRD.yaml [--margin M] [--set KEY=VALUE]...]
 //
 // Prints each parameter with its standard deviation, the fit (NRMSE), the residuals' whiteness and
 // the config's model: block. Exit status: 0 a fit; 3 no fit (the record cannot tell the model), or
@@ -53,7 +53,7 @@ int main(int argc, char** argv) {
   pdr::config::DaemonConfig daemon;
   if (!tune.empty()) {
     try {
-      daemon = pdr::config::load_daemon_config(tune, {});
+      daemon = pdr::config::load_daemon_config(tune, cmd.tune_overrides);
     } catch (const std::exception& e) {
       std::cerr << "pdr-identify: --tune " << tune << ": " << e.what() << "\n";
       return 2;
