@@ -372,7 +372,9 @@ json Identifier::status_json() const {
   j["model"] = analysis::to_string(req_.structure);
   const bool seen = status_.serial == req_.serial;
   const auto phase = static_cast<Exp::Phase>(seen ? status_.phase : 0);
-  j["phase"] = control::to_string(phase);
+  // Before the loop's snapshot shows it (the command still on its way, or just taken): "queued",
+  // not the block's own idle.
+  j["phase"] = seen && phase != Exp::Phase::Idle ? control::to_string(phase) : "queued";
   const double planned = e.steady_window_s + e.lead_s + e.duration_s;
   double remaining = planned;
   if (seen && phase != Exp::Phase::Idle) remaining = status_.remaining_s;

@@ -144,6 +144,8 @@ TEST(IdentifierTest, StepThroughPdrdGivesTheModelWithinTheBoundsAndTheSameAsPdrI
   const json q = axis.request({{"cmd", "identify"}, {"kind", "step"}, {"step_u", 1.0}, {"max_excursion", 0.6},
                                {"duration_s", 15.0}, {"lead_s", 3.0}, {"steady_band", 0.04}});
   ASSERT_TRUE(q.contains("serial")) << q.dump();
+  // Before the loop took it: queued, not the block's idle.
+  EXPECT_EQ(axis.request({{"cmd", "status"}})["identification"]["phase"], "queued");
   ASSERT_EQ(axis.run_until_finished(60.0), Identifier::State::Done) << axis.rig.supervisor->identifier().reason();
   ASSERT_NE(axis.rig.supervisor->identifier().result(), nullptr);
   const analysis::ModelFit& f = axis.rig.supervisor->identifier().result()->fit;
