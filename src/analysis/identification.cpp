@@ -87,7 +87,9 @@ Identification identify(const IoRecord& rec, const IdentifyOptions& opt) {
   if (opt.relay) {
     fs.operating_u = opt.relay->u0;  // the record may begin on one of the relay's sides
     // The relations from the experiment's part (after a warm-up of the loop's own record).
-    const auto from = std::min(rec.u.size(), static_cast<std::size_t>(std::max(0.0, std::round(fs.fit_from_s / rec.ts_s))));
+    const double at = std::isfinite(fs.fit_from_s) && rec.ts_s > 0.0 ? std::round(fs.fit_from_s / rec.ts_s) : 0.0;
+    const std::size_t from = at <= 0.0 ? 0 : at >= static_cast<double>(rec.u.size()) ? rec.u.size()
+                                                                                   : static_cast<std::size_t>(at);
     id.relay = estimate_relay(std::span<const double>(rec.u).subspan(from), std::span<const double>(rec.y).subspan(from),
                               rec.ts_s, *opt.relay);
     if (id.relay->status == RelayStatus::Ok)

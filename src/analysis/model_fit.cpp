@@ -124,7 +124,7 @@ Initial integral_at(ModelStructure s, std::span<const double> u, std::span<const
     x = a.colPivHouseholderQr().solve(b);
     best.theta = {x[2], x[0], l, x[1], u0};
   } else {
-    // y(t) = y0 + K ∫_0^t u(τ − L) dτ − K u_b t,  u before the record = u(0)
+    // y(t) = y0 + K ∫_0^t u(τ − L) dτ − K u_b t,  u before the fitted part = u_0
     const std::vector<double> ud = delayed_integral(u, u0, l, ts);
     for (std::size_t k = 0; k < n; ++k) {
       const double t = static_cast<double>(k) * ts;
@@ -346,7 +346,7 @@ std::pair<Vec, int> coloured_sigma(const Eigen::MatrixXd& j, const Eigen::Matrix
   const double r0 = e.squaredNorm();
   const double band = kWhiteBand / std::sqrt(static_cast<double>(n));
   Eigen::Index first = 1;
-  while (first < n / 4 && autocorrelation(e, first, r0) >= band) ++first;
+  while (first < n / 4 && std::abs(autocorrelation(e, first, r0)) >= band) ++first;
   const Eigen::Index m = std::min<Eigen::Index>(kSigmaLagFactor * first, n / 4);
   Vec sig = Vec::Zero();
   for (int i = 0; i < kParams; ++i) {
@@ -433,6 +433,9 @@ std::string ModelFit::report() const {
   if (fit_from_s > 0.0)
     s += "  warm-up " + format_number(fit_from_s) + " s (the loop's record before the experiment, not counted)" +
          (structure == ModelStructure::Fopdt ? ", free response " + format_number(free_response) : std::string()) + "\n";
+  if (fit_from_s > 0.0 && fit_from_s < dead_time.value)
+    s += "  warning: the warm-up is shorter than L: the model's start is not exact (a longer "
+         "identification.warmup_s, or --warmup)\n";
   for (const FittedLine& l : lines)
     s += "  line " + format_number(l.frequency_hz) + " ± " + format_number(l.frequency_sigma_hz) + " Hz, amplitude " +
          format_number(l.amplitude) + (l.found ? " (found in the residual)\n" : " (given)\n");
@@ -441,7 +444,7 @@ std::string ModelFit::report() const {
        format_number(kChi2_20_95) +
        (residuals_white() ? std::string(" (white at 95 %)\n")
                           : " (coloured: unmodelled dynamics or disturbances; σ above from their autocorrelation over " +
-                                std::to_string(sigma_lags) + " lags, " + format_number(sigma_factor) +
+                                std::to_string(sigma_lags) + " lags, up to " + format_number(sigma_factor) +
                                 "× the white value)\n");
   return s;
 }
@@ -455,14 +458,16 @@ std::vector<double> find_lines(std::span<const double> e_in, double ts, double f
   Periodogram pg(len, 1.0 / ts);
   const double bin = pg.bin_hz();
   const double df = 1.0 / (static_cast<double>(n) * ts);  // the resolution of the record
-  std::vector<double> e(e_in.begin(), e_in.end()), mag, floor;
+  std::vector<double> e(e_in.begin(), e_in.end()), mag, left, right;
   const auto near_found = [&](double f) {
     return std::any_of(found.begin(), found.end(), [&](double g) { return std::abs(f - g) < 3.0 * df; });
   };
   const auto lo = static_cast<std::size_t>(std::ceil(f_lo / bin));
   // White noise's periodogram is exponential: above x times its mean with the chance e^{-x} in each
-  // of the (f_hi − f_lo)/df independent bins searched; the median is ln 2 times the mean, and the
-  // neighbourhood's median (about 44 independent bins) is itself uncertain by about 20 %.
+  // of the M = (f_hi − f_lo)/df independent bins searched; the median is ln 2 times the mean. Without
+  // the margin a record would show a false line with the chance kLineFalseAlarm; with it, (α/M)^1.5
+  // per bin — room for the neighbourhood's median, itself uncertain by some 20 % (about 44
+  // independent bins; fewer near 0 Hz, where the neighbourhood is cut off).
   const double bins = std::max(1.0, (f_hi - f_lo) / df);
   const double threshold = kLineFloorMargin * std::log(bins / kLineFalseAlarm) / std::numbers::ln2;
   for (int round = 0; round < max_lines; ++round) {
@@ -473,14 +478,27 @@ std::vector<double> find_lines(std::span<const double> e_in, double ts, double f
       if (!near_found(static_cast<double>(k) * bin) && (peak == 0 || mag[k] > mag[peak])) peak = k;
     if (peak == 0) break;
     const double fp = static_cast<double>(peak) * bin;
-    floor.clear();
+    // The floor on each side (±25 df, the peak's ±3 df and the other lines left out), and their
+    // geometric mean: on a spectrum that slopes (a residual's slow part, the coloured noise's edge)
+    // that is the floor at the peak for a power law, where one median pooled over both sides is
+    // the lower side's (the peak's own side decides when the other has fewer than 4 bins).
+    left.clear();
+    right.clear();
     for (std::size_t k = 1; k + 1 < mag.size(); ++k) {
       const double f = static_cast<double>(k) * bin;
-      if (std::abs(f - fp) <= 25.0 * df && std::abs(f - fp) >= 3.0 * df && !near_found(f)) floor.push_back(mag[k] * mag[k]);
+      if (std::abs(f - fp) > 25.0 * df || std::abs(f - fp) < 3.0 * df || near_found(f)) continue;
+      (f < fp ? left : right).push_back(mag[k] * mag[k]);
     }
-    if (floor.empty()) break;
-    std::nth_element(floor.begin(), floor.begin() + static_cast<std::ptrdiff_t>(floor.size() / 2), floor.end());
-    if (mag[peak] * mag[peak] < threshold * floor[floor.size() / 2]) break;
+    const auto median = [](std::vector<double>& v) {
+      std::nth_element(v.begin(), v.begin() + static_cast<std::ptrdiff_t>(v.size() / 2), v.end());
+      return v[v.size() / 2];
+    };
+    constexpr std::size_t kMinSide = 4;
+    if (left.size() < kMinSide && right.size() < kMinSide) break;
+    const double floor = left.size() < kMinSide    ? median(right)
+                         : right.size() < kMinSide ? median(left)
+                                                   : std::sqrt(median(left) * median(right));
+    if (mag[peak] * mag[peak] < threshold * floor) break;
     // Sub-bin: the parabola through the log magnitudes of the peak and its neighbours.
     const double l0 = std::log(std::max(mag[peak - 1], 1e-300)), l1 = std::log(mag[peak]),
                  l2 = std::log(std::max(mag[peak + 1], 1e-300));
@@ -508,9 +526,11 @@ ModelFit fit_model(std::span<const double> u, std::span<const double> y, double 
   fit.structure = fs.structure;
   if (!record_ok(u, y, ts)) return fit;  // BadRecord
   const std::size_t n = y.size();
-  if (!std::isfinite(fs.fit_from_s) || fs.fit_from_s < 0.0) return fit;
+  // No record after the warm-up (compared in double: a huge warm-up must not overflow the cast).
+  if (!std::isfinite(fs.fit_from_s) || fs.fit_from_s < 0.0 ||
+      std::round(fs.fit_from_s / ts) > static_cast<double>(n) - kMinSamples)
+    return fit;
   const auto from = static_cast<std::size_t>(std::round(fs.fit_from_s / ts));
-  if (from + static_cast<std::size_t>(kMinSamples) > n) return fit;  // no record after the warm-up
   for (double f : fs.lines_hz)
     if (!(f > 0.0) || !(f < 0.5 / ts)) return fit;  // a line the record cannot hold
   const auto uf = u.subspan(from), yf = y.subspan(from);
@@ -567,10 +587,20 @@ ModelFit fit_model(std::span<const double> u, std::span<const double> y, double 
   fit.initial_dead_time_s = initial_l;
   const Theta theta = pr.theta(sol.v);
 
-  // 4. Uncertainty and quality, at the final θ, over the counted samples.
+  // 4. Quality, then uncertainty, at the final θ, over the counted samples.
   const Eigen::MatrixXd j = pr.jacobian(sol.v);
   const VecX e = pr.residual(sol.yhat);
   const auto nf = static_cast<double>(pr.counted());
+  {
+    const VecX ec = e.array() - e.mean();
+    const double r0 = ec.squaredNorm();
+    for (int lag = 1; lag <= kAutocorrelationLags && lag < ec.size(); ++lag) {
+      fit.autocorrelation.push_back(autocorrelation(ec, lag, r0));
+      fit.ljung_box_q += fit.autocorrelation.back() * fit.autocorrelation.back() / (nf - lag);
+    }
+    fit.ljung_box_q *= nf * (nf + 2.0);
+    fit.autocorrelation_band = kWhiteBand / std::sqrt(nf);
+  }
   const Eigen::Index p = pr.size();
   const double s2 = sol.cost / std::max(1.0, nf - static_cast<double>(p));
   const Eigen::MatrixXd jtj = j.transpose() * j;
@@ -582,12 +612,15 @@ ModelFit fit_model(std::span<const double> u, std::span<const double> y, double 
   } else {
     const Eigen::MatrixXd inv = lu.inverse();
     for (Eigen::Index i = 0; i < p; ++i) white[i] = std::sqrt(std::max(0.0, s2 * inv(i, i)));
-    const auto [coloured, lags] = coloured_sigma(j, inv, e);
-    fit.sigma_lags = lags;
-    const int model_params = fs.structure == ModelStructure::Fopdt ? 3 : 2;  // K, T, L or K, L
-    for (int i = 0; i < kParams; ++i) {
-      sig[i] = std::max(white[i], coloured[i]);
-      if (i < model_params && white[i] > 0.0) fit.sigma_factor = std::max(fit.sigma_factor, coloured[i] / white[i]);
+    for (int i = 0; i < kParams; ++i) sig[i] = white[i];
+    if (!fit.residuals_white()) {  // coloured: the sandwich over their autocorrelation, if larger
+      const auto [coloured, lags] = coloured_sigma(j, inv, e);
+      fit.sigma_lags = lags;
+      const int model_params = fs.structure == ModelStructure::Fopdt ? 3 : 2;  // K, T, L or K, L
+      for (int i = 0; i < kParams; ++i) {
+        sig[i] = std::max(white[i], coloured[i]);
+        if (i < model_params && white[i] > 0.0) fit.sigma_factor = std::max(fit.sigma_factor, coloured[i] / white[i]);
+      }
     }
   }
   if (fs.structure == ModelStructure::Fopdt) {
@@ -616,14 +649,6 @@ ModelFit fit_model(std::span<const double> u, std::span<const double> y, double 
   for (double v2 : yf) ss += (v2 - mean) * (v2 - mean);
   fit.residual_rms = std::sqrt(sol.cost / nf);
   fit.nrmse_percent = ss > 0.0 ? 100.0 * (1.0 - std::sqrt(sol.cost / ss)) : 0.0;
-  VecX ec = e.array() - e.mean();
-  const double r0 = ec.squaredNorm();
-  for (int lag = 1; lag <= kAutocorrelationLags && lag < ec.size(); ++lag) {
-    fit.autocorrelation.push_back(autocorrelation(ec, lag, r0));
-    fit.ljung_box_q += fit.autocorrelation.back() * fit.autocorrelation.back() / (nf - lag);
-  }
-  fit.ljung_box_q *= nf * (nf + 2.0);
-  fit.autocorrelation_band = kWhiteBand / std::sqrt(nf);
   fit.y_fit = std::move(sol.yhat);
   return fit;
 }

@@ -4,8 +4,9 @@
 /// (a step or a relay experiment run through pdrd, or any recording), by output-error least squares.
 /// fit_model() runs these steps, one function each (model_fit.cpp):
 ///
-///  1. operating point — u_0 = u(0) and the first samples' y before the input moves: the model
-///     explains the deviations Δu = u − u_0 (FOPDT) or u − u_b (IPDT, u_b the input that holds y
+///  1. operating point — u_0 given (FitSettings::operating_u), else u at the warm-up's end (u(0)
+///     without one), and the first fitted samples' y before the input moves: the model explains the
+///     deviations Δu = u − u_0 (FOPDT) or u − u_b (IPDT, u_b the input that holds y
 ///     still, fitted).
 ///  2. integral initialisation — for each dead time L on a grid over [0, max_dead_time_s], the
 ///     integral form of the model is linear in the other parameters and solved by least squares
@@ -23,9 +24,10 @@
 ///     form of step 2, noise on y does not bias the result (it only widens σ).
 ///  4. uncertainty and quality — σ_θ = √diag(s² (JᵀJ)⁻¹), s² = RSS/(N − p) for white residuals,
 ///     and the sandwich (JᵀJ)⁻¹ (Σ_|l|≤M w_l Σ_k e_k e_{k+l} J_k J_{k+l}ᵀ) (JᵀJ)⁻¹ with Bartlett
-///     weights w_l = 1 − |l|/(M + 1) (Newey–West) for coloured ones, M twice the lag at which the
-///     residuals' autocorrelation first falls into its white band; the larger of the two is
-///     reported. NRMSE fit = 100 (1 − ‖y − ŷ‖/‖y − ȳ‖) %; the residuals' autocorrelation r(k) at
+///     weights w_l = 1 − |l|/(M + 1) (Newey–West) when they are coloured (the Ljung–Box test
+///     below), M four times the lag at which the residuals' autocorrelation first falls into its
+///     white band (at most N/4); the larger of the two is reported. A line's frequency σ is the
+///     white one. NRMSE fit = 100 (1 − ‖y − ŷ‖/‖y − ȳ‖) %; the residuals' autocorrelation r(k) at
 ///     lags 1..20 and the Ljung–Box statistic Q = N (N + 2) Σ r(k)²/(N − k), against χ²(20)'s 95 %
 ///     quantile 31.41 (above it the residuals are coloured: unmodelled dynamics or disturbances).
 ///
@@ -47,8 +49,9 @@
 /// Experiment design matters as much as the fit: an integrating plant's operating point u_b is seen
 /// only while y is still, so the record needs a still stretch before the step of at least L and
 /// better twice that (K is a slope change over u_b's own error: a short still stretch multiplies
-/// K's σ several times). Step 2 takes the input before the record to be u(0) and step 3 takes it to
-/// be u_b: they agree for a record that starts at rest, which is what the experiments give.
+/// K's σ several times). Step 2 takes the input before the fitted part to be u_0 and step 3 takes
+/// it to be u_b (or the warm-up's recorded u): they agree for a fitted part that starts at rest,
+/// which is what the experiments give.
 ///
 /// The IPDT's K is the integrator's gain (the config's gain/time_constant_s: it writes
 /// time_constant_s = 1). Non-RT.
@@ -85,8 +88,8 @@ struct FitSettings {
   int max_iterations = 100;          ///< step 3
   double relative_tolerance = 1e-10; ///< step 3 stops when the cost improves by less than this, relatively
   std::optional<InitialModel> initial{};  ///< given: step 2 is skipped and this starts step 3
-  /// The command of the operating point, if the record does not start with it (a relay record
-  /// begins on one of its sides); else u(0).
+  /// The command of the operating point, if the fitted part does not start with it (a relay record
+  /// begins on one of its sides; pdrd gives its steady window's mean); else u at fit_from_s.
   std::optional<double> operating_u{};
   /// Disturbance lines fitted with the model (their starting frequencies, Hz; see the file comment).
   std::vector<double> lines_hz{};
@@ -161,10 +164,14 @@ ModelFit fit_model(std::span<const double> u, std::span<const double> y, double 
 
 /// Periodic lines in a residual e sampled every ts_s: at most max_lines frequencies in [f_lo, f_hi]
 /// whose peaks in e's zero-padded Hann periodogram stand above the median of their neighbourhood
-/// (±25 resolution widths df = 1/(N ts), the peak's own ±3 df and the other lines' left out) by
+/// on either side (±25 resolution widths df = 1/(N ts), the peak's own ±3 df and the other lines'
+/// left out; the geometric mean of the two sides' medians, the floor at the peak of a spectrum
+/// that slopes as a power law) by
 /// kLineFloorMargin · ln(M / kLineFalseAlarm) / ln 2, M = (f_hi − f_lo)/df the independent bins
-/// searched (white noise then shows a line in about one record in a thousand); strongest first,
-/// each found line fitted by least squares and removed before the next.
+/// searched: a white bin passes with the chance (kLineFalseAlarm/M)^1.5, about 1e-6 per record for
+/// M = 1000 (the margin 1.5 allows for the neighbourhood median's own uncertainty, larger near 0 Hz
+/// where the neighbourhood is cut off); strongest first, each found line fitted by least squares
+/// and removed before the next.
 std::vector<double> find_lines(std::span<const double> e, double ts_s, double f_lo, double f_hi, int max_lines);
 inline constexpr double kLineFalseAlarm = 1e-3;
 inline constexpr double kLineFloorMargin = 1.5;

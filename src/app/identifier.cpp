@@ -62,6 +62,10 @@ Identifier::Identifier(Params p) : p_(std::move(p)) {
   if (!(p_.max_record_s > 0.0)) throw std::invalid_argument("identifier: max_record_s must be > 0");
   if (!(p_.warmup_s >= 0.0) || p_.warmup_s / p_.ts_s > static_cast<double>(kMaxSamples))
     throw std::invalid_argument("identifier: warmup_s must be >= 0 and at most kMaxSamples periods");
+  // The warm-up ring runs from the start, whatever the state: an experiment asked for on an axis
+  // that is already steady begins a steady window later, and its record still gets warmup_s.
+  pre_capacity_ = static_cast<std::size_t>(std::ceil(p_.warmup_s / p_.ts_s));
+  for (auto* v : {&pre_t_, &pre_u_, &pre_y_}) v->reserve(pre_capacity_);
 }
 
 Identifier::~Identifier() {
@@ -89,9 +93,9 @@ std::optional<std::string> Identifier::check(const Request& r) const {
   if (e.steady_window_s < kMinSteadyPeriods * p_.ts_s)
     return "steady_window_s must be >= " + std::to_string(kMinSteadyPeriods) + " loop periods (" +
            exact(kMinSteadyPeriods * p_.ts_s) + " s)";
-  if ((e.lead_s + e.duration_s) / p_.ts_s > static_cast<double>(kMaxSamples))
-    return "lead_s + duration_s = " + exact(e.lead_s + e.duration_s) + " s is more than " +
-           std::to_string(kMaxSamples) + " samples at the loop's rate";
+  if ((p_.warmup_s + e.lead_s + e.duration_s) / p_.ts_s > static_cast<double>(kMaxSamples))
+    return "identification.warmup_s + lead_s + duration_s = " + exact(p_.warmup_s + e.lead_s + e.duration_s) +
+           " s is more than " + std::to_string(kMaxSamples) + " samples at the loop's rate";
   const double total = e.settle_timeout_s + e.lead_s + e.duration_s;
   if (total > p_.max_record_s)
     return "settle_timeout_s + lead_s + duration_s = " + exact(total) +
@@ -111,19 +115,21 @@ void Identifier::begin(const Request& r) {
   result_.reset();
   // The driven cycles: lead + duration, and a margin for the rounding of both to the grid.
   capacity_ = static_cast<std::size_t>(std::ceil((r.experiment.lead_s + r.experiment.duration_s) / p_.ts_s)) + 16;
-  pre_capacity_ = static_cast<std::size_t>(std::ceil(p_.warmup_s / p_.ts_s));
-  pre_head_ = 0;
   warmup_s_ = 0.0;
-  for (auto* v : {&pre_t_, &pre_u_, &pre_y_}) {
-    v->clear();
-    v->reserve(pre_capacity_);
-  }
+  warmup_samples_ = 0;
   t_.clear();
   u_.clear();
   y_.clear();
   t_.reserve(capacity_ + pre_capacity_);
   u_.reserve(capacity_ + pre_capacity_);
   y_.reserve(capacity_ + pre_capacity_);
+}
+
+void Identifier::clear_warmup() {
+  pre_t_.clear();
+  pre_u_.clear();
+  pre_y_.clear();
+  pre_head_ = 0;
 }
 
 void Identifier::fail(std::string why) {
@@ -190,9 +196,10 @@ void Identifier::on_record(const runtime::CycleRecord& r) {
   any_cycle_ = true;
   // Queued too: a pass reads the events before the records, so a driven record can come before the
   // event that says the experiment started.
-  if (state_ != State::Running && state_ != State::Queued) return;
-  if ((r.flags & runtime::kCycleExperiment) == 0) {
-    if (!t_.empty() || pre_capacity_ == 0) return;  // after the experiment began: not its record
+  const bool driven = (r.flags & runtime::kCycleExperiment) != 0;
+  const bool collecting = state_ == State::Running || state_ == State::Queued;
+  if (!driven) {
+    if (pre_capacity_ == 0) return;
     if (pre_t_.size() < pre_capacity_) {
       pre_t_.push_back(r.t_s);
       pre_u_.push_back(r.u);
@@ -205,6 +212,10 @@ void Identifier::on_record(const runtime::CycleRecord& r) {
     }
     return;
   }
+  if (!collecting) {  // another experiment's cycles (one given up on): a later warm-up must not span them
+    clear_warmup();
+    return;
+  }
   if (t_.empty()) {  // the first driven cycle: the warm-up goes first, oldest first
     for (std::size_t i = 0; i < pre_t_.size(); ++i) {
       const std::size_t at = (pre_head_ + i) % pre_t_.size();
@@ -212,9 +223,11 @@ void Identifier::on_record(const runtime::CycleRecord& r) {
       u_.push_back(pre_u_[at]);
       y_.push_back(pre_y_[at]);
     }
-    warmup_s_ = pre_t_.empty() ? 0.0 : r.t_s - t_.front();
+    warmup_s_ = t_.empty() ? 0.0 : r.t_s - t_.front();
+    warmup_samples_ = t_.size();
+    clear_warmup();
   }
-  if (t_.size() >= capacity_ + pre_t_.size()) {
+  if (t_.size() >= capacity_ + warmup_samples_) {
     overflow_ = true;
     return;
   }
@@ -258,8 +271,10 @@ void Identifier::launch() {
   spdlog::info("identification #{}: fitting {} samples", req_.serial, t_.size());
   try {
     worker_ = std::async(std::launch::async, [t = std::move(t_), u = std::move(u_), y = std::move(y_), opt,
-                                              design = p_.design, margin = p_.lambda_margin, base, title]() {
+                                              design = p_.design, margin = p_.lambda_margin, base, title,
+                                              command = base.empty() ? std::string() : offline_command(base + ".csv")]() {
       Outcome o;
+      o.offline_command = command;  // spelled now: the design λ is proposed for is this one
       try {
         o.record = analysis::on_grid(t, u, y);
         o.id = analysis::identify(o.record, opt);
@@ -332,10 +347,9 @@ std::string Identifier::offline_command(const std::string& csv) const {
   if (!p_.config_path.empty()) {
     c += " --tune " + shell_word(p_.config_path) + " --margin " + exact(p_.lambda_margin);
     for (const std::string& o : p_.config_overrides) c += " --set " + shell_word(o);
-    if (retuned_)  // the design λ was proposed for, not the file's
-      c += " --set controller.tau_s=" + exact(p_.design.tau_s) + " --set " +
-           shell_word("controller.q={a: " + exact(p_.design.q_a) + ", b: " + exact(p_.design.q_b) +
-                      ", sigma_s: " + exact(p_.design.sigma_s) + "}");
+    if (retuned_)  // the tuning λ is proposed for, not the file's (whose tau_s may be auto)
+      c += " --tuning " + exact(p_.design.tau_s) + "," + exact(p_.design.sigma_s) + "," + exact(p_.design.q_a) + "," +
+           exact(p_.design.q_b);
   }
   return c;
 }
@@ -374,7 +388,8 @@ json Identifier::status_json() const {
   const auto phase = static_cast<Exp::Phase>(seen ? status_.phase : 0);
   // Before the loop's snapshot shows it (the command still on its way, or just taken): "queued",
   // not the block's own idle.
-  j["phase"] = seen && phase != Exp::Phase::Idle ? control::to_string(phase) : "queued";
+  const bool waiting = (state_ == State::Queued || state_ == State::Running) && (!seen || phase == Exp::Phase::Idle);
+  j["phase"] = waiting ? "queued" : control::to_string(phase);
   const double planned = e.steady_window_s + e.lead_s + e.duration_s;
   double remaining = planned;
   if (seen && phase != Exp::Phase::Idle) remaining = status_.remaining_s;
@@ -434,7 +449,7 @@ json Identifier::result_json() const {
   j["report"] = result_->id.report();
   if (!result_->csv_path.empty()) {
     j["record_path"] = result_->csv_path;
-    j["offline_command"] = offline_command(result_->csv_path);
+    j["offline_command"] = result_->offline_command;
   }
   if (!result_->yaml_path.empty()) j["model_path"] = result_->yaml_path;
   if (!result_->write_error.empty()) j["write_error"] = result_->write_error;

@@ -14,7 +14,8 @@
 ///                nothing; an experiment that shows no end by settle timeout + lead + duration +
 ///                kSlack_s of loop time after begin() has been lost track of (Failed);
 ///                on_record(): u and y of each driven cycle, in memory reserved at begin(), and
-///                before them the last warmup_s of the loop's own cycles (a ring): the fit's
+///                before them the last warmup_s of the loop's own cycles (a ring that runs from
+///                pdrd's start, in every state): the fit's
 ///                warm-up (analysis::FitSettings::fit_from_s), so that the model starts from what
 ///                the loop really sent, not from a rest the axis was never at;
 ///   3. fit       poll(), once the records up to the end have arrived: analysis::on_grid and
@@ -122,6 +123,7 @@ class Identifier {
     analysis::LambdaChoice lambda;
     std::string error;          ///< on_grid refused the record (or the fit threw)
     std::string csv_path, yaml_path, write_error;
+    std::string offline_command;  ///< spelled at launch, for the design the λ was proposed for
   };
   void launch();
   void finish(Outcome&& o);
@@ -153,6 +155,8 @@ class Identifier {
   std::vector<double> pre_t_, pre_u_, pre_y_;
   std::size_t pre_capacity_ = 0, pre_head_ = 0;
   double warmup_s_ = 0.0;  ///< the warm-up the record got (its first driven cycle's time − its first)
+  std::size_t warmup_samples_ = 0;
+  void clear_warmup();
   double t_begin_ = -1.0;  ///< the loop time of the first snapshot after begin() (-1: none yet)
   std::future<Outcome> worker_;
   std::optional<Outcome> result_;

@@ -416,7 +416,10 @@ DaemonConfig build(const YAML::Node& root_node, const Loader& ld) {
     }
     is.lambda_margin = ld.number_or(*k, "lambda_margin", Range{1.0, 100.0, false, false, ""}, is.lambda_margin);
     is.max_record_s = ld.number_or(*k, "max_record_s", Range{1.0, 86400.0, false, false, "s"}, is.max_record_s);
-    is.warmup_s = ld.number_or(*k, "warmup_s", Range{0.0, 600.0, false, false, "s"}, is.warmup_s);
+    // The warm-up's ring is part of the record's bounded memory: at most 2^20 loop periods.
+    const double warmup_max = std::min(600.0, 1048576.0 / c.rate_hz);
+    is.warmup_s = ld.number_or(*k, "warmup_s", Range{0.0, warmup_max, false, false, "s, at most 2^20 loop periods"},
+                               is.warmup_s);
   }
   if (auto k = Loader::child(root, "control")) {
     ld.expect_map(*k, {"enabled", "socket", "group", "mode", "start_enabled", "max_clients", "max_request_bytes",

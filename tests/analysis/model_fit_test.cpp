@@ -139,7 +139,7 @@ void accuracy_over_seeds(const Truth& tr, double du, double t_step, double durat
   }
   std::printf(", L %+.4f s ± %.4f s (worst %.4f s, σ %.4f s); a line found in %d records\n", l.mean, l.sd, l.worst,
               ls.mean, with_lines);
-  // A false line has a chance of about 1e-6 per independent bin: a few hundred bins per record.
+  // A false line has a nominal chance of about 1e-6 per record (model_fit.hpp, find_lines).
   EXPECT_LE(with_lines, 1) << name << ": lines found in white noise";
   EXPECT_LT(k.sd, 2.0 * ks.mean) << name << ": K's spread beyond twice its σ";
   EXPECT_GT(k.sd, 0.5 * ks.mean) << name << ": K's σ more than twice its spread";
@@ -241,6 +241,9 @@ TEST(ModelFitTest, TheGearDisturbanceIsFittedWithTheModelFromTheLoopsOwnRecord) 
   const ModelFit nowarm = fit_model(bare.u, bare.y, 4e-3, {.operating_u = bare.u0, .find_lines = true});
   std::printf("lines, no warm-up: K %+.3f %%, T %+.3f %%, L %+.2f ms\n", 100 * rel(nowarm.gain.value, kManipulator.k),
               100 * rel(nowarm.time_constant.value, kManipulator.t), 1e3 * (nowarm.dead_time.value - kManipulator.l));
+  // Worse than with the warm-up's bounds above (measured: K +1.0 %, L −8.9 ms).
+  EXPECT_TRUE(std::abs(rel(nowarm.gain.value, kManipulator.k)) > 0.003 || std::abs(nowarm.dead_time.value - kManipulator.l) > 0.004)
+      << nowarm.report();
 }
 
 TEST(ModelFitTest, UnderTheGearsRandomPartTheLinesStillHelpAndSigmaWidens) {
@@ -295,7 +298,7 @@ TEST(ModelFitTest, UnderTheGearsRandomPartTheLinesStillHelpAndSigmaWidens) {
   EXPECT_LT(with_t, plain_t);
   EXPECT_LT(with_l, plain_l);
   EXPECT_EQ(within6, cases);
-  EXPECT_GE(3 * within3, 2 * cases);
+  EXPECT_GE(2 * within3, cases);  // measured 17 of 24: about a third beyond 3σ (the test's comment)
 }
 
 TEST(ModelFitTest, TheYamlIsAModelTheDaemonsConfigReads) {

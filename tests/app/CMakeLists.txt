@@ -34,6 +34,7 @@ target_include_directories(supervisor_soak_test PRIVATE ${CMAKE_CURRENT_SOURCE_D
 # the fit, the files, and pdr-identify's reading of them (pdr::offline_sim).
 pdr_add_test(identifier_test identifier_test.cpp LIBS pdr::app pdr::offline_sim THREADED)
 target_include_directories(identifier_test PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/..)
+target_compile_definitions(identifier_test PRIVATE PDR_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 # identify_emulator_test: issue 12's accuracy table through pdrd against pdr-plant's PlantEmulator.
 pdr_add_test(identify_emulator_test identify_emulator_test.cpp LIBS pdr::app pdr::plant_emulator THREADED)
 target_include_directories(identify_emulator_test PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/..)

@@ -101,19 +101,23 @@ struct Axis {
   double spool = 0.0;
 };
 
-/// A POSIX shell's words of `command` (blanks separate words, single quotes quote, '\\'' is a quote).
+/// A POSIX shell's words of `command`: blanks separate words, single quotes quote, a backslash
+/// outside them makes the next character literal (pdrd writes a quote as '\\'').
 std::vector<std::string> shell_words(const std::string& command) {
   std::vector<std::string> words;
   std::string w;
-  bool in_word = false, quoted = false;
+  bool in_word = false, quoted = false, escaped = false;
   for (char c : command) {
-    if (quoted) {
+    if (escaped) {
+      w += c;
+      escaped = false;
+    } else if (quoted) {
       if (c == '\'') quoted = false;
       else w += c;
     } else if (c == '\'') {
       quoted = in_word = true;
     } else if (c == '\\') {
-      in_word = true;  // only '\\'' occurs: the quote follows
+      escaped = in_word = true;
     } else if (c == ' ') {
       if (in_word) words.push_back(w);
       w.clear();
@@ -160,6 +164,10 @@ TEST(IdentifierTest, StepThroughPdrdGivesTheModelWithinTheBoundsAndTheSameAsPdrI
   EXPECT_GT(f.nrmse_percent, 90.0);
   const json res = axis.request({{"cmd", "identification"}});
   EXPECT_EQ(res["state"], "done");
+  // The warm-up: warmup_s (10 s by default) of the loop's cycles before the experiment, although it
+  // began a steady window after the request (the ring ran from the start, and has wrapped).
+  EXPECT_NEAR(res["fit"]["warmup_s"].get<double>(), 10.0, 1.5 * kTs) << res["fit"].dump();
+  EXPECT_NE(res["offline_command"].get<std::string>().find("--warmup "), std::string::npos);
   EXPECT_TRUE(res["lambda"]["found"].get<bool>()) << res["lambda"].dump();
   EXPECT_NE(res["yaml"].get<std::string>().find("time_constant_s"), std::string::npos);
   // The files, and pdr-identify on the CSV: the same model to the last bit.
@@ -215,7 +223,7 @@ TEST(IdentifierTest, TheOfflineCommandCarriesPdrdsOverridesAndTheRunningTuning) 
   p.ts_s = kTs;
   p.config_path = "/etc/pdr/axis 1.yaml";
   p.config_overrides = {"model={kind: fopdt, gain: 0.3, time_constant_s: 0.9, dead_time_s: 0.8}", "loop.rate_hz=250",
-                        "reference.min=-1"};
+                        "control.socket=/run/pdr/axis's.sock"};
   Identifier id(p);
   const auto parsed = [&] {
     const std::vector<std::string> words = shell_words(id.offline_command("/var/lib/pdr/r.csv"));
@@ -224,19 +232,20 @@ TEST(IdentifierTest, TheOfflineCommandCarriesPdrdsOverridesAndTheRunningTuning) 
   sim::IdentifyCommand c = parsed();
   EXPECT_EQ(c.record_path, "/var/lib/pdr/r.csv");
   EXPECT_EQ(c.tune, p.config_path);
-  EXPECT_EQ(c.tune_overrides, p.config_overrides);
-  // A retune since the start: λ was proposed for the τ, σ and Q the loop runs with.
-  id.retuned({.compensation = true, .tau_s = 3.1, .sigma_s = 1.95, .q_a = 0.2, .q_b = 0.6});  // σ = (L + τ)/2
+  EXPECT_EQ(c.tune_overrides, p.config_overrides) << id.offline_command("r.csv");
+  EXPECT_FALSE(c.tuning.has_value());
+  // The shipped config (tau_s: auto, with a retuner section) takes pdrd's overrides.
+  EXPECT_NO_THROW(config::load_daemon_config(PDR_SOURCE_DIR "/config/pdrd.yaml", c.tune_overrides));
+  // A retune since the start: λ was proposed for the τ, σ and Q the loop runs with, which the
+  // command gives apart from the config (whose tau_s may be auto).
+  id.retuned({.compensation = true, .tau_s = 3.1, .sigma_s = 1.95, .q_a = 0.2, .q_b = 0.6});
   c = parsed();
-  ASSERT_EQ(c.tune_overrides.size(), p.config_overrides.size() + 2) << id.offline_command("r.csv");
-  EXPECT_EQ(c.tune_overrides[3], "controller.tau_s=3.1000000000000001");
-  EXPECT_EQ(c.tune_overrides[4], "controller.q={a: 0.20000000000000001, b: 0.59999999999999998, sigma_s: 1.95}");
-  // The overrides are what pdrd's loader takes (the same keys, the same values).
-  const config::DaemonConfig d = config::parse_daemon_config(yaml("/tmp"), "t.yaml", c.tune_overrides);
-  EXPECT_EQ(d.controller.tau_s, 3.1);
-  EXPECT_EQ(d.controller.q_a, 0.2);
-  EXPECT_EQ(d.controller.sigma_s, 1.95);
-  EXPECT_EQ(d.controller.model.gain, 0.3);
+  EXPECT_EQ(c.tune_overrides, p.config_overrides);
+  ASSERT_TRUE(c.tuning.has_value()) << id.offline_command("r.csv");
+  EXPECT_EQ(*c.tuning, (std::array<double, 4>{3.1, 1.95, 0.2, 0.6}));
+  // With the compensation off nothing changes.
+  id.retuned({.compensation = false, .tau_s = 2.0, .sigma_s = 0.0, .q_a = 0.25, .q_b = 0.5});
+  EXPECT_EQ(*parsed().tuning, (std::array<double, 4>{3.1, 1.95, 0.2, 0.6}));
 }
 
 TEST(IdentifierTest, RequestsAreCheckedAndNamed) {

@@ -8,7 +8,7 @@
 #      10 % — a sanity bound, not the accuracy of issue 12's table (tests/app/identifier_test.cpp,
 #      tests/analysis/model_fit_test.cpp): the gear disturbance's lines are fitted with the model,
 #      but its random part (0.1 rms below 0.3 Hz at the valve) overlaps the step response's band
-#      and no fit removes it (measured on the loop's record in model_fit_test: T ± 6.5 %, L ± 29 ms
+#      and no fit removes it (measured on the loop's record in model_fit_test: T ± 7.2 %, L ± 27 ms
 #      over seeds; docs/commissioning.md);
 #   2. both runs were the discrete loop they are judged as (tools/e2e/judge_run.sh);
 #   3. the steady ripple (rms of y − r from 40 s) with the identified model is within 10 % of the

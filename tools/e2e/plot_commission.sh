@@ -12,18 +12,21 @@ out=$(mkdir -p "$2" && cd "$2" && pwd)
 e2e=$build/e2e-commission
 command -v gnuplot >/dev/null || { echo "plot_commission.sh: gnuplot is missing (apt-get install gnuplot-nox)" >&2; exit 2; }
 record=$(ls "$e2e"/identify-*-step.csv | head -1)
-# The offline command's options (after the record's path), as pdrd printed them; --tune dropped.
-options=$(/usr/bin/python3 -c '
-import json, sys
-words = json.load(open(sys.argv[1]))["offline_command"].split()[2:]
-keep, skip = [], False
+# The offline command's options (after the record's path), as pdrd printed them (shell words);
+# --tune, --margin, --set and --tuning, which only choose λ, dropped. One per line, for the array.
+mapfile -t options < <(/usr/bin/python3 -c '
+import json, shlex, sys
+words = shlex.split(json.load(open(sys.argv[1]))["offline_command"])[2:]
+skip = False
 for w in words:
-    if skip: skip = False; continue
-    if w in ("--tune", "--margin"): skip = True; continue
-    keep.append(w)
-print(" ".join(keep))' "$e2e/axis.identify.json")
+    if skip:
+        skip = False
+    elif w in ("--tune", "--margin", "--set", "--tuning"):
+        skip = True
+    else:
+        print(w)' "$e2e/axis.identify.json")
 # From the record's directory, so that the plot's title names the file, not this machine's path.
-(cd "$e2e" && "$build/tools/offline_sim/pdr-identify" "$(basename "$record")" $options --plot "$out/commissioning-identify.png" >/dev/null)
+(cd "$e2e" && "$build/tools/offline_sim/pdr-identify" "$(basename "$record")" "${options[@]}" --plot "$out/commissioning-identify.png" >/dev/null)
 model=$(sed -n 's/^model: *//p' "$e2e/axis.model.yaml" | sed 's/ *#.*//')
 gnuplot <<GP
 set terminal pngcairo size 1400,900 noenhanced font 'Sans,11' linewidth 1

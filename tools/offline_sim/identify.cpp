@@ -104,10 +104,10 @@ const char* const kIdentifyUsage =
     "usage: pdr-identify RECORD.csv [--time COL] [--input COL] [--output COL] [--from S] [--to S]\n"
     "                    [--structure fopdt|ipdt] [--max-dead-time S] [--lines auto|none|F1,F2,...]\n"
     "                    [--warmup S] [--u0 U] [--relay U0,D_HIGH,D_LOW,HYSTERESIS,Y_REF] [--plot FILE.png] [--yaml FILE]\n"
-    "                    [--tune PDRD.yaml [--margin M] [--set KEY=VALUE]...]\n"
+    "                    [--tune PDRD.yaml [--margin M] [--set KEY=VALUE]... [--tuning TAU,SIGMA,A,B]]\n"
     "  RECORD.csv     a CSV with a header: pdrd --trace, pdrctl record, or any (t_s, u, y by default)\n"
     "  --time/--input/--output  the columns of t (s), the command u and the measured y\n"
-    "  --from/--to    the stretch of the record to fit (s); it must start at rest\n"
+    "  --from/--to    the stretch of the record to use (s); its fitted part (after --warmup) must start at rest\n"
     "  --structure    fopdt (default) or ipdt (an integrating axis)\n"
     "  --lines        periodic disturbance lines fitted with the model: auto (default: found in the residual\n"
     "                 of a first fit), none, or their frequencies in Hz (refined by the fit; more are found)\n"
@@ -120,7 +120,8 @@ const char* const kIdentifyUsage =
     "  --yaml         write the model: block to FILE\n"
     "  --tune         the controller of PDRD.yaml with the identified model: the smallest λ whose loop stays\n"
     "                 stable over the model's ±3σ uncertainty with the margin M (default 1.5); --set overrides\n"
-    "                 a key of PDRD.yaml as pdrd's own --set does\n";
+    "                 a key of PDRD.yaml as pdrd's own --set does; --tuning the controller's τ, σ and Q\n"
+    "                 (the running ones pdrd printed)\n";
 
 
 IdentifyCommand parse_identify_command(const std::vector<std::string>& args) {
@@ -185,6 +186,16 @@ IdentifyCommand parse_identify_command(const std::vector<std::string>& args) {
     } else if (a == "--u0") c.options.fit.operating_u = number(a, value());
     else if (a == "--tune") c.tune = value();
     else if (a == "--set") c.tune_overrides.push_back(value());
+    else if (a == "--tuning") {
+      std::stringstream ss(value());
+      std::string cell;
+      std::vector<double> v;
+      while (std::getline(ss, cell, ',')) v.push_back(number("--tuning", cell));
+      if (v.size() != 4) usage("--tuning needs TAU,SIGMA,A,B (4 numbers)");
+      if (!(v[0] > 0.0) || !(v[1] > 0.0) || !(v[2] >= 0.0) || !(v[3] >= 0.0))
+        usage("--tuning: TAU, SIGMA > 0 and A, B >= 0");
+      c.tuning = std::array<double, 4>{v[0], v[1], v[2], v[3]};
+    }
     else if (a == "--margin") {
       c.lambda.margin = number(a, value());
       if (!(c.lambda.margin >= 1.0)) usage("--margin must be >= 1");
@@ -195,7 +206,8 @@ IdentifyCommand parse_identify_command(const std::vector<std::string>& args) {
     else usage("one record only (" + a + ")");
   }
   if (c.record_path.empty()) usage("no record given");
-  if (!c.tune_overrides.empty() && c.tune.empty()) usage("--set applies to --tune's PDRD.yaml: give --tune");
+  if ((!c.tune_overrides.empty() || c.tuning) && c.tune.empty())
+    usage("--set and --tuning apply to --tune's PDRD.yaml: give --tune");
   if (c.options.relay && c.options.fit.operating_u) usage("--u0 and --relay: the relay's U0 is the operating point");
   if (c.options.relay && c.options.fit.structure != analysis::ModelStructure::Fopdt)
     usage("--relay identifies a FOPDT (--structure fopdt)");

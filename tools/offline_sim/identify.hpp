@@ -5,6 +5,7 @@
 /// (analysis/relay_estimate.hpp), its report, its model: YAML block, and a plot of the data with
 /// the fitted response. Non-RT.
 
+#include <array>
 #include <optional>
 #include <stdexcept>
 #include <string>
@@ -50,6 +51,9 @@ class UsageError : public std::runtime_error {
 struct IdentifyCommand {
   std::string record_path, plot, yaml, tune;
   std::vector<std::string> tune_overrides;  ///< --set KEY=VALUE on --tune's config
+  /// --tuning TAU,SIGMA,A,B: the running controller's τ, σ and Q instead of the config's (after
+  /// pdrd's retuner or a reload changed them; applied after the config is loaded and validated).
+  std::optional<std::array<double, 4>> tuning;
   RecordColumns columns;
   IdentifyOptions options;  ///< --lines auto unless told otherwise: the fit pdrd runs
   analysis::LambdaSettings lambda;

@@ -4,7 +4,7 @@
 //   pdr-identify RECORD.csv [--time COL] [--input COL] [--output COL] [--from S] [--to S]
 //                [--structure fopdt|ipdt] [--max-dead-time S] [--lines auto|none|F1,F2,...]
 //                [--warmup S] [--u0 U] [--relay U0,D_HIGH,D_LOW,HYSTERESIS,Y_REF] [--plot FILE.png] [--yaml FILE]
-//                [--tune PDRD.yaml [--margin M] [--set KEY=VALUE]...]
+//                [--tune PDRD.yaml [--margin M] [--set KEY=VALUE]... [--tuning TAU,SIGMA,A,B]]
 //
 // Prints each parameter with its standard deviation, the fit (NRMSE), the residuals' whiteness and
 // the config's model: block. Exit status: 0 a fit; 3 no fit (the record cannot tell the model), or
@@ -54,6 +54,12 @@ int main(int argc, char** argv) {
   if (!tune.empty()) {
     try {
       daemon = pdr::config::load_daemon_config(tune, cmd.tune_overrides);
+      if (cmd.tuning) {
+        daemon.controller.tau_s = (*cmd.tuning)[0];
+        daemon.controller.sigma_s = (*cmd.tuning)[1];
+        daemon.controller.q_a = (*cmd.tuning)[2];
+        daemon.controller.q_b = (*cmd.tuning)[3];
+      }
     } catch (const std::exception& e) {
       std::cerr << "pdr-identify: --tune " << tune << ": " << e.what() << "\n";
       return 2;

@@ -350,7 +350,9 @@ std::string identification_text(const json& id) {
     for (const json& l : *ls)
       if (l.is_object())
         s += "line       " + num(l, "frequency_hz") + " ± " + num(l, "frequency_sigma_hz") + " Hz, amplitude " +
-             num(l, "amplitude") + " (a periodic disturbance fitted with the model)\n";
+             num(l, "amplitude") +
+             (boolean(l, "found").value_or(false) ? " (found in the residual, fitted with the model)\n"
+                                                  : " (given, fitted with the model)\n");
   }
   if (const json* r = member(id, "relay"); r != nullptr && r->is_object()) {
     s += "relay      " + string_or(*r, "status", "-") + ", " + count(*r, "cycles") + " cycles of " + num(*r, "period_s") +

@@ -85,6 +85,8 @@ PlantEmulator::PlantEmulator(const config::PlantConfig& settings, can::Bus& bus,
       counts_per_rad_(static_cast<double>(settings.encoder.counts_per_rev) / (2.0 * std::numbers::pi)),
       position_modulus_(std::ldexp(1.0, 8 * settings.frames.encoder.position.length_bytes)),
       position_signed_(settings.frames.encoder.position.is_signed) {
+  // The first state's noise too (one draw per state reached).
+  if (config_.encoder.noise_rms_rad_s > 0.0) measurement_noise_ = config_.encoder.noise_rms_rad_s * noise_normal_(noise_rng_);
   if (config_.canopen.enabled) {
     co_encoder_.emplace(config_.canopen.encoder_node, static_cast<std::uint32_t>(config_.encoder.counts_per_rev),
                         config_.canopen.speed_steps_per_ms ? EncoderNode::SpeedUnit::StepsPerMs

@@ -28,9 +28,9 @@
 ///   other ids   ignored and counted.
 /// Encoder TPDO: position = round(θ · counts_per_rev / 2π), wrapped into the position field's width
 /// as an integer of that width would wrap; velocity = y + n (n white, encoder.noise_rms_rad_s, one
-/// draw per plant step from a seeded generator) rounded to velocity_quantum_rad_s (if set), then to
-/// the frame's scale. A value the layout cannot carry is not sent and is counted as an
-/// encoder range fault (never clamped).
+/// draw per plant state reached, from a seeded generator) rounded to velocity_quantum_rad_s (if
+/// set), then to the frame's scale. A value the layout cannot carry is not sent and is counted as
+/// an encoder range fault (never clamped).
 ///
 /// With `canopen.enabled` the encoder and the valve are CANopen slaves instead (canopen_profiles.hpp):
 /// they boot pre-operational at the first poll(), take NMT and SDO from the master, send their
