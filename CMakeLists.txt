@@ -7,6 +7,7 @@ option(PDR_BUILD_TESTS "Build the GoogleTest suite" ${PDR_TOP_LEVEL})
 option(PDR_BUILD_TOOLS "Build pdr-sim and the other tools" ${PDR_TOP_LEVEL})
 option(PDR_BUILD_BENCH "Build the Google Benchmark programs" ${PDR_TOP_LEVEL})
 option(PDR_WERROR "Treat warnings as errors" OFF)
+option(PDR_BUILD_FUZZ "Build the libFuzzer harnesses (clang; tools/fuzz.sh)" OFF)
 set(PDR_SANITIZER "" CACHE STRING "Sanitizer build: '', 'address;undefined' or 'thread'")
 
 if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
@@ -44,6 +45,10 @@ endif()
 if(PDR_BUILD_BENCH)
   find_package(benchmark REQUIRED)
   add_subdirectory(bench)
+endif()
+
+if(PDR_BUILD_FUZZ)
+  add_subdirectory(tests/fuzz)
 endif()
 
 # Install rules last: install(TARGETS) needs every target defined above.

@@ -4,6 +4,7 @@
 #   tools/install-deps.sh            build + test + simulator dependencies
 #   tools/install-deps.sh --vcan     also what the vcan-in-qemu harness needs
 #   tools/install-deps.sh --bench    also rt-tests (cyclictest, for bench/loop_bench)
+#   tools/install-deps.sh --fuzz     also clang 14 and its runtimes (libFuzzer, ASan, UBSan: tools/fuzz.sh)
 set -euo pipefail
 
 packages=(
@@ -16,12 +17,15 @@ packages=(
 )
 for arg in "$@"; do
   case "$arg" in
-    --vcan|--bench) ;;
-    *) echo "install-deps: unknown option $arg (expected --vcan, --bench)" >&2; exit 2 ;;
+    --vcan|--bench|--fuzz) ;;
+    *) echo "install-deps: unknown option $arg (expected --vcan, --bench, --fuzz)" >&2; exit 2 ;;
   esac
 done
 if [[ " $* " == *" --bench "* ]]; then
   packages+=(rt-tests python3)   # cyclictest for loop_bench; python3 for bench/control_load.sh
+fi
+if [[ " $* " == *" --fuzz "* ]]; then
+  packages+=(clang-14 libclang-rt-14-dev)   # clang++-14, libFuzzer and the sanitizer runtimes
 fi
 if [[ " $* " == *" --vcan "* ]]; then
   # tools/vcan/run.sh: vcan natively (ip, modprobe), or the qemu guest (busybox-static + cpio for its

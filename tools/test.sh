@@ -1,14 +1,16 @@
 #!/usr/bin/env bash
-# The whole test suite (docs/testing.md), in three stages, each in its own build tree:
+# The whole test suite (docs/testing.md), in four stages, each in its own build tree:
 #   release  build/       Release; every test with ctest, incl. the vcan tests (qemu guest where the
 #                         kernel has no CAN) and the systemd checks
 #   asan     build-asan/  ASan + UBSan, Debug at -O1, -Werror; the tests labelled unit and threaded
 #   tsan     build-tsan/  TSan, Debug at -O1, -Werror; the tests labelled threaded
+#   fuzz     build-fuzz/  clang 14, libFuzzer + ASan + UBSan: each harness of tests/fuzz for
+#                         PDR_FUZZ_SECONDS (30) from its seed corpus (tools/fuzz.sh)
 # Every sanitizer report fails its stage: -fno-sanitize-recover=all, halt_on_error=1, and the reports
 # go to <tree>/sanitizer-logs/, which must be empty at the end (a report in a child process, e.g.
 # pdrd run by a test, counts too). At the end: wall and CPU time of each step, and which failed.
 #
-#   tools/test.sh                  all three stages (what .ci/run runs)
+#   tools/test.sh                  all four stages (what .ci/run runs)
 #   tools/test.sh asan tsan        only these stages, in this order
 # Build trees: PDR_BUILD_DIR (release), PDR_ASAN_BUILD_DIR, PDR_TSAN_BUILD_DIR. Exit status 0 only if
 # every step of every stage selected passed.
@@ -20,11 +22,11 @@ build_tsan="${PDR_TSAN_BUILD_DIR:-$root/build-tsan}"
 jobs=$(nproc)
 
 stages=("$@")
-((${#stages[@]})) || stages=(release asan tsan)
+((${#stages[@]})) || stages=(release asan tsan fuzz)
 for s in "${stages[@]}"; do
   case "$s" in
-    release|asan|tsan) ;;
-    *) echo "test.sh: unknown stage '$s' (expected release, asan, tsan)" >&2; exit 2 ;;
+    release|asan|tsan|fuzz) ;;
+    *) echo "test.sh: unknown stage '$s' (expected release, asan, tsan, fuzz)" >&2; exit 2 ;;
   esac
 done
 
@@ -174,6 +176,9 @@ for s in "${stages[@]}"; do
       step "tsan build" sanitizer_build "$build_tsan" thread tests_threaded "${no_aslr[@]}"
       if last_failed; then skip "tsan tests"; else step "tsan tests" sanitizer_ctest "$build_tsan" '^threaded$' "${no_aslr[@]}"; fi
       step "tsan reports" no_reports "$tsan_logs"
+      ;;
+    fuzz)
+      step "fuzz" "$root/tools/fuzz.sh" "${PDR_FUZZ_SECONDS:-30}"
       ;;
   esac
 done
