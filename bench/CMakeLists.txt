@@ -22,3 +22,11 @@ add_executable(loop_bench loop_bench.cpp)
 target_include_directories(loop_bench PRIVATE ${PROJECT_SOURCE_DIR} ${PROJECT_SOURCE_DIR}/tests)
 target_link_libraries(loop_bench PRIVATE pdr::runtime pdr::can pdr::control)
 pdr_target_defaults(loop_bench)
+# Its --json is JSON (a figure it did not measure, e.g. cyclictest's with --no-cyclictest, is null;
+# it wrote a bare nan). Two seconds without cyclictest; not a latency check.
+if(PDR_BUILD_TESTS)
+  add_test(NAME bench.loop_bench_json
+           COMMAND sh -c "$<TARGET_FILE:loop_bench> --duration-s 2 --no-cyclictest --json loop_bench_test.json >/dev/null && /usr/bin/python3 -c 'import json, sys; j = json.load(open(sys.argv[1])); sys.exit(0 if j[\"cyclictest\"][\"p50_us\"] is None and j[\"loop\"][\"p50_us\"] > 0 else 1)' loop_bench_test.json"
+           WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
+  set_tests_properties(bench.loop_bench_json PROPERTIES LABELS unit TIMEOUT 60)
+endif()

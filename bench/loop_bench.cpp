@@ -260,15 +260,26 @@ int main(int argc, char** argv) {
               static_cast<unsigned long long>(st.overruns), static_cast<unsigned long long>(st.skipped),
               static_cast<unsigned long long>(st.cycles), static_cast<unsigned long long>(records));
   if (!json.empty()) {
+    // A figure that was not measured (no cyclictest, an empty histogram) is null: JSON has no nan.
+    const auto num = [](double v) {
+      if (!std::isfinite(v)) return std::string("null");
+      char b[32];
+      std::snprintf(b, sizeof b, "%.17g", v);
+      return std::string(b);
+    };
+    const auto block = [&](const char* name, double p50, double p99, double p999, double max) {
+      return std::string("\"") + name + "\": {\"p50_us\": " + num(p50) + ", \"p99_us\": " + num(p99) +
+             ", \"p99_9_us\": " + num(p999) + ", \"max_us\": " + num(max) + "}";
+    };
+    const std::string text =
+        "{\"duration_s\": " + num(duration_s) + ", \"rate_hz\": " + num(rate_hz) + ", \"transport\": \"" + transport +
+        "\", " + block("cyclictest", ct ? ct->p50 : kNaN, ct ? ct->p99 : kNaN, ct ? ct->p999 : kNaN, ct ? ct->max : kNaN) +
+        ", " + block("loop", wake.p50, wake.p99, wake.p999, wake.max) + ", " +
+        block("exec", exec.p50, exec.p99, exec.p999, exec.max) + ", \"ratio_p99_9\": " + num(ratio) +
+        ", \"allocations\": " + std::to_string(rt_allocations) + ", \"minor_faults\": " +
+        std::to_string(st.steady_minor_faults) + ", \"overruns\": " + std::to_string(st.overruns) + "}\n";
     if (std::FILE* f = std::fopen(json.c_str(), "w")) {
-      std::fprintf(f,
-                   "{\"duration_s\": %g, \"rate_hz\": %g, \"transport\": \"%s\", \"cyclictest\": {\"p50_us\": %g, "
-                   "\"p99_us\": %g, \"p99_9_us\": %g, \"max_us\": %g}, \"loop\": {\"p50_us\": %g, \"p99_us\": %g, "
-                   "\"p99_9_us\": %g, \"max_us\": %g}, \"exec\": {\"p50_us\": %g, \"p99_us\": %g, \"p99_9_us\": %g, "
-                   "\"max_us\": %g}, \"ratio_p99_9\": %g, \"allocations\": %zu, \"minor_faults\": %ld, \"overruns\": %llu}\n",
-                   duration_s, rate_hz, transport.c_str(), ct ? ct->p50 : kNaN, ct ? ct->p99 : kNaN, ct ? ct->p999 : kNaN,
-                   ct ? ct->max : kNaN, wake.p50, wake.p99, wake.p999, wake.max, exec.p50, exec.p99, exec.p999, exec.max,
-                   ratio, rt_allocations, st.steady_minor_faults, static_cast<unsigned long long>(st.overruns));
+      std::fputs(text.c_str(), f);
       std::fclose(f);
     }
   }

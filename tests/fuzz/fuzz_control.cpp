@@ -32,10 +32,17 @@ struct Bench {
     p.max_request_bytes = 4096;
     server = std::make_unique<pdr::app::ControlServer>(
         p, [this](const pdr::app::ControlRequest& r) { return rig.supervisor->handle(r); });
+    dir_ = dir;
+  }
+  ~Bench() {  // at the fuzzer's exit: the socket and its directory go
+    server.reset();
+    ::unlink(path.c_str());
+    ::rmdir(dir_.c_str());
   }
   pdr::test::SupervisorRig rig;
   std::string path;
   std::unique_ptr<pdr::app::ControlServer> server;
+  std::string dir_;
 };
 
 }  // namespace
