@@ -521,6 +521,59 @@ std::vector<double> find_lines(std::span<const double> e_in, double ts, double f
   return found;
 }
 
+namespace {
+
+// ---- step 4 (at the final θ, over the counted samples) --------------------------------------
+
+/// The fit's quality: NRMSE, residual rms, the residuals' autocorrelation at lags 1..20 and their
+/// Ljung–Box Q.
+void quality(const Problem& pr, const Solution& sol, std::span<const double> yf, ModelFit& fit) {
+  const VecX e = pr.residual(sol.yhat);
+  const auto nf = static_cast<double>(pr.counted());
+  const VecX ec = e.array() - e.mean();
+  const double r0 = ec.squaredNorm();
+  for (int lag = 1; lag <= kAutocorrelationLags && lag < ec.size(); ++lag) {
+    fit.autocorrelation.push_back(autocorrelation(ec, lag, r0));
+    fit.ljung_box_q += fit.autocorrelation.back() * fit.autocorrelation.back() / (nf - lag);
+  }
+  fit.ljung_box_q *= nf * (nf + 2.0);
+  fit.autocorrelation_band = kWhiteBand / std::sqrt(nf);
+  const double mean = std::accumulate(yf.begin(), yf.end(), 0.0) / nf;
+  double ss = 0.0;
+  for (double v : yf) ss += (v - mean) * (v - mean);
+  fit.residual_rms = std::sqrt(sol.cost / nf);
+  fit.nrmse_percent = ss > 0.0 ? 100.0 * (1.0 - std::sqrt(sol.cost / ss)) : 0.0;
+}
+
+/// σ: s² (JᵀJ)⁻¹ for every parameter (returned: the lines' frequencies use it), and for the
+/// model's four in `sig` the larger of that and the Newey–West sandwich when quality() found the
+/// residuals coloured. A singular JᵀJ leaves σ 0 and the status Singular.
+VecX uncertainty(const Problem& pr, const Solution& sol, ModelFit& fit, Vec& sig) {
+  const Eigen::MatrixXd j = pr.jacobian(sol.v);
+  const Eigen::Index p = pr.size();
+  const double s2 = sol.cost / std::max(1.0, static_cast<double>(pr.counted()) - static_cast<double>(p));
+  Eigen::FullPivLU<Eigen::MatrixXd> lu(j.transpose() * j);
+  VecX white = VecX::Zero(p);
+  if (!lu.isInvertible()) {
+    fit.status = FitStatus::Singular;
+    return white;
+  }
+  const Eigen::MatrixXd inv = lu.inverse();
+  for (Eigen::Index i = 0; i < p; ++i) white[i] = std::sqrt(std::max(0.0, s2 * inv(i, i)));
+  for (int i = 0; i < kParams; ++i) sig[i] = white[i];
+  if (fit.residuals_white()) return white;
+  const auto [coloured, lags] = coloured_sigma(j, inv, pr.residual(sol.yhat));
+  fit.sigma_lags = lags;
+  const int model_params = fit.structure == ModelStructure::Fopdt ? 3 : 2;  // K, T, L or K, L
+  for (int i = 0; i < kParams; ++i) {
+    sig[i] = std::max(white[i], coloured[i]);
+    if (i < model_params && white[i] > 0.0) fit.sigma_factor = std::max(fit.sigma_factor, coloured[i] / white[i]);
+  }
+  return white;
+}
+
+}  // namespace
+
 ModelFit fit_model(std::span<const double> u, std::span<const double> y, double ts, const FitSettings& fs) {
   ModelFit fit;
   fit.structure = fs.structure;
@@ -588,41 +641,9 @@ ModelFit fit_model(std::span<const double> u, std::span<const double> y, double 
   const Theta theta = pr.theta(sol.v);
 
   // 4. Quality, then uncertainty, at the final θ, over the counted samples.
-  const Eigen::MatrixXd j = pr.jacobian(sol.v);
-  const VecX e = pr.residual(sol.yhat);
-  const auto nf = static_cast<double>(pr.counted());
-  {
-    const VecX ec = e.array() - e.mean();
-    const double r0 = ec.squaredNorm();
-    for (int lag = 1; lag <= kAutocorrelationLags && lag < ec.size(); ++lag) {
-      fit.autocorrelation.push_back(autocorrelation(ec, lag, r0));
-      fit.ljung_box_q += fit.autocorrelation.back() * fit.autocorrelation.back() / (nf - lag);
-    }
-    fit.ljung_box_q *= nf * (nf + 2.0);
-    fit.autocorrelation_band = kWhiteBand / std::sqrt(nf);
-  }
-  const Eigen::Index p = pr.size();
-  const double s2 = sol.cost / std::max(1.0, nf - static_cast<double>(p));
-  const Eigen::MatrixXd jtj = j.transpose() * j;
-  Eigen::FullPivLU<Eigen::MatrixXd> lu(jtj);
+  quality(pr, sol, yf, fit);
   Vec sig = Vec::Zero();
-  VecX white = VecX::Zero(p);
-  if (!lu.isInvertible()) {
-    fit.status = FitStatus::Singular;
-  } else {
-    const Eigen::MatrixXd inv = lu.inverse();
-    for (Eigen::Index i = 0; i < p; ++i) white[i] = std::sqrt(std::max(0.0, s2 * inv(i, i)));
-    for (int i = 0; i < kParams; ++i) sig[i] = white[i];
-    if (!fit.residuals_white()) {  // coloured: the sandwich over their autocorrelation, if larger
-      const auto [coloured, lags] = coloured_sigma(j, inv, e);
-      fit.sigma_lags = lags;
-      const int model_params = fs.structure == ModelStructure::Fopdt ? 3 : 2;  // K, T, L or K, L
-      for (int i = 0; i < kParams; ++i) {
-        sig[i] = std::max(white[i], coloured[i]);
-        if (i < model_params && white[i] > 0.0) fit.sigma_factor = std::max(fit.sigma_factor, coloured[i] / white[i]);
-      }
-    }
-  }
+  const VecX white = uncertainty(pr, sol, fit, sig);
   if (fs.structure == ModelStructure::Fopdt) {
     fit.gain = {theta.k, sig[0]};
     fit.time_constant = {theta.t, sig[1]};
@@ -644,11 +665,6 @@ ModelFit fit_model(std::span<const double> u, std::span<const double> y, double 
                          .amplitude = std::hypot(sol.v[c + 1], sol.v[c + 2]),
                          .found = i >= found_from});
   }
-  const double mean = std::accumulate(yf.begin(), yf.end(), 0.0) / nf;
-  double ss = 0.0;
-  for (double v2 : yf) ss += (v2 - mean) * (v2 - mean);
-  fit.residual_rms = std::sqrt(sol.cost / nf);
-  fit.nrmse_percent = ss > 0.0 ? 100.0 * (1.0 - std::sqrt(sol.cost / ss)) : 0.0;
   fit.y_fit = std::move(sol.yhat);
   return fit;
 }
