@@ -26,7 +26,8 @@ pdr_target_defaults(loop_bench)
 # it wrote a bare nan). Two seconds without cyclictest; not a latency check.
 if(PDR_BUILD_TESTS)
   add_test(NAME bench.loop_bench_json
-           COMMAND sh -c "$<TARGET_FILE:loop_bench> --duration-s 2 --no-cyclictest --json loop_bench_test.json >/dev/null && /usr/bin/python3 -c 'import json, sys; j = json.load(open(sys.argv[1])); sys.exit(0 if j[\"cyclictest\"][\"p50_us\"] is None and j[\"loop\"][\"p50_us\"] > 0 else 1)' loop_bench_test.json"
+           COMMAND sh -c "$<TARGET_FILE:loop_bench> --duration-s 2 --priority 1 --no-cyclictest --json loop_bench_test.json >/dev/null && /usr/bin/python3 -c 'import json, sys; j = json.load(open(sys.argv[1])); sys.exit(0 if j[\"cyclictest\"][\"p50_us\"] is None and j[\"loop\"][\"p50_us\"] > 0 else 1)' loop_bench_test.json"
            WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
-  set_tests_properties(bench.loop_bench_json PROPERTIES LABELS unit TIMEOUT 60)
+  # SCHED_FIFO 1 (the lowest), alone: a real-time thread pinned beside timing-sensitive tests is not wanted.
+  set_tests_properties(bench.loop_bench_json PROPERTIES LABELS unit TIMEOUT 60 RUN_SERIAL TRUE)
 endif()

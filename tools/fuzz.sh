@@ -1,19 +1,24 @@
 #!/usr/bin/env bash
 # libFuzzer over every parser of outside input (docs/testing.md, "Fuzzing"): builds the harnesses of
-# tests/fuzz with clang++-14, -fsanitize=fuzzer plus ASan and UBSan (every report fatal), and runs
+# tests/fuzz with clang++-14, -fsanitize=fuzzer plus ASan and UBSan (every report fatal; warnings
+# are errors, as in the sanitizer trees), and runs
 # each for SECONDS from its seed corpus (tests/fuzz/corpus/NAME, and the shipped configs for the
 # loaders). Prints per harness: executions, coverage (edges), features, corpus size, exec/s.
 # A crash, a leak, a sanitizer report, a timeout (> 10 s on one input) or an out-of-memory
 # (> 2048 MB) fails the run; its input is kept in BUILD/fuzz-artifacts/ — make it a regression test.
-#   tools/fuzz.sh [SECONDS] [HARNESS...]      default 30 s each, every harness
+#   tools/fuzz.sh [SECONDS] [HARNESS...]      default 30 s each (at least 1), every harness
 # Build tree: PDR_FUZZ_BUILD_DIR (default build-fuzz). The corpus grown by a run stays in
 # BUILD/fuzz-corpus/NAME (not in the repository).
 set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
 tree="${PDR_FUZZ_BUILD_DIR:-$root/build-fuzz}"
-seconds=${1:-30}
-shift || true
-[[ $seconds =~ ^[0-9]+$ ]] || { echo "fuzz.sh: SECONDS must be a whole number ('$seconds')" >&2; exit 2; }
+seconds=30
+if (($#)) && [[ $1 =~ ^[0-9]+$ ]]; then
+  seconds=$1
+  shift
+fi
+# 0 would be libFuzzer's "no limit": a CI run that never ends.
+((seconds >= 1)) || { echo "fuzz.sh: SECONDS must be at least 1 ('$seconds')" >&2; exit 2; }
 "$root/tools/install-deps.sh" --fuzz
 harnesses=(fuzz_frames fuzz_cannelloni fuzz_canopen fuzz_daemon_config fuzz_plant_config fuzz_scenario
            fuzz_record_csv fuzz_control)
@@ -22,7 +27,7 @@ mkdir -p "$tree"
 san="-fsanitize=fuzzer-no-link,address,undefined,float-cast-overflow -fno-sanitize-recover=all -fno-omit-frame-pointer"
 cmake -S "$root" -B "$tree" -DCMAKE_CXX_COMPILER=clang++-14 -DCMAKE_BUILD_TYPE=Debug "-DCMAKE_CXX_FLAGS_DEBUG=-g -O1" \
   "-DCMAKE_CXX_FLAGS=$san" "-DCMAKE_EXE_LINKER_FLAGS=-fsanitize=address,undefined" \
-  -DPDR_BUILD_FUZZ=ON -DPDR_BUILD_TESTS=OFF -DPDR_BUILD_BENCH=OFF -DPDR_BUILD_TOOLS=ON >"$tree/configure.log" 2>&1 ||
+  -DPDR_WERROR=ON -DPDR_BUILD_FUZZ=ON -DPDR_BUILD_TESTS=OFF -DPDR_BUILD_BENCH=OFF -DPDR_BUILD_TOOLS=ON >"$tree/configure.log" 2>&1 ||
   { cat "$tree/configure.log"; exit 1; }
 cmake --build "$tree" -j "$(nproc)" --target "${harnesses[@]}" >"$tree/build.log" 2>&1 ||
   { tail -40 "$tree/build.log"; echo "fuzz.sh: the build failed ($tree/build.log)" >&2; exit 1; }

@@ -12,7 +12,8 @@
 #
 #   tools/test.sh                  all four stages (what .ci/run runs)
 #   tools/test.sh asan tsan        only these stages, in this order
-# Build trees: PDR_BUILD_DIR (release), PDR_ASAN_BUILD_DIR, PDR_TSAN_BUILD_DIR. Exit status 0 only if
+# Build trees: PDR_BUILD_DIR (release), PDR_ASAN_BUILD_DIR, PDR_TSAN_BUILD_DIR, PDR_FUZZ_BUILD_DIR.
+# PDR_FUZZ_SECONDS: each fuzzer's time (30). Exit status 0 only if
 # every step of every stage selected passed.
 set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
