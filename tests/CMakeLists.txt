@@ -69,6 +69,9 @@ if(PDR_BUILD_TOOLS)
 endif()
 add_subdirectory(systemd)
 add_subdirectory(layering)
+if(NOT PDR_BUILD_FUZZ)  # the fuzz harnesses replayed over their corpora (libFuzzer: the top level adds it)
+  add_subdirectory(fuzz)
+endif()
 # The test support's own check: run_bounded() reports what the bad-config tests rely on it to.
 pdr_add_test(bounded_cases_test support/bounded_cases_test.cpp)
 
