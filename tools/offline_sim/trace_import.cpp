@@ -68,11 +68,19 @@ RunResult import_trace(const std::string& path, control::ControllerKind kind, co
     // pdrd stamps cycle i with t = (i + 1)·period (its first deadline is one period after the start),
     // and cycle i reads y sampled at i·period and commands the plant over [i, i + 1)·period: cycle i
     // is pdr-sim's sample i.
+    // Beyond 2^53 samples no row is a cycle of a real run (and llround's result minus one overflowed:
+    // found by fuzz_record_csv).
+    if (!(t / ts < 0x1p53))
+      throw TraceError(path + ":" + std::to_string(lineno) + ": t_s = " + cells[c_t] + " is beyond any run (more than 2^53 cycles)");
     const auto k = static_cast<std::int64_t>(std::llround(t / ts)) - 1;
     if (k < 0) throw TraceError(path + ":" + std::to_string(lineno) + ": t_s = " + cells[c_t] +
                                 " is before pdrd's first cycle (t = one period)");
     acc.add(k, r - y);
-    const auto flags = static_cast<unsigned>(num(c_flags));
+    const double flags_value = num(c_flags);
+    if (!(flags_value >= 0.0 && flags_value <= 4294967295.0) || flags_value != std::floor(flags_value))
+      throw TraceError(path + ":" + std::to_string(lineno) + ": flags = '" + cells[c_flags] +
+                       "' is not a flag word (an integer in [0, 2^32))");
+    const auto flags = static_cast<unsigned>(flags_value);
     if (!controlled && (flags & kControlledFlag)) {
       controlled = true;
       res.hold_samples = static_cast<std::size_t>(std::max<std::int64_t>(0, k));

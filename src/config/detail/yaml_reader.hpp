@@ -234,6 +234,10 @@ class Loader {
 
   static std::optional<Field> child(const Field& map, const std::string& key) {
     const YAML::Node& n = map.node;  // const: reading must not create keys
+    // Not a map (a scalar where a section belongs): no key there. yaml-cpp's operator[] throws on a
+    // scalar, which escaped the loaders as a YAML::Exception (found by fuzz_daemon_config); the
+    // caller's expect_map() or require() then says what was wrong, as a ConfigError.
+    if (!n.IsMap()) return std::nullopt;
     YAML::Node c = n[key];
     if (!c.IsDefined()) return std::nullopt;
     return Field{c, child_path(map.path, key)};
