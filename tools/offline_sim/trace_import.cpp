@@ -70,7 +70,7 @@ RunResult import_trace(const std::string& path, control::ControllerKind kind, co
     // is pdr-sim's sample i.
     // Beyond 2^53 samples no row is a cycle of a real run (and llround's result minus one overflowed:
     // found by fuzz_record_csv).
-    if (!(t / ts < 0x1p53))
+    if (!(std::abs(t / ts) < 0x1p53))
       throw TraceError(path + ":" + std::to_string(lineno) + ": t_s = " + cells[c_t] + " is beyond any run (more than 2^53 cycles)");
     const auto k = static_cast<std::int64_t>(std::llround(t / ts)) - 1;
     if (k < 0) throw TraceError(path + ":" + std::to_string(lineno) + ": t_s = " + cells[c_t] +
