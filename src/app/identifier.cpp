@@ -12,6 +12,7 @@
 #include <stdexcept>
 #include <string_view>
 
+#include "common/shell_word.hpp"
 #include "runtime/control_loop.hpp"
 
 namespace pdr::app {
@@ -28,17 +29,6 @@ std::string exact(double v) {
   char b[32];
   std::snprintf(b, sizeof b, "%.17g", v);
   return b;
-}
-
-/// `w` as one word of a POSIX shell command: as it is when it needs no quoting, else in single quotes.
-std::string shell_word(const std::string& w) {
-  const bool plain = !w.empty() && std::all_of(w.begin(), w.end(), [](char c) {
-    return std::isalnum(static_cast<unsigned char>(c)) || std::string_view("_-./=:,+@%").find(c) != std::string_view::npos;
-  });
-  if (plain) return w;
-  std::string q = "'";
-  for (char c : w) q += c == '\'' ? std::string("'\\''") : std::string(1, c);
-  return q + "'";
 }
 
 json estimated(const analysis::Estimated& e) { return json{{"value", e.value}, {"sigma", e.sigma}}; }

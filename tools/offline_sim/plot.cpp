@@ -9,16 +9,11 @@
 #include <cstdlib>
 #include <string_view>
 
+#include "common/shell_word.hpp"
+
 namespace pdr::sim {
 
 namespace {
-
-// A /bin/sh single-quoted word.
-std::string sh_quote(std::string_view s) {
-  std::string out = "'";
-  for (const char c : s) out += c == '\'' ? std::string("'\\''") : std::string(1, c);
-  return out + "'";
-}
 
 const char* color_of(control::ControllerKind k) {
   switch (k) {
@@ -172,7 +167,7 @@ void run_gnuplot(const std::string& png_path, const std::string& body, const std
     at = next + mark.size();
   }
   script += "\nset output\n";
-  FILE* pipe = ::popen(sh_quote(gnuplot).c_str(), "w");
+  FILE* pipe = ::popen(shell_word(gnuplot).c_str(), "w");
   if (!pipe) throw PlotError("--plot: cannot start " + gnuplot);
   const bool sent = std::fwrite(script.data(), 1, script.size(), pipe) == script.size();
   const int status = ::pclose(pipe);
